@@ -1,0 +1,32 @@
+"""The encoder contract that every image encoder in dcct follows.
+
+An encoder maps a batched observation dict (view name -> (B, C, H, W) tensor, already cropped)
+to a feature tensor of shape (B, feature_dim). Inputs may be uint8 (scaled by 1/255 inside the
+encoder, on the device) or float already in [0, 1] (e.g. after SVEA's random conv).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping
+
+import torch
+from torch import nn
+
+
+def to_unit_float(x: torch.Tensor) -> torch.Tensor:
+    """uint8 images -> float32 in [0, 1]; float images pass through unchanged."""
+    if x.dtype == torch.uint8:
+        return x.float().div_(255.0)
+    return x
+
+
+class Encoder(nn.Module, abc.ABC):
+    """Base class: subclasses set `views` and `feature_dim` and implement `forward`."""
+
+    views: tuple[str, ...]
+    feature_dim: int
+
+    @abc.abstractmethod
+    def forward(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """Return features of shape (B, feature_dim)."""
