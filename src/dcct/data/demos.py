@@ -1,0 +1,215 @@
+"""Demonstration files: successful scripted-expert episodes with every view.
+
+Format (version 1), documented in docs/demos.md: one NumPy ``.npz`` (zip) archive holding
+
+- ``obs_<view>``: uint8, (E, T+1, C, H, W): the frame before the first step and after each step;
+  every frame once, exactly as the agent's env renders it;
+- ``action``: float32 (E, T, 4); ``reward``: float32 (E, T); ``success``: bool (E, T), the
+  ``is_success`` flag after each step; ``seed``: int64 (E,), the reset seed of each episode;
+- ``meta``: a JSON document (uint8 bytes) with the format name and version, task, views, image
+  size, episode length, camera and saliency settings, library versions, and ``sha256``: the
+  checksum of every other array (name, dtype, shape and bytes, in sorted name order).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+import zipfile
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dcct.errors import DcctError
+
+FORMAT_NAME = "dcct-demos"
+FORMAT_VERSION = 1
+
+
+@dataclass
+class Demos:
+    """A set of demonstration episodes, all of the same length."""
+
+    task: str
+    views: tuple[str, ...]
+    image_size: int
+    obs: dict[str, np.ndarray]
+    """view -> uint8 (E, T+1, C, H, W)."""
+    action: np.ndarray
+    reward: np.ndarray
+    success: np.ndarray
+    seed: np.ndarray
+    meta: dict[str, Any]
+
+    @property
+    def num_episodes(self) -> int:
+        return int(self.action.shape[0])
+
+    @property
+    def episode_steps(self) -> int:
+        return int(self.action.shape[1])
+
+
+def _arrays(demos: Demos) -> dict[str, np.ndarray]:
+    arrays = {f"obs_{v}": demos.obs[v] for v in demos.views}
+    arrays.update(action=demos.action, reward=demos.reward, success=demos.success, seed=demos.seed)
+    return arrays
+
+
+def checksum(arrays: dict[str, np.ndarray]) -> str:
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        digest.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        digest.update(a.tobytes())
+    return digest.hexdigest()
+
+
+def save_demos(demos: Demos, path: str | os.PathLike) -> Path:
+    """Write atomically: a crash mid-write leaves any previous file at `path` whole."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = _arrays(demos)
+    meta = dict(demos.meta, format=FORMAT_NAME, version=FORMAT_VERSION, task=demos.task,
+                views=list(demos.views), image_size=demos.image_size,
+                episodes=demos.num_episodes, episode_steps=demos.episode_steps, sha256=checksum(arrays))
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez_compressed(f, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def load_demos(
+    path: str | os.PathLike,
+    task: str | None = None,
+    views: Sequence[str] | None = None,
+    image_size: int | None = None,
+) -> Demos:
+    """Load and verify a demo file; the optional arguments are what the caller expects."""
+    path = Path(path)
+
+    def fail(problem: str) -> DcctError:
+        return DcctError(f"demo file {path}: {problem}")
+
+    if not path.is_file():
+        raise fail("not found; record one with `dcct demos --task TASK --out FILE`")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            contents = {name: archive[name] for name in archive.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        raise fail(f"unreadable, truncated or corrupted ({type(exc).__name__}: {exc}); record it again") from None
+    if "meta" not in contents:
+        raise fail("has no metadata; it is not a dcct demo file")
+    try:
+        meta = json.loads(contents.pop("meta").tobytes().decode())
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise fail("metadata is corrupted; record it again") from None
+    if meta.get("format") != FORMAT_NAME:
+        raise fail(f"format is {meta.get('format')!r}, not {FORMAT_NAME!r}")
+    if meta.get("version") != FORMAT_VERSION:
+        raise fail(f"format version {meta.get('version')} is not supported (this dcct reads {FORMAT_VERSION}); record it again")
+    if checksum(contents) != meta.get("sha256"):
+        raise fail("checksum mismatch: the contents are corrupted; record it again")
+
+    file_views = tuple(meta["views"])
+    if task is not None and meta["task"] != task:
+        raise fail(f"holds task {meta['task']!r}, expected {task!r}")
+    if views is not None and tuple(views) != file_views:
+        raise fail(f"holds views {list(file_views)}, expected {list(views)}; record demos with those views")
+    if image_size is not None and meta["image_size"] != image_size:
+        raise fail(f"holds {meta['image_size']}px images, expected {image_size}px; record demos at that size")
+    return Demos(
+        task=meta["task"], views=file_views, image_size=int(meta["image_size"]),
+        obs={v: contents[f"obs_{v}"] for v in file_views}, action=contents["action"], reward=contents["reward"],
+        success=contents["success"], seed=contents["seed"], meta=meta,
+    )
+
+
+def library_versions() -> dict[str, str]:
+    from importlib.metadata import version
+
+    import dcct
+
+    out = {"dcct": dcct.__version__}
+    for dist in ("mujoco", "gymnasium", "gymnasium-robotics", "numpy", "opencv-contrib-python-headless"):
+        try:
+            out[dist] = version(dist)
+        except Exception:
+            out[dist] = "not installed"
+    return out
+
+
+def record_demos(
+    task: str,
+    episodes: int = 10,
+    views: Sequence[str] | None = None,
+    image_size: int = 100,
+    first_seed: int = 0,
+    max_attempts: int | None = None,
+    **env_options: Any,
+) -> Demos:
+    """Run the scripted expert in the pixel env and keep the first `episodes` successful ones.
+
+    Seeds are tried in order from `first_seed`; an episode counts when ``is_success`` holds at
+    its last step. Failed episodes are dropped, and their seeds are skipped.
+    """
+    from dcct.envs import make_env
+    from dcct.envs.cameras import CameraOptions
+    from dcct.envs.experts import make_expert
+    from dcct.views import ALL_VIEWS
+
+    if episodes < 1:
+        raise DcctError(f"--episodes must be at least 1, got {episodes}")
+    max_attempts = max_attempts or 3 * episodes + 10
+    env = make_env(task, views=views or ALL_VIEWS, image_size=image_size, **env_options)
+    expert = make_expert(task)
+    kept: list[dict[str, Any]] = []
+    started = time.perf_counter()
+    try:
+        for seed in range(first_seed, first_seed + max_attempts):
+            obs, info = env.reset(seed=seed)
+            expert.reset()
+            frames = {v: [obs[v]] for v in env.views}
+            actions, rewards, successes = [], [], []
+            truncated = False
+            while not truncated:
+                action = expert.act(info["robot_state"], info["desired_goal"])
+                obs, reward, _, truncated, info = env.step(action)
+                for v in env.views:
+                    frames[v].append(obs[v])
+                actions.append(action)
+                rewards.append(reward)
+                successes.append(info["is_success"])
+            if successes[-1]:
+                kept.append(dict(seed=seed, frames=frames, actions=actions, rewards=rewards, successes=successes))
+                if len(kept) == episodes:
+                    break
+    finally:
+        env.close()
+    if len(kept) < episodes:
+        raise DcctError(
+            f"the {task} expert succeeded in only {len(kept)} of {max_attempts} episodes; "
+            f"ask for fewer --episodes or try another --seed"
+        )
+    cameras = env_options.get("cameras", CameraOptions())
+    return Demos(
+        task=task, views=env.views, image_size=image_size,
+        obs={v: np.stack([np.stack(e["frames"][v]) for e in kept]) for v in env.views},
+        action=np.stack([np.stack(e["actions"]) for e in kept]).astype(np.float32),
+        reward=np.array([e["rewards"] for e in kept], np.float32),
+        success=np.array([e["successes"] for e in kept], bool),
+        seed=np.array([e["seed"] for e in kept], np.int64),
+        meta=dict(
+            saliency=env_options.get("saliency", "spectral_residual"), cameras=asdict(cameras),
+            versions=library_versions(), attempts=seed - first_seed + 1,
+            record_seconds=round(time.perf_counter() - started, 2),
+        ),
+    )

@@ -1,0 +1,81 @@
+"""Camera placement and multi-view rendering for the Fetch scenes.
+
+Views (see ``dcct.views``):
+- ``eye_in_hand``: ``gripper_camera_rgb``, moved back along its viewing axis so that the fingers
+  and the block are in view (at the stock pose it sees only white table).
+- ``eye_to_hand``: ``external_camera_0``, fixed, facing the robot across the table.
+- ``saliency``: the saliency map of that same eye-to-hand frame.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from dcct.envs.gl import rendering_error
+from dcct.envs.saliency import SaliencyFn, to_uint8_map
+
+CAMERA_OF_VIEW = {"eye_in_hand": "gripper_camera_rgb", "eye_to_hand": "external_camera_0"}
+
+
+@dataclass(frozen=True)
+class CameraOptions:
+    """How the two RGB cameras are placed."""
+
+    eye_in_hand_backoff: float = 0.15
+    """Metres the gripper camera moves back along its viewing axis (0.1-0.2 shows fingers and block)."""
+    eye_in_hand_fovy: float = 50.0
+    """Vertical field of view of the gripper camera, degrees (the model's default is 50)."""
+    hide_mocap: bool = True
+    """Make the translucent mocap helper geoms invisible; they are rendering-only artefacts."""
+
+
+def configure_cameras(model: mujoco.MjModel, options: CameraOptions) -> None:
+    """Apply `options` to the model in place. Rendering only: no physics quantity changes."""
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_OF_VIEW["eye_in_hand"])
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, model.cam_quat[cam])
+    # A MuJoCo camera looks along its local -z, so "back" is +z in the camera frame.
+    model.cam_pos[cam] = model.cam_pos[cam] + rot.reshape(3, 3) @ np.array([0.0, 0.0, options.eye_in_hand_backoff])
+    model.cam_fovy[cam] = options.eye_in_hand_fovy
+    if options.hide_mocap:
+        mocap_bodies = np.flatnonzero(model.body_mocapid >= 0)
+        for geom in np.flatnonzero(np.isin(model.geom_bodyid, mocap_bodies)):
+            model.geom_rgba[geom, 3] = 0.0
+
+
+class MultiViewRenderer:
+    """Renders the requested views of one MuJoCo scene as a dict of uint8 CHW arrays."""
+
+    def __init__(self, model: mujoco.MjModel, views: tuple[str, ...], image_size: int, saliency: SaliencyFn):
+        self.views = views
+        self._saliency = saliency
+        try:
+            self._renderer = mujoco.Renderer(model, image_size, image_size)
+        except Exception as exc:  # mujoco raises plain Exceptions for GL failures
+            raise rendering_error(exc) from exc
+        # Free the GL context at interpreter exit too, while EGL is still loaded; otherwise
+        # mujoco's __del__ runs after EGL teardown and prints a spurious EGLError.
+        self._finalizer = weakref.finalize(self, self._renderer.close)
+
+    def _rgb(self, data: mujoco.MjData, camera: str) -> np.ndarray:
+        self._renderer.update_scene(data, camera=camera)
+        return self._renderer.render()  # HxWx3 uint8, a fresh array each call
+
+    def render(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        if "eye_in_hand" in self.views:
+            out["eye_in_hand"] = self._rgb(data, CAMERA_OF_VIEW["eye_in_hand"]).transpose(2, 0, 1).copy()
+        if "eye_to_hand" in self.views:
+            frame = self._rgb(data, CAMERA_OF_VIEW["eye_to_hand"])
+            out["eye_to_hand"] = frame.transpose(2, 0, 1).copy()
+            if "saliency" in self.views:
+                # Saliency of the full frame, before any crop (the crop is cut later, aligned).
+                out["saliency"] = to_uint8_map(self._saliency(frame))
+        return out
+
+    def close(self) -> None:
+        self._finalizer()

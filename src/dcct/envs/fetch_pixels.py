@@ -1,0 +1,145 @@
+"""Multi-view pixel observations for the Gymnasium-Robotics Fetch tasks."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import gymnasium_robotics
+import mujoco
+
+from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
+from dcct.envs.saliency import make_saliency
+from dcct.envs.tasks import get_task
+from dcct.errors import DcctError
+from dcct.views import ALL_VIEWS, VIEW_CHANNELS, check_views
+
+gym.register_envs(gymnasium_robotics)
+
+MIN_IMAGE_SIZE = 32
+# MuJoCo's offscreen framebuffer in the Fetch models is 480x480; a larger renderer fails.
+MAX_IMAGE_SIZE = 480
+EPISODE_STEPS = 50
+
+
+class FetchPixelsEnv(gym.Env):
+    """A Fetch task seen from pixels.
+
+    Observation: a dict of uint8 CHW images, one per requested view.
+    Action: Box(-1, 1, (4,)): dx, dy, dz (times 0.05 m) and the gripper.
+    Reward: sparse, -1 until the goal is within 0.05 m, then 0.
+    Episodes last 50 steps and end by truncation only; ``info["is_success"]`` says whether the
+    goal is reached at that step. ``info`` also carries the privileged state the scripted experts
+    use: ``robot_state`` (Fetch's observation vector), ``achieved_goal`` and ``desired_goal``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        task: str,
+        views: Sequence[str] = ALL_VIEWS,
+        image_size: int = 100,
+        seed: int | None = None,
+        saliency: str = "spectral_residual",
+        cameras: CameraOptions = CameraOptions(),
+        max_episode_steps: int = EPISODE_STEPS,
+        render_mode: str | None = None,
+    ):
+        self.task = get_task(task)
+        self.views = check_views(views)
+        if not isinstance(image_size, int) or not MIN_IMAGE_SIZE <= image_size <= MAX_IMAGE_SIZE:
+            raise DcctError(
+                f"image size {image_size!r} is out of range; use an integer from {MIN_IMAGE_SIZE} to {MAX_IMAGE_SIZE}"
+            )
+        if max_episode_steps < 1:
+            raise DcctError(f"max_episode_steps must be at least 1, got {max_episode_steps}")
+        if render_mode not in (None, "rgb_array"):
+            raise DcctError(f"render_mode {render_mode!r} is not supported; use 'rgb_array' or None")
+        self.image_size = image_size
+        self.render_mode = render_mode
+        self.max_episode_steps = max_episode_steps
+        self._first_seed = seed
+        self._steps = 0
+
+        self.fetch = gym.make(self.task.fetch_id).unwrapped
+        configure_cameras(self.fetch.model, cameras)
+        self._renderer = MultiViewRenderer(self.fetch.model, self.views, image_size, make_saliency(saliency))
+
+        self.observation_space = gym.spaces.Dict(
+            {
+                v: gym.spaces.Box(0, 255, (VIEW_CHANNELS[v], image_size, image_size), np.uint8)
+                for v in self.views
+            }
+        )
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+        if seed is not None:
+            self.action_space.seed(seed)
+        self._last_obs: dict[str, np.ndarray] | None = None
+
+    @property
+    def mujoco_model(self) -> mujoco.MjModel:
+        return self.fetch.model
+
+    @property
+    def mujoco_data(self) -> mujoco.MjData:
+        return self.fetch.data
+
+    def _info(self, state: dict[str, np.ndarray], is_success: float) -> dict[str, Any]:
+        return {
+            "is_success": bool(is_success),
+            "robot_state": state["observation"].copy(),
+            "achieved_goal": state["achieved_goal"].copy(),
+            "desired_goal": state["desired_goal"].copy(),
+        }
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        self._last_obs = self._renderer.render(self.fetch.data)
+        return self._last_obs
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is None and self._first_seed is not None:
+            seed, self._first_seed = self._first_seed, None
+        super().reset(seed=seed)
+        state, _ = self.fetch.reset(seed=seed)
+        # The goal marker moves only in _render_callback, which only env.render() calls.
+        self.fetch._render_callback()
+        self._steps = 0
+        is_success = self.fetch._is_success(state["achieved_goal"], state["desired_goal"])
+        return self._observe(), self._info(state, is_success)
+
+    def step(self, action: np.ndarray):
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != (4,):
+            raise DcctError(f"action must have shape (4,), got {action.shape}")
+        state, reward, terminated, _, fetch_info = self.fetch.step(action)
+        self._steps += 1
+        truncated = self._steps >= self.max_episode_steps
+        return self._observe(), float(reward), bool(terminated), truncated, self._info(state, fetch_info["is_success"])
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from dcct.envs.pictures import views_side_by_side
+
+        if self._last_obs is None:
+            raise DcctError("call reset() before render()")
+        return views_side_by_side(self._last_obs)
+
+    def close(self) -> None:
+        self._renderer.close()
+        self.fetch.close()
+
+
+def make_env(
+    task: str,
+    views: Sequence[str] = ALL_VIEWS,
+    image_size: int = 100,
+    seed: int | None = None,
+    **options: Any,
+) -> FetchPixelsEnv:
+    """Build a pixel Fetch env. ``options`` go to `FetchPixelsEnv` (saliency, cameras, ...)."""
+    return FetchPixelsEnv(task, views=views, image_size=image_size, seed=seed, **options)
