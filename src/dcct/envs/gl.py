@@ -55,6 +55,11 @@ def select_gl_backend() -> str:
 
 def rendering_error(exc: BaseException) -> DcctError:
     """Turn a failure to create a MuJoCo renderer into a one-line actionable error."""
-    backend = os.environ.get("MUJOCO_GL", "<unset>")
+    backend = os.environ.get("MUJOCO_GL")
+    if not backend:
+        return DcctError(
+            "MuJoCo was imported before dcct.envs with MUJOCO_GL unset, so it has no headless OpenGL; "
+            "set MUJOCO_GL=egl in the environment, or import dcct.envs before mujoco"
+        )
     first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
     return DcctError(f"MuJoCo could not render offscreen with MUJOCO_GL={backend} ({first_line}); {INSTALL_HINT}")

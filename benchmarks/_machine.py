@@ -1,0 +1,28 @@
+"""What machine a benchmark ran on, for its results file."""
+
+from __future__ import annotations
+
+import os
+import platform
+
+
+def describe_machine() -> dict[str, str]:
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    info = {"cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
+            "mujoco_gl": os.environ.get("MUJOCO_GL", "")}
+    try:
+        import torch
+
+        info["torch"] = torch.__version__
+        info["device"] = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "cpu"
+    except ImportError:
+        pass
+    return info

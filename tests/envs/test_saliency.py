@@ -1,0 +1,47 @@
+import numpy as np
+import pytest
+
+from dcct.envs import make_env
+from dcct.envs.saliency import has_opencv_saliency, make_saliency, spectral_residual_numpy, to_uint8_map
+
+
+@pytest.fixture(scope="module")
+def frames():
+    env = make_env("push", views=("eye_to_hand",), image_size=100)
+    out = []
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        out.append(obs["eye_to_hand"].transpose(1, 2, 0).copy())
+    env.close()
+    return out
+
+
+@pytest.mark.skipif(not has_opencv_saliency(), reason="needs opencv-contrib")
+def test_numpy_port_matches_opencv(frames):
+    opencv = make_saliency("spectral_residual")
+    for frame in frames:
+        ours, theirs = spectral_residual_numpy(frame), opencv(frame)
+        assert ours.shape == theirs.shape == frame.shape[:2]
+        assert np.abs(ours - theirs).max() < 0.01
+
+
+def test_maps_are_in_unit_range_and_not_flat(frames):
+    for method in ("spectral_residual", "fine_grained") if has_opencv_saliency() else ("spectral_residual",):
+        sal = make_saliency(method)(frames[0])
+        assert sal.dtype == np.float32 and sal.min() >= 0 and sal.max() <= 1
+        assert sal.std() > 0.02
+
+
+def test_none_method_is_zero_and_uint8_conversion(frames):
+    assert not make_saliency("none")(frames[0]).any()
+    stored = to_uint8_map(np.array([[0.0, 0.5], [1.0, 0.25]], np.float32))
+    assert stored.shape == (1, 2, 2) and stored.dtype == np.uint8
+    assert stored.tolist() == [[[0, 128], [255, 64]]]
+
+
+def test_saliency_view_is_of_the_eye_to_hand_frame():
+    env = make_env("reach", views=("eye_to_hand", "saliency"), image_size=64, seed=0)
+    obs, _ = env.reset()
+    expected = to_uint8_map(make_saliency("spectral_residual")(obs["eye_to_hand"].transpose(1, 2, 0)))
+    np.testing.assert_array_equal(obs["saliency"], expected)
+    env.close()

@@ -1,0 +1,52 @@
+import subprocess
+import sys
+
+import pytest
+
+from dcct.cli import main
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_help_lists_the_subcommands():
+    result = run_cli("--help")
+    assert result.returncode == 0
+    for command in ("demos", "render", "experts"):
+        assert command in result.stdout
+
+
+def test_demos_then_render(tmp_path):
+    out = tmp_path / "reach.npz"
+    assert main(["demos", "--task", "reach", "--episodes", "1", "--image-size", "40", "--out", str(out)]) == 0
+    assert out.exists()
+    picture = tmp_path / "views.png"
+    assert main(["render", "--task", "reach", "--image-size", "40", "--out", str(picture)]) == 0
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_existing_demo_file_is_not_overwritten(tmp_path):
+    out = tmp_path / "keep.npz"
+    out.write_bytes(b"precious")
+    result = run_cli("demos", "--task", "reach", "--out", str(out))
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [f"error: {out} exists; pass --force to overwrite it or choose another --out"]
+    assert out.read_bytes() == b"precious"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["demos", "--task", "stack", "--out", "x.npz"], "invalid choice: 'stack'"),
+        (["demos", "--task", "reach", "--out", "x.npz", "--views", "eye_in_hand,depth"], "unknown view 'depth'"),
+        (["demos", "--task", "reach", "--out", "x.npz", "--image-size", "8"], "image size 8 is out of range"),
+    ],
+)
+def test_bad_input_exits_non_zero_with_one_clear_line(tmp_path, args, message):
+    result = subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True,
+                            cwd=tmp_path, timeout=300)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "x.npz").exists()
