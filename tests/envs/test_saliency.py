@@ -45,3 +45,15 @@ def test_saliency_view_is_of_the_eye_to_hand_frame():
     expected = to_uint8_map(make_saliency("spectral_residual")(obs["eye_to_hand"].transpose(1, 2, 0)))
     np.testing.assert_array_equal(obs["saliency"], expected)
     env.close()
+
+
+def test_without_opencv_contrib_the_numpy_port_is_used(monkeypatch, frames):
+    import cv2
+
+    from dcct.envs import saliency
+    from dcct.errors import DcctError
+
+    monkeypatch.delattr(cv2, "saliency", raising=False)
+    assert saliency.make_saliency("spectral_residual") is spectral_residual_numpy
+    with pytest.raises(DcctError, match="'fine_grained' needs OpenCV contrib"):
+        saliency.make_saliency("fine_grained")
