@@ -1,0 +1,22 @@
+"""Agents: SAC with random crop, CURL pretraining, SVEA. API: `act(obs, eval_mode)`, `update(batch, step)`."""
+
+from dcct.agents.curl import Curl, CurlConfig, info_nce, pretrain
+from dcct.agents.ema import ema_update
+from dcct.agents.sac import Actor, Critic, SACAgent, SACConfig, critic_target, make_agent
+from dcct.agents.svea import SVEAAgent, SVEAConfig
+
+__all__ = [
+    "Actor",
+    "Critic",
+    "Curl",
+    "CurlConfig",
+    "SACAgent",
+    "SACConfig",
+    "SVEAAgent",
+    "SVEAConfig",
+    "critic_target",
+    "ema_update",
+    "info_nce",
+    "make_agent",
+    "pretrain",
+]

@@ -1,0 +1,141 @@
+"""CURL: contrastive pretraining of the critic's encoder on the demonstrations (paper eq. 1).
+
+The query encoder is the critic's encoder; the key encoder is its EMA, which is the critic's
+target encoder (as in CURL and FERM). Anchor and positive are two independent random crops of
+the same observation; the other positives in the batch are the negatives. Scores are bilinear,
+z_a^T W z_pos, and the loss is the cross-entropy of each anchor's row against the diagonal.
+
+FERM's recipe (`agent rad_sac`, `--warmup_cpc 1600 --warmup_cpc_ema`) pretrains and then runs
+plain SAC + crop, with no contrastive loss during RL: `CurlConfig.during_rl` is False by default.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from dcct.agents.ema import ema_update
+from dcct.data.augment import random_crop
+from dcct.errors import DcctError
+from dcct.models.base import Encoder
+
+if TYPE_CHECKING:
+    from dcct.agents.sac import SACAgent
+    from dcct.data.replay import ReplayBuffer
+
+
+@dataclass(frozen=True)
+class CurlConfig:
+    """CURL hyperparameters; defaults follow FERM, with this paper's 2000 iterations."""
+
+    iterations: int = 2000
+    """Pretraining iterations on the demonstrations (FERM 1600; the paper found 2000 enough)."""
+    batch_size: int = 128
+    """Observations per contrastive batch (FERM samples the SAC batch size)."""
+    lr: float = 1e-3
+    """Adam learning rate of the encoder and W (FERM's encoder_lr)."""
+    key_tau: float = 0.05
+    """EMA rate of the key encoder after each pretraining step (FERM uses its encoder tau)."""
+    ema_during_pretraining: bool = True
+    """Update the key encoder by EMA during pretraining (FERM's --warmup_cpc_ema). If False it
+    stays at its initial weights until RL's target updates move it."""
+    during_rl: bool = False
+    """Also take a contrastive step during RL, as an auxiliary loss (CURL does; FERM does not)."""
+    update_every: int = 1
+    """With `during_rl`: a contrastive step every this many agent updates."""
+
+    def __post_init__(self) -> None:
+        for name in ("iterations", "batch_size", "update_every"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < (0 if name == "iterations" else 1):
+                raise DcctError(f"CURL {name} must be a {'non-negative' if name == 'iterations' else 'positive'} integer, got {value!r}")
+        if not 0.0 < self.key_tau <= 1.0:
+            raise DcctError(f"CURL key_tau must be in (0, 1], got {self.key_tau!r}")
+
+
+def info_nce(z_anchor: Tensor, z_positive: Tensor, W: Tensor) -> Tensor:
+    """Mean InfoNCE loss (eq. 1) of anchors (B, D) against positives (B, D) with bilinear W (D, D).
+
+    logits[i, j] = z_anchor[i]^T W z_positive[j], minus each row's max (for stability; the loss is
+    unchanged), and cross-entropy against the diagonal: positive j = i, negatives j != i.
+    """
+    logits = z_anchor @ W @ z_positive.T
+    logits = logits - logits.max(dim=1, keepdim=True).values
+    labels = torch.arange(logits.shape[0], device=logits.device)
+    return F.cross_entropy(logits, labels)
+
+
+class Curl:
+    """The contrastive objective and its optimizer, on a query encoder and its EMA key encoder."""
+
+    def __init__(
+        self,
+        query_encoder: Encoder,
+        key_encoder: Encoder,
+        crop_size: int,
+        config: CurlConfig | None = None,
+        device: torch.device | str = "cpu",
+    ):
+        self.config = config if config is not None else CurlConfig()
+        self.query_encoder, self.key_encoder = query_encoder, key_encoder
+        self.crop_size = crop_size
+        dim = query_encoder.feature_dim
+        self.W = nn.Parameter(torch.rand(dim, dim, device=device))  # CURL's init
+        # One optimizer over encoder and W: one step per contrastive loss (the old code took two).
+        self.optimizer = torch.optim.Adam([*query_encoder.parameters(), self.W], lr=self.config.lr)
+
+    def loss(self, obs: Mapping[str, Tensor]) -> Tensor:
+        """InfoNCE of two independent random crops of each uint8 observation at the rendered size."""
+        z_anchor = self.query_encoder(random_crop(obs, self.crop_size))
+        with torch.no_grad():
+            z_positive = self.key_encoder(random_crop(obs, self.crop_size))
+        return info_nce(z_anchor, z_positive, self.W)
+
+    def update(self, obs: Mapping[str, Tensor], ema: bool) -> Tensor:
+        """One contrastive step; with `ema`, then move the key encoder toward the query encoder.
+
+        Returns the loss, detached (a 0-d tensor: no device sync here).
+        """
+        loss = self.loss(obs)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        if ema:
+            ema_update(self.query_encoder, self.key_encoder, self.config.key_tau)
+        return loss.detach()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"W": self.W.detach().clone(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        with torch.no_grad():
+            self.W.copy_(state["W"])
+        self.optimizer.load_state_dict(state["optimizer"])
+
+
+def pretrain(
+    agent: SACAgent,
+    buffer: ReplayBuffer,
+    iterations: int | None = None,
+    batch_size: int | None = None,
+) -> list[float]:
+    """CURL pretraining of `agent`'s encoder on the buffer's demonstrations only; returns the loss curve.
+
+    iterations and batch_size default to the agent's `CurlConfig`.
+    """
+    if agent.curl is None:
+        raise DcctError("this agent has no CURL module; build it with a CurlConfig (methods that pretrain get one)")
+    config = agent.curl.config
+    iterations = config.iterations if iterations is None else iterations
+    batch_size = config.batch_size if batch_size is None else batch_size
+    views = agent.views
+    losses = []
+    for _ in range(iterations):
+        obs = buffer.sample_observations(batch_size, demos_only=True)
+        losses.append(agent.curl.update({v: obs[v] for v in views}, ema=config.ema_during_pretraining))
+    return torch.stack(losses).tolist() if losses else []

@@ -1,0 +1,377 @@
+"""SAC from pixels with random-crop augmentation (paper eqs. 3-5, FERM's recipe).
+
+The critic owns the encoder, and only the critic loss (and CURL, when on) trains it. The actor is
+an MLP on the critic encoder's features, detached. Targets are EMAs of the critic: the Q heads
+with `critic_tau`, the encoder with `encoder_tau`. Images reach `update` as uint8 at the rendered
+size; the agent crops them on the device.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from dcct.agents.curl import Curl, CurlConfig
+from dcct.agents.ema import ema_update
+from dcct.data.augment import center_crop, random_crop
+from dcct.data.replay import Batch
+from dcct.errors import DcctError
+from dcct.methods import get_method
+from dcct.models.base import Encoder
+from dcct.models.config import EncoderConfig
+
+if TYPE_CHECKING:
+    from dcct.agents.svea import SVEAConfig
+
+Obs = Mapping[str, Tensor]
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """SAC hyperparameters; the defaults are FERM's simulation recipe (design.md)."""
+
+    batch_size: int = 128
+    """Transitions per update (the training loop samples this many)."""
+    discount: float = 0.99
+    """Discount factor gamma."""
+    actor_lr: float = 1e-3
+    """Adam learning rate of the actor."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the Q heads and of the encoder the critic owns (FERM: both 1e-3)."""
+    alpha_lr: float = 1e-4
+    """Adam learning rate of log(alpha)."""
+    actor_beta: float = 0.9
+    """Adam beta1 of the actor."""
+    critic_beta: float = 0.9
+    """Adam beta1 of the critic."""
+    alpha_beta: float = 0.5
+    """Adam beta1 of the temperature."""
+    init_temperature: float = 0.1
+    """Initial entropy coefficient alpha."""
+    target_entropy: float | None = None
+    """Target policy entropy; None means -|A| (minus the action dimension)."""
+    critic_tau: float = 0.01
+    """EMA rate of the target Q heads."""
+    encoder_tau: float = 0.05
+    """EMA rate of the target encoder."""
+    actor_update_every: int = 2
+    """Update the actor and alpha every this many calls to `update`."""
+    target_update_every: int = 2
+    """Update the target networks every this many calls to `update`."""
+    hidden_dim: int = 1024
+    """Width of the two hidden layers of the actor and of each Q head."""
+    log_std_min: float = -10.0
+    """Lower bound of the actor's log std (reached through a tanh rescale)."""
+    log_std_max: float = 2.0
+    """Upper bound of the actor's log std."""
+
+    def __post_init__(self) -> None:
+        for name in ("batch_size", "actor_update_every", "target_update_every", "hidden_dim"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise DcctError(f"SAC {name} must be a positive integer, got {value!r}")
+        for name in ("critic_tau", "encoder_tau"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise DcctError(f"SAC {name} must be in (0, 1], got {getattr(self, name)!r}")
+        if not 0.0 <= self.discount <= 1.0:
+            raise DcctError(f"SAC discount must be in [0, 1], got {self.discount!r}")
+        if not self.init_temperature > 0:
+            raise DcctError(f"SAC init_temperature must be > 0, got {self.init_temperature!r}")
+        if not self.log_std_min < self.log_std_max:
+            raise DcctError(f"SAC log_std_min {self.log_std_min} must be below log_std_max {self.log_std_max}")
+
+
+def critic_target(
+    reward: Tensor, discount: Tensor | float, next_q1: Tensor, next_q2: Tensor, next_log_prob: Tensor, alpha: Tensor | float
+) -> Tensor:
+    """The soft Bellman target r + discount * (min(Q1*, Q2*)(o', a') - alpha * log pi(a'|o')) (eqs. 3-4).
+
+    `discount` is gamma * (1 - d): zero where the episode terminated.
+    """
+    return reward + discount * (torch.min(next_q1, next_q2) - alpha * next_log_prob)
+
+
+def mlp(in_dim: int, hidden_dim: int, out_dim: int) -> nn.Sequential:
+    """Two ReLU hidden layers, orthogonally initialised with zero biases (as in CURL/FERM)."""
+    net = nn.Sequential(
+        nn.Linear(in_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, out_dim)
+    )
+    for layer in net:
+        if isinstance(layer, nn.Linear):
+            nn.init.orthogonal_(layer.weight)
+            nn.init.zeros_(layer.bias)
+    return net
+
+
+class PolicyOutput(NamedTuple):
+    mean: Tensor
+    """tanh(mu): the deterministic action."""
+    action: Tensor
+    """tanh(mu + std * noise): a sampled action, differentiable in the actor's weights."""
+    log_prob: Tensor
+    """log pi(action | o), (B, 1), with the tanh correction."""
+    log_std: Tensor
+    """The Gaussian's log std before the squash, (B, action_dim)."""
+
+
+class Actor(nn.Module):
+    """Tanh-Gaussian policy on encoder features (the paper's a = tanh(mu + sigma * xi))."""
+
+    def __init__(self, feature_dim: int, action_dim: int, hidden_dim: int, log_std_min: float, log_std_max: float):
+        super().__init__()
+        self.trunk = mlp(feature_dim, hidden_dim, 2 * action_dim)
+        self.log_std_min, self.log_std_max = log_std_min, log_std_max
+
+    def forward(self, features: Tensor) -> PolicyOutput:
+        mu, log_std = self.trunk(features).chunk(2, dim=-1)
+        # CURL/FERM: squash log_std into [min, max] smoothly instead of clamping it
+        log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(log_std) + 1)
+        noise = torch.randn_like(mu)
+        pre_tanh = mu + noise * log_std.exp()
+        gaussian_log_prob = (-0.5 * noise.pow(2) - log_std).sum(-1, keepdim=True) - 0.5 * math.log(2 * math.pi) * mu.shape[-1]
+        action = torch.tanh(pre_tanh)
+        log_prob = gaussian_log_prob - torch.log(F.relu(1 - action.pow(2)) + 1e-6).sum(-1, keepdim=True)
+        return PolicyOutput(torch.tanh(mu), action, log_prob, log_std)
+
+
+class TwinQ(nn.Module):
+    """Q1 and Q2 heads on (features, action)."""
+
+    def __init__(self, feature_dim: int, action_dim: int, hidden_dim: int):
+        super().__init__()
+        self.q1 = mlp(feature_dim + action_dim, hidden_dim, 1)
+        self.q2 = mlp(feature_dim + action_dim, hidden_dim, 1)
+
+    def forward(self, features: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        x = torch.cat([features, action], dim=-1)
+        return self.q1(x), self.q2(x)
+
+
+class Critic(nn.Module):
+    """The encoder and the twin Q heads on its features."""
+
+    def __init__(self, encoder: Encoder, action_dim: int, hidden_dim: int):
+        super().__init__()
+        self.encoder = encoder
+        self.q = TwinQ(encoder.feature_dim, action_dim, hidden_dim)
+
+    def forward(self, obs: Obs, action: Tensor) -> tuple[Tensor, Tensor]:
+        return self.q(self.encoder(obs), action)
+
+
+class CriticLoss(NamedTuple):
+    loss: Tensor
+    features: Tensor
+    """Encoder features of the (weakly augmented) obs, still attached to the graph."""
+    q1: Tensor
+    q2: Tensor
+
+
+@contextlib.contextmanager
+def _frozen(module: nn.Module) -> Iterator[None]:
+    """No weight gradients for `module` inside the block (gradients still flow through it)."""
+    flags = [p.requires_grad for p in module.parameters()]
+    module.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, flag in zip(module.parameters(), flags, strict=True):
+            p.requires_grad_(flag)
+
+
+class SACAgent:
+    """SAC + random crop (+ optional CURL). API: `act(obs, eval_mode)` and `update(batch, step)`.
+
+    encoder: built for `crop_size` images (it sees crops), e.g. by `dcct.models.make_encoder`.
+    curl: when given, a CURL module on the critic's encoder is built for pretraining (see
+        `dcct.agents.curl.pretrain`) and, with `curl.during_rl`, as an auxiliary loss in `update`.
+    """
+
+    def __init__(
+        self,
+        encoder: Encoder,
+        action_dim: int,
+        crop_size: int,
+        device: torch.device | str = "cpu",
+        config: SACConfig | None = None,
+        curl: CurlConfig | None = None,
+    ):
+        self.config = config = config if config is not None else SACConfig()
+        self.device = torch.device(device)
+        self.action_dim = action_dim
+        self.crop_size = crop_size
+        self.views = tuple(encoder.views)
+
+        self.critic = Critic(encoder, action_dim, config.hidden_dim).to(self.device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor = Actor(encoder.feature_dim, action_dim, config.hidden_dim, config.log_std_min, config.log_std_max).to(
+            self.device
+        )
+        self.log_alpha = torch.tensor(math.log(config.init_temperature), device=self.device, requires_grad=True)
+        self.target_entropy = -float(action_dim) if config.target_entropy is None else config.target_entropy
+
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, betas=(config.actor_beta, 0.999))
+        self.critic_optimizer = torch.optim.Adam(
+            self.critic.parameters(), lr=config.critic_lr, betas=(config.critic_beta, 0.999)
+        )
+        self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999))
+        # CURL's key encoder is the critic's target encoder: both are EMAs of the same encoder.
+        self.curl = (
+            Curl(self.critic.encoder, self.critic_target.encoder, crop_size, curl, self.device) if curl is not None else None
+        )
+
+    @property
+    def alpha(self) -> Tensor:
+        return self.log_alpha.exp()
+
+    # ----------------------------------------------------------------- acting
+
+    def augment(self, obs: Obs) -> dict[str, Tensor]:
+        """Training augmentation of a uint8 batch at the rendered size: random crop to `crop_size`."""
+        return random_crop(obs, self.crop_size)
+
+    def eval_view(self, obs: Obs) -> dict[str, Tensor]:
+        """What the policy sees when acting: the centre crop."""
+        return center_crop(obs, self.crop_size)
+
+    @torch.no_grad()
+    def act(self, obs: Mapping[str, np.ndarray], eval_mode: bool) -> np.ndarray:
+        """Action for one observation (view -> uint8 CHW): the mean if `eval_mode`, else a sample."""
+        missing = [v for v in self.views if v not in obs]
+        if missing:
+            raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(self.views)})")
+        batch = {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(self.device).unsqueeze(0) for v in self.views}
+        policy = self.actor(self.critic.encoder(self.eval_view(batch)))
+        action = policy.mean if eval_mode else policy.action
+        return action[0].cpu().numpy()
+
+    # ----------------------------------------------------------------- learning
+
+    def update(self, batch: Batch, step: int) -> dict[str, float]:
+        """One SAC update (critic; actor and alpha and targets on their schedule; CURL if on)."""
+        cfg = self.config
+        obs = self.augment({v: batch.obs[v] for v in self.views})
+        next_obs = self.augment({v: batch.next_obs[v] for v in self.views})
+        metrics: dict[str, Tensor] = {"batch_reward": batch.reward.mean()}
+
+        with torch.no_grad():
+            target_q = self._target_q(next_obs, batch.reward, batch.not_done)
+        critic = self._critic_loss(obs, batch.action, target_q)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic.loss.backward()
+        self.critic_optimizer.step()
+        metrics.update(critic_loss=critic.loss, q1=critic.q1.mean(), q2=critic.q2.mean(), target_q=target_q.mean())
+
+        if step % cfg.actor_update_every == 0:
+            # DrQ-v2 style: reuse this crop's features, computed once for the critic, detached.
+            metrics.update(self._update_actor_and_alpha(critic.features.detach()))
+        if step % cfg.target_update_every == 0:
+            self.update_targets()
+        if self.curl is not None and self.curl.config.during_rl and step % self.curl.config.update_every == 0:
+            metrics["curl_loss"] = self.curl.update({v: batch.obs[v] for v in self.views}, ema=False)
+
+        names = list(metrics)
+        values = torch.stack([metrics[k].detach().float() for k in names]).tolist()  # one device sync
+        return dict(zip(names, values, strict=True))
+
+    def _target_q(self, next_obs: Obs, reward: Tensor, not_done: Tensor) -> Tensor:
+        next_policy = self.actor(self.critic.encoder(next_obs))
+        next_q1, next_q2 = self.critic_target(next_obs, next_policy.action)
+        return critic_target(reward, self.config.discount * not_done, next_q1, next_q2, next_policy.log_prob, self.alpha)
+
+    def _critic_loss(self, obs: Obs, action: Tensor, target_q: Tensor) -> CriticLoss:
+        """Eq. 3 summed over both heads. SVEA overrides this."""
+        features = self.critic.encoder(obs)
+        q1, q2 = self.critic.q(features, action)
+        loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
+        return CriticLoss(loss, features, q1, q2)
+
+    def _update_actor_and_alpha(self, features: Tensor) -> dict[str, Tensor]:
+        policy = self.actor(features)
+        with _frozen(self.critic.q):  # the actor loss trains the actor only
+            q1, q2 = self.critic.q(features, policy.action)
+        actor_loss = (self.alpha.detach() * policy.log_prob - torch.min(q1, q2)).mean()  # eq. 5, negated
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optimizer.step()
+
+        log_prob = policy.log_prob.detach()
+        alpha_loss = (self.alpha * (-log_prob - self.target_entropy)).mean()
+        self.alpha_optimizer.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_optimizer.step()
+        return {"actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha, "entropy": -log_prob.mean()}
+
+    def update_targets(self) -> None:
+        """EMA of the critic into its target: Q heads at `critic_tau`, encoder at `encoder_tau`."""
+        ema_update(self.critic.q, self.critic_target.q, self.config.critic_tau)
+        ema_update(self.critic.encoder, self.critic_target.encoder, self.config.encoder_tau)
+
+    # ----------------------------------------------------------------- checkpoints
+
+    def state_dict(self) -> dict[str, Any]:
+        """Weights, temperature and optimizer states (CURL's too, when present)."""
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "alpha_optimizer": self.alpha_optimizer.state_dict(),
+            "curl": self.curl.state_dict() if self.curl is not None else None,
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        self.alpha_optimizer.load_state_dict(state["alpha_optimizer"])
+        if (state.get("curl") is None) != (self.curl is None):
+            raise DcctError("checkpoint and agent disagree on CURL; build the agent with the checkpoint's method")
+        if self.curl is not None:
+            self.curl.load_state_dict(state["curl"])
+
+
+def make_agent(
+    method: str,
+    obs_image_size: int,
+    crop_size: int,
+    action_dim: int,
+    device: torch.device | str = "cpu",
+    sac_config: SACConfig | None = None,
+    encoder_config: EncoderConfig | None = None,
+    curl_config: CurlConfig | None = None,
+    svea_config: SVEAConfig | None = None,
+) -> SACAgent:
+    """The agent of `method` (a name in `dcct.methods.METHODS`), with its encoder built for `crop_size`.
+
+    SAC methods that pretrain get a CURL module (`curl_config`, default `CurlConfig()`); SVEA
+    methods get an `SVEAAgent` (`svea_config`, default `SVEAConfig()`).
+    """
+    from dcct.models.factory import make_encoder
+
+    spec = get_method(method)
+    if not 0 < crop_size <= obs_image_size:
+        raise DcctError(f"crop size {crop_size} must be between 1 and the rendered size {obs_image_size}; lower the crop size")
+    encoder = make_encoder(method, crop_size, encoder_config)
+    if spec.rl == "svea":
+        from dcct.agents.svea import SVEAAgent
+
+        return SVEAAgent(encoder, action_dim, crop_size, device, sac_config, svea_config, curl_config)
+    if curl_config is None and spec.pretrain:
+        curl_config = CurlConfig()
+    return SACAgent(encoder, action_dim, crop_size, device, sac_config, curl_config)

@@ -1,0 +1,454 @@
+"""Replay buffer: uint8 frames stored once, demonstrations kept apart and never evicted.
+
+Layout. Episodes are written frame after frame into slots. Slot i holds the frame o_i and, when
+`valid[i]`, the transition that leaves it: (o_i, a_i, r_i, not_done_i, o_{i+1} = frame in slot
+i+1). So next_obs is never a second copy; an episode of T steps costs T+1 frames (50-step Fetch
+episodes: 1.02 frames per transition). The last frame of an episode has no transition (valid is
+False), so a sample never crosses an episode boundary.
+
+Online steps go into a ring of `capacity` slots that overwrites its oldest frames. Overwriting a
+slot invalidates the transition that left it; the transition that entered it belongs to the slot
+just before, which is always the frame written last, so no stale transition survives.
+Demonstrations live in a separate store that only grows.
+
+Sampling is uniform over all valid transitions (demo and online) by default, or takes a fixed
+fraction of every batch from the demonstrations (`demo_fraction`). Frames stay uint8 all the way
+to the training device; the agent crops and scales them there.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from dcct.errors import DcctError
+from dcct.views import VIEW_CHANNELS, check_views
+
+if TYPE_CHECKING:
+    from dcct.data.demos import Demos
+
+ObsShapes = Mapping[str, tuple[int, int, int]]
+Storage = Literal["auto", "cpu", "device"]
+
+#: A CPU buffer may take at most this share of the RAM that is available when it is built.
+RAM_SHARE = 0.8
+#: storage="auto" keeps frames on the GPU only when they take at most this share of its free memory.
+GPU_SHARE = 0.5
+_STATE_VERSION = 1
+
+
+def observation_shapes(views: Sequence[str], image_size: int) -> dict[str, tuple[int, int, int]]:
+    """(C, H, W) of each view rendered at `image_size` x `image_size`."""
+    return {view: (VIEW_CHANNELS[view], image_size, image_size) for view in check_views(views)}
+
+
+@dataclass
+class Batch:
+    """A batch of transitions on the training device. Images are uint8 (B, C, H, W), uncropped."""
+
+    obs: dict[str, Tensor]
+    """Observation o, view name -> uint8 (B, C, H, W)."""
+    action: Tensor
+    """Action a, float32 (B, action_dim)."""
+    reward: Tensor
+    """Reward r, float32 (B, 1)."""
+    next_obs: dict[str, Tensor]
+    """Next observation o', view name -> uint8 (B, C, H, W)."""
+    not_done: Tensor
+    """1 - d, float32 (B, 1): 0 where the episode terminated at o' (never in Fetch, whose episodes
+    only truncate), so the agent does not bootstrap from o'."""
+    is_demo: Tensor
+    """bool (B,): True for transitions from the demonstrations."""
+
+
+def available_ram_bytes() -> int:
+    """Memory the OS can hand out now (MemAvailable), in bytes."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.2f} GiB"
+
+
+class _FrameStore:
+    """Frames in slots, with the transition (action, reward, not_done, valid) that leaves each one."""
+
+    def __init__(self, obs_shapes: ObsShapes, action_dim: int, slots: int, device: torch.device):
+        self.frames = {v: torch.empty((slots, *shape), dtype=torch.uint8, device=device) for v, shape in obs_shapes.items()}
+        self.action = np.zeros((slots, action_dim), dtype=np.float32)
+        self.reward = np.zeros(slots, dtype=np.float32)
+        self.not_done = np.zeros(slots, dtype=np.float32)
+        self.valid = np.zeros(slots, dtype=bool)
+        self._valid_index: np.ndarray | None = None
+
+    @property
+    def slots(self) -> int:
+        return len(self.valid)
+
+    @property
+    def nbytes(self) -> int:
+        frames = sum(t.nelement() * t.element_size() for t in self.frames.values())
+        return frames + self.action.nbytes + self.reward.nbytes + self.not_done.nbytes + self.valid.nbytes
+
+    def valid_index(self) -> np.ndarray:
+        """Slots that start a transition (cached until the next write)."""
+        if self._valid_index is None:
+            self._valid_index = np.flatnonzero(self.valid)
+        return self._valid_index
+
+    def changed(self) -> None:
+        self._valid_index = None
+
+    def next_slot(self, index: np.ndarray) -> np.ndarray:
+        return (index + 1) % self.slots
+
+    def arrays(self, upto: int) -> dict[str, Any]:
+        return {
+            "frames": {v: t[:upto].cpu().numpy() for v, t in self.frames.items()},
+            "action": self.action[:upto].copy(),
+            "reward": self.reward[:upto].copy(),
+            "not_done": self.not_done[:upto].copy(),
+            "valid": self.valid[:upto].copy(),
+        }
+
+    def load_arrays(self, state: Mapping[str, Any]) -> None:
+        n = len(state["valid"])
+        for v, t in self.frames.items():
+            _copy_into(t[:n], state["frames"][v])
+        self.action[:n] = state["action"]
+        self.reward[:n] = state["reward"]
+        self.not_done[:n] = state["not_done"]
+        self.valid[:] = False
+        self.valid[:n] = state["valid"]
+        self.changed()
+
+
+def _copy_into(dst: Tensor, src: np.ndarray) -> None:
+    """Copy a numpy array (possibly read-only) into a tensor slice, without a temporary on CPU."""
+    if dst.device.type == "cpu":
+        dst.numpy()[...] = src
+    else:
+        dst.copy_(torch.from_numpy(np.array(src)))
+
+
+class ReplayBuffer:
+    """Online ring plus a demonstration store; samples `Batch`es on `device`.
+
+    capacity: slots of the online ring, one frame each. A full ring of T-step episodes holds
+        capacity * T / (T + 1) transitions (98% for Fetch's 50 steps).
+    demo_fraction: None samples uniformly over all transitions; a number in [0, 1] takes that
+        fraction of each batch from the demonstrations (rounded), the rest from online steps. While
+        one of the two is empty, the whole batch comes from the other.
+    storage: where frames live. "cpu" (pinned copies to a GPU); "device" (on `device`, fastest on a
+        GPU); "auto" picks "device" on a GPU when the frames take at most half its free memory.
+    """
+
+    def __init__(
+        self,
+        obs_shapes: ObsShapes,
+        action_dim: int,
+        capacity: int,
+        device: torch.device | str = "cpu",
+        demo_fraction: float | None = None,
+        storage: Storage = "auto",
+        seed: int | None = None,
+    ):
+        if capacity < 2:
+            raise DcctError(f"replay capacity must be at least 2, got {capacity}; raise --replay-capacity")
+        if demo_fraction is not None and not 0.0 <= demo_fraction <= 1.0:
+            raise DcctError(f"demo fraction must be in [0, 1], got {demo_fraction}; use e.g. 0.25, or none for uniform")
+        if storage not in ("auto", "cpu", "device"):
+            raise DcctError(f"unknown replay storage {storage!r}; choose auto, cpu or device")
+        self.obs_shapes = {v: tuple(int(d) for d in s) for v, s in obs_shapes.items()}
+        self.action_dim = action_dim
+        self.capacity = capacity
+        self.device = torch.device(device)
+        self.demo_fraction = demo_fraction
+        self._rng = np.random.default_rng(seed)
+
+        frame_bytes = sum(int(np.prod(s)) for s in self.obs_shapes.values())
+        ring_bytes = capacity * (frame_bytes + 4 * action_dim + 4 + 4 + 1)
+        storage_device = self._choose_storage(storage, ring_bytes, frame_bytes)
+        self._online = _FrameStore(self.obs_shapes, action_dim, capacity, storage_device)
+        self._demos = _FrameStore(self.obs_shapes, action_dim, 0, storage_device)
+        self._head = 0  # next online slot to write
+        self._filled = 0  # online slots ever written, at most capacity
+        self._episode_open = False  # the last add() left its episode running
+        self._last_next: dict[str, np.ndarray] | None = None
+
+    # ----------------------------------------------------------------- memory
+
+    def _choose_storage(self, storage: Storage, ring_bytes: int, frame_bytes: int) -> torch.device:
+        on_gpu = self.device.type == "cuda"
+        if on_gpu and storage in ("auto", "device"):
+            free, _ = torch.cuda.mem_get_info(self.device)
+            share = GPU_SHARE if storage == "auto" else RAM_SHARE
+            if ring_bytes <= share * free:
+                return self.device
+            if storage == "device":
+                raise DcctError(
+                    f"replay buffer needs {_gib(ring_bytes)} but the GPU has {_gib(free)} free; lower "
+                    f"--replay-capacity (about {int(share * free // frame_bytes):,} fits) or the image size, "
+                    "or keep the buffer in RAM"
+                )
+        available = available_ram_bytes()
+        if ring_bytes > RAM_SHARE * available:
+            raise DcctError(
+                f"replay buffer needs {_gib(ring_bytes)} ({self.capacity:,} frames of {frame_bytes:,} B) but "
+                f"only {_gib(available)} of RAM is available; lower --replay-capacity (about "
+                f"{int(RAM_SHARE * available // frame_bytes):,} fits) or the image size"
+            )
+        return torch.device("cpu")
+
+    @property
+    def storage_device(self) -> torch.device:
+        """Where the frames live."""
+        return self._online.frames[next(iter(self.obs_shapes))].device
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by all stored arrays (frames and per-transition data), demos included."""
+        return self._online.nbytes + self._demos.nbytes
+
+    # ----------------------------------------------------------------- sizes
+
+    @property
+    def num_online(self) -> int:
+        """Online transitions that can be sampled now."""
+        return len(self._online.valid_index())
+
+    @property
+    def num_demos(self) -> int:
+        """Demonstration transitions (never evicted)."""
+        return len(self._demos.valid_index())
+
+    def __len__(self) -> int:
+        return self.num_online + self.num_demos
+
+    # ----------------------------------------------------------------- adding
+
+    def _check_obs(self, obs: Mapping[str, np.ndarray], what: str, leading: tuple[int, ...] = ()) -> None:
+        for view, shape in self.obs_shapes.items():
+            if view not in obs:
+                raise DcctError(f"{what} lacks the {view!r} view; the buffer stores {', '.join(self.obs_shapes)}")
+            frame = obs[view]
+            if frame.dtype != np.uint8 or tuple(frame.shape) != (*leading, *shape):
+                raise DcctError(
+                    f"{what} view {view!r} is {frame.dtype} {tuple(frame.shape)}; the buffer expects uint8 "
+                    f"{(*leading, *shape)} (CHW, rendered at the buffer's image size)"
+                )
+
+    def _write_online_frame(self, obs: Mapping[str, np.ndarray]) -> int:
+        slot = self._head
+        for view, frames in self._online.frames.items():
+            _copy_into(frames[slot], obs[view])
+        self._online.valid[slot] = False  # the transition that left the old frame is gone
+        self._head = (slot + 1) % self.capacity
+        self._filled = min(self._filled + 1, self.capacity)
+        return slot
+
+    def add(
+        self,
+        obs: Mapping[str, np.ndarray],
+        action: np.ndarray,
+        reward: float,
+        next_obs: Mapping[str, np.ndarray],
+        terminated: bool,
+        truncated: bool,
+    ) -> None:
+        """Store one online step (o, a, r, o'). Views beyond the buffer's are ignored.
+
+        Within an episode, `obs` must be the previous call's `next_obs`: it is not stored again.
+        `terminated` stops bootstrapping from o'; `terminated or truncated` ends the episode, and
+        the next call starts a new one.
+        """
+        self._check_obs(obs, "obs")
+        self._check_obs(next_obs, "next_obs")
+        if self._episode_open:
+            assert self._last_next is not None
+            if any(not np.array_equal(obs[v], self._last_next[v]) for v in self.obs_shapes):
+                raise DcctError(
+                    "add() got an obs that is not the previous next_obs; pass terminated or truncated=True "
+                    "on the last step of each episode"
+                )
+            slot = (self._head - 1) % self.capacity
+        else:
+            slot = self._write_online_frame(obs)
+        self._write_online_frame(next_obs)
+        store = self._online
+        store.action[slot] = action
+        store.reward[slot] = reward
+        store.not_done[slot] = 0.0 if terminated else 1.0
+        store.valid[slot] = True
+        store.changed()
+        self._episode_open = not (terminated or truncated)
+        self._last_next = {v: np.array(next_obs[v]) for v in self.obs_shapes} if self._episode_open else None
+
+    def add_demo_episode(
+        self,
+        observations: Mapping[str, np.ndarray] | Sequence[Mapping[str, np.ndarray]],
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        terminated: bool = False,
+    ) -> None:
+        """Store one demonstration episode of T steps, kept for the whole run.
+
+        observations: T+1 frames, either view -> uint8 (T+1, C, H, W) or a list of T+1 obs dicts.
+        actions: (T, action_dim); rewards: (T,). `terminated`: whether the last step terminated.
+        """
+        if not isinstance(observations, Mapping):
+            observations = {v: np.stack([o[v] for o in observations]) for v in self.obs_shapes}
+        actions = np.asarray(actions, dtype=np.float32).reshape(-1, self.action_dim)
+        rewards = np.asarray(rewards, dtype=np.float32).reshape(-1)
+        steps = len(actions)
+        if steps < 1 or len(rewards) != steps:
+            raise DcctError(f"demo episode has {steps} actions and {len(rewards)} rewards; give T >= 1 of each")
+        self._check_obs(observations, "demo observations", leading=(steps + 1,))
+
+        old, new = self._demos, _FrameStore(self.obs_shapes, self.action_dim, self._demos.slots + steps + 1, self.storage_device)
+        n = old.slots
+        for view, frames in new.frames.items():
+            frames[:n].copy_(old.frames[view])
+            _copy_into(frames[n:], observations[view])
+        new.action[:n], new.reward[:n], new.not_done[:n], new.valid[:n] = old.action, old.reward, old.not_done, old.valid
+        new.action[n : n + steps] = actions
+        new.reward[n : n + steps] = rewards
+        new.not_done[n : n + steps] = 1.0
+        new.not_done[n + steps - 1] = 0.0 if terminated else 1.0
+        new.valid[n : n + steps] = True  # the episode's last frame (slot n + steps) stays invalid
+        self._demos = new
+
+    def add_demos(self, demos: Demos) -> None:
+        """Add every episode of a loaded demonstration file (`dcct.data.demos.load_demos`)."""
+        missing = [v for v in self.obs_shapes if v not in demos.obs]
+        if missing:
+            raise DcctError(f"the demos lack the {missing[0]!r} view; record demos with views {', '.join(self.obs_shapes)}")
+        for episode in range(demos.num_episodes):
+            self.add_demo_episode({v: demos.obs[v][episode] for v in self.obs_shapes}, demos.action[episode], demos.reward[episode])
+
+    # ----------------------------------------------------------------- sampling
+
+    def _split(self, batch_size: int) -> tuple[int, int]:
+        """How many of a batch come from the demos and from the online ring."""
+        n_demo, n_online = self.num_demos, self.num_online
+        if n_demo + n_online == 0:
+            raise DcctError("the replay buffer is empty; add demonstrations or steps before sampling")
+        if n_online == 0:
+            return batch_size, 0
+        if n_demo == 0:
+            return 0, batch_size
+        if self.demo_fraction is None:
+            from_demos = int(self._rng.binomial(batch_size, n_demo / (n_demo + n_online)))
+        else:
+            from_demos = int(round(self.demo_fraction * batch_size))
+        return from_demos, batch_size - from_demos
+
+    def _draw(self, store: _FrameStore, count: int) -> np.ndarray:
+        valid = store.valid_index()
+        return valid[self._rng.integers(0, len(valid), size=count)]
+
+    def _gather_frames(self, parts: list[tuple[_FrameStore, np.ndarray]]) -> dict[str, Tensor]:
+        """Frames at the given slots of each store, concatenated in order, on the training device."""
+        total = sum(len(idx) for _, idx in parts)
+        storage = self.storage_device
+        pin = storage.type == "cpu" and self.device.type == "cuda"
+        out: dict[str, Tensor] = {}
+        for view, shape in self.obs_shapes.items():
+            gathered = torch.empty((total, *shape), dtype=torch.uint8, device=storage, pin_memory=pin)
+            start = 0
+            for store, idx in parts:
+                index = torch.from_numpy(idx).to(storage)
+                torch.index_select(store.frames[view], 0, index, out=gathered[start : start + len(idx)])
+                start += len(idx)
+            out[view] = gathered.to(self.device, non_blocking=pin)
+        return out
+
+    def sample(self, batch_size: int) -> Batch:
+        """A batch of transitions, mixed from demos and online steps as `demo_fraction` says."""
+        n_demo, n_online = self._split(batch_size)
+        demo_idx, online_idx = self._draw(self._demos, n_demo), self._draw(self._online, n_online)
+        demo_next, online_next = self._demos.next_slot(demo_idx), self._online.next_slot(online_idx)
+        # obs and next_obs in one gather per view: [demo obs, online obs, demo next, online next]
+        frames = self._gather_frames(
+            [(self._demos, demo_idx), (self._online, online_idx), (self._demos, demo_next), (self._online, online_next)]
+        )
+        obs = {v: f[:batch_size] for v, f in frames.items()}
+        next_obs = {v: f[batch_size:] for v, f in frames.items()}
+
+        def column(name: str) -> Tensor:
+            values = np.concatenate([getattr(self._demos, name)[demo_idx], getattr(self._online, name)[online_idx]])
+            return torch.from_numpy(values).to(self.device)
+
+        is_demo = torch.zeros(batch_size, dtype=torch.bool)
+        is_demo[:n_demo] = True
+        return Batch(
+            obs=obs,
+            action=column("action"),
+            reward=column("reward").unsqueeze(1),
+            next_obs=next_obs,
+            not_done=column("not_done").unsqueeze(1),
+            is_demo=is_demo.to(self.device),
+        )
+
+    def sample_observations(self, batch_size: int, demos_only: bool = True) -> dict[str, Tensor]:
+        """Observations only (uint8, uncropped, on the device), e.g. for contrastive pretraining.
+
+        demos_only: draw from the demonstrations alone (CURL pretraining), else like `sample`.
+        """
+        if demos_only:
+            if self.num_demos == 0:
+                raise DcctError("no demonstrations in the replay buffer; load the demos before pretraining")
+            n_demo, n_online = batch_size, 0
+        else:
+            n_demo, n_online = self._split(batch_size)
+        return self._gather_frames([(self._demos, self._draw(self._demos, n_demo)), (self._online, self._draw(self._online, n_online))])
+
+    # ----------------------------------------------------------------- checkpoints
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume: numpy arrays (the filled part only) and counters."""
+        return {
+            "version": _STATE_VERSION,
+            "obs_shapes": dict(self.obs_shapes),
+            "action_dim": self.action_dim,
+            "capacity": self.capacity,
+            "online": self._online.arrays(self._filled),
+            "head": self._head,
+            "filled": self._filled,
+            "episode_open": self._episode_open,
+            "last_next": self._last_next,
+            "demos": self._demos.arrays(self._demos.slots),
+            "rng": self._rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore a `state_dict()`; the buffer must have been built with the same shapes and capacity."""
+        if state.get("version") != _STATE_VERSION:
+            raise DcctError(f"replay state has version {state.get('version')!r}, expected {_STATE_VERSION}; it was saved by another dcct")
+        saved = {v: tuple(s) for v, s in state["obs_shapes"].items()}
+        if saved != self.obs_shapes or state["action_dim"] != self.action_dim or state["capacity"] != self.capacity:
+            raise DcctError(
+                f"replay state holds {saved}, action_dim {state['action_dim']}, capacity {state['capacity']}; this "
+                f"buffer has {self.obs_shapes}, {self.action_dim}, {self.capacity}; build it with the saved settings"
+            )
+        self._online.load_arrays(state["online"])
+        self._head, self._filled = int(state["head"]), int(state["filled"])
+        self._episode_open = bool(state["episode_open"])
+        self._last_next = state["last_next"]
+        demos = state["demos"]
+        self._demos = _FrameStore(self.obs_shapes, self.action_dim, len(demos["valid"]), self.storage_device)
+        self._demos.load_arrays(demos)
+        self._rng.bit_generator.state = state["rng"]

@@ -1,0 +1,140 @@
+"""Encoder hyperparameters, with two named presets: `paper` (faithful) and `cpu` (cheap).
+
+One config serves every encoder kind; each kind reads the fields it needs (the lite ViT reads the
+`embed_dim`.. `fusion` block, the patch ViTs read the same Transformer fields so that the patching
+ablation changes only the tokenizer, SVEA's ViT reads `svea_vit_*`, the CNNs read `cnn_*`).
+See docs/learning_core.md ("Encoders") for the measured cost of each choice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+from dcct.errors import DcctError
+
+Fusion = Literal["flatten", "mean"]
+FUSIONS: tuple[str, ...] = ("flatten", "mean")
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """Hyperparameters of the image encoders. Frozen: derive variants with `dataclasses.replace`."""
+
+    feature_dim: int = 50
+    """Size of the feature vector every encoder outputs (FERM/CURL use 50)."""
+
+    # Lite ViT (CCT without positional embedding and SeqPool), also the patch ViT ablations.
+    embed_dim: int = 128
+    """Token dimension of each stream's Transformer (CCT-2: 128)."""
+    depth: int = 2
+    """Transformer layers per stream (CCT-2: 2)."""
+    num_heads: int = 2
+    """Attention heads per layer (CCT-2: 2); must divide `embed_dim`."""
+    mlp_ratio: float = 1.0
+    """Hidden width of each Transformer MLP as a multiple of `embed_dim` (CCT-2: 1)."""
+    tokenizer_layers: int = 2
+    """Conv blocks [conv3x3 -> ReLU -> MaxPool(3, 2, 1)] in the conv tokenizer (CCT 3x2: 2)."""
+    tokenizer_filters: int | None = None
+    """Filters of every tokenizer conv but the last (which always has `embed_dim`).
+    None means `embed_dim`, as the paper states; CCT's own code uses 64."""
+    first_conv_stride: int = 1
+    """Stride of the first tokenizer conv. 1 is faithful (84 px -> 441 tokens); 2 is the cheaper
+    option in the spirit of CCT's 7x2 tokenizer (84 px -> 121 tokens)."""
+    fusion: Fusion = "flatten"
+    """How each stream's tokens reach the fusion Linear: 'flatten' (the paper's late fusion: flatten,
+    concatenate streams, Linear, LayerNorm) or 'mean' (mean-pool tokens per stream first)."""
+
+    # SVEA's ViT baseline (svea-vit's SharedTransformer).
+    svea_vit_patch_size: int = 8
+    """Patch size of SVEA's ViT (svea-vit: 8)."""
+    svea_vit_embed_dim: int = 128
+    """Token dimension of SVEA's ViT (svea-vit: 128)."""
+    svea_vit_depth: int = 4
+    """Transformer layers of SVEA's ViT (svea-vit: 4)."""
+    svea_vit_heads: int = 8
+    """Attention heads of SVEA's ViT (svea-vit: 8); must divide `svea_vit_embed_dim`."""
+    svea_vit_mlp_ratio: float = 1.0
+    """MLP ratio of SVEA's ViT (svea-vit: 1)."""
+
+    # CNN baselines.
+    cnn_filters: int = 32
+    """Filters of every conv in FERM's and SVEA's CNNs (both: 32)."""
+    ferm_cnn_layers: int = 4
+    """Conv layers of FERM's CNN (FERM: 4, the first with stride 2)."""
+    svea_cnn_layers: int = 11
+    """Conv layers of SVEA's CNN (SVEA: 11, the first with stride 2)."""
+
+    def __post_init__(self) -> None:
+        positive = {
+            "feature_dim": self.feature_dim,
+            "embed_dim": self.embed_dim,
+            "depth": self.depth,
+            "num_heads": self.num_heads,
+            "tokenizer_layers": self.tokenizer_layers,
+            "svea_vit_patch_size": self.svea_vit_patch_size,
+            "svea_vit_embed_dim": self.svea_vit_embed_dim,
+            "svea_vit_depth": self.svea_vit_depth,
+            "svea_vit_heads": self.svea_vit_heads,
+            "cnn_filters": self.cnn_filters,
+            "ferm_cnn_layers": self.ferm_cnn_layers,
+            "svea_cnn_layers": self.svea_cnn_layers,
+        }
+        if self.tokenizer_filters is not None:
+            positive["tokenizer_filters"] = self.tokenizer_filters
+        for name, value in positive.items():
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise DcctError(f"encoder {name} must be a positive integer, got {value!r}; set it to 1 or more")
+        for name, ratio in (("mlp_ratio", self.mlp_ratio), ("svea_vit_mlp_ratio", self.svea_vit_mlp_ratio)):
+            if not ratio > 0:
+                raise DcctError(f"encoder {name} must be > 0, got {ratio!r}; use e.g. 1.0")
+        if self.embed_dim % self.num_heads:
+            raise DcctError(
+                f"encoder embed_dim {self.embed_dim} is not divisible by num_heads {self.num_heads}; "
+                "pick a head count that divides it"
+            )
+        if self.svea_vit_embed_dim % self.svea_vit_heads:
+            raise DcctError(
+                f"encoder svea_vit_embed_dim {self.svea_vit_embed_dim} is not divisible by svea_vit_heads "
+                f"{self.svea_vit_heads}; pick a head count that divides it"
+            )
+        if self.first_conv_stride not in (1, 2):
+            raise DcctError(f"encoder first_conv_stride must be 1 or 2, got {self.first_conv_stride!r}")
+        if self.fusion not in FUSIONS:
+            raise DcctError(f"unknown encoder fusion {self.fusion!r}; choose from " + ", ".join(FUSIONS))
+
+    @property
+    def tokenizer_hidden_filters(self) -> int:
+        """Filters of the tokenizer convs before the last one (resolves None to `embed_dim`)."""
+        return self.embed_dim if self.tokenizer_filters is None else self.tokenizer_filters
+
+
+#: Faithful to the paper and design.md: CCT-2-like streams (dim 128, 2 layers, 2 heads, MLP ratio 1)
+#: on CCT's 3x2 tokenizer with filters = embed dim, stride 1 (84 px -> 21x21 = 441 tokens per view),
+#: flatten late fusion to 50 features. GPU work: 13-17 s per fwd+bwd of a batch of 128 on 2 CPU cores.
+PAPER = EncoderConfig()
+
+#: Cheap but still the method (conv tokenizer, no positional embedding, per-view streams, flatten
+#: late fusion), sized for a 2-core CPU at 56 px crops: dim 64, one layer, 2 heads, a stride-2 first
+#: conv (as CCT's 7x2 tokenizer) with 32 filters -> 7x7 = 49 tokens per view. This is the shape that
+#: learned Reach on CPU in design.md's second probe; docs/learning_core.md has the measured costs
+#: (and a ~2x cheaper dim-32 shape). The baselines keep their published sizes in both presets.
+CPU = dataclasses.replace(
+    PAPER,
+    embed_dim=64,
+    depth=1,
+    num_heads=2,
+    tokenizer_filters=32,
+    first_conv_stride=2,
+)
+
+ENCODER_PRESETS: dict[str, EncoderConfig] = {"paper": PAPER, "cpu": CPU}
+
+
+def encoder_preset(name: str) -> EncoderConfig:
+    """Look an encoder preset up by name (`paper` or `cpu`)."""
+    try:
+        return ENCODER_PRESETS[name]
+    except KeyError:
+        raise DcctError(f"unknown encoder preset {name!r}; choose from " + ", ".join(ENCODER_PRESETS)) from None

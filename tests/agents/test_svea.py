@@ -1,0 +1,92 @@
+from __future__ import annotations
+
+import pytest
+import torch
+
+import dcct.agents.svea as svea_module
+from dcct.agents import SACAgent, SACConfig, SVEAAgent, SVEAConfig
+from dcct.data.augment import random_conv
+from dcct.errors import DcctError
+from dcct.models.base import to_unit_float
+
+CROP = 8
+
+
+def make(tiny_encoder, alpha: float, beta: float) -> SVEAAgent:
+    torch.manual_seed(0)
+    return SVEAAgent(tiny_encoder(), 4, CROP, "cpu", SACConfig(hidden_dim=32), SVEAConfig(alpha=alpha, beta=beta))
+
+
+def shifted_and_target(agent: SVEAAgent, batch):
+    obs = agent.augment(batch.obs)
+    with torch.no_grad():
+        target = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.not_done)
+    return obs, target
+
+
+def sac_loss(agent: SVEAAgent, obs, action, target) -> torch.Tensor:
+    """The plain SAC critic loss of the same networks on `obs`."""
+    return SACAgent._critic_loss(agent, obs, action, target).loss
+
+
+def test_svea_loss_is_alpha_clean_plus_beta_augmented(tiny_encoder, batch_factory):
+    agent = make(tiny_encoder, alpha=0.3, beta=0.7)
+    batch = batch_factory()
+    obs, target = shifted_and_target(agent, batch)
+
+    torch.manual_seed(1)
+    svea = agent._critic_loss(obs, batch.action, target).loss
+    torch.manual_seed(1)  # the same random conv kernels
+    augmented = random_conv(obs)
+    clean_loss = sac_loss(agent, {v: to_unit_float(x) for v, x in obs.items()}, batch.action, target)
+    augmented_loss = sac_loss(agent, augmented, batch.action, target)
+    torch.testing.assert_close(svea, 0.3 * clean_loss + 0.7 * augmented_loss)
+
+
+def test_beta_zero_gives_the_augmented_branch_no_gradient(tiny_encoder, batch_factory):
+    agent = make(tiny_encoder, alpha=1.0, beta=0.0)
+    batch = batch_factory()
+    obs, target = shifted_and_target(agent, batch)
+
+    agent.critic.zero_grad(set_to_none=True)
+    agent._critic_loss(obs, batch.action, target).loss.backward()
+    svea_grads = [p.grad.clone() for p in agent.critic.parameters()]
+
+    agent.critic.zero_grad(set_to_none=True)
+    sac_loss(agent, obs, batch.action, target).backward()
+    for svea_grad, p in zip(svea_grads, agent.critic.parameters(), strict=True):
+        torch.testing.assert_close(svea_grad, p.grad)
+
+
+def test_strong_augmentation_reaches_only_the_critic_obs(tiny_encoder, batch_factory, monkeypatch):
+    agent = make(tiny_encoder, alpha=0.5, beta=0.5)
+    batch = batch_factory(batch=8)
+    calls = []
+    real = svea_module.random_conv
+
+    def spy(obs, generator=None):
+        calls.append({v: x.clone() for v, x in obs.items()})
+        return real(obs, generator)
+
+    monkeypatch.setattr(svea_module, "random_conv", spy)
+    metrics = agent.update(batch, step=0)  # critic, actor and targets
+    assert len(calls) == 1 and "actor_loss" in metrics
+    assert all(x.dtype == torch.uint8 and x.shape[-1] == CROP for x in calls[0].values()), "conv must act on the shifted obs"
+
+
+def test_weak_augmentation_is_a_shift_of_the_centre_crop(tiny_encoder, batch_factory):
+    agent = make(tiny_encoder, alpha=0.5, beta=0.5)
+    batch = batch_factory(size=16)
+    out = agent.augment(batch.obs)
+    assert out["eye_to_hand"].shape[-2:] == (CROP, CROP) and out["eye_to_hand"].dtype == torch.uint8
+    # the centre crop of 16 -> 8 spans 4..11; a shift of at most 4 (edge-padded) stays inside the crop
+    centre = batch.obs["eye_to_hand"][:, :, 4:12, 4:12]
+    in_crop = [set(centre[i].unique().tolist()) for i in range(8)]
+    assert all(set(out["eye_to_hand"][i].unique().tolist()) <= in_crop[i] for i in range(8))
+
+
+def test_svea_config_rejects_bad_weights():
+    with pytest.raises(DcctError):
+        SVEAConfig(alpha=0.0, beta=0.0)
+    with pytest.raises(DcctError):
+        SVEAConfig(beta=-1.0)

@@ -1,0 +1,173 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from dcct.data.replay import ReplayBuffer, observation_shapes
+from dcct.errors import DcctError
+from dcct.views import ALL_VIEWS
+
+SIZE, ACTION_DIM, EPISODE = 16, 4, 50
+SHAPES = observation_shapes(ALL_VIEWS, SIZE)
+OBS_BYTES = sum(int(np.prod(s)) for s in SHAPES.values())
+DEMO_MARK = 255  # episode ids of online episodes stay below this
+
+
+def frame(episode: int, t: int) -> dict[str, np.ndarray]:
+    """A frame that names itself: pixel (0, 0, 0) is the episode id, (0, 0, 1) the step, in every view."""
+    rng = np.random.default_rng(1000 * episode + t)
+    obs = {v: rng.integers(0, 256, s, dtype=np.uint8) for v, s in SHAPES.items()}
+    for x in obs.values():
+        x[0, 0, 0], x[0, 0, 1] = episode, t
+    return obs
+
+
+def action_of(episode: int, t: int) -> np.ndarray:
+    return np.array([episode, t, 0.5, -0.5], dtype=np.float32) / 1000
+
+
+def add_episode(buffer: ReplayBuffer, episode: int, steps: int = EPISODE, terminated: bool = False) -> None:
+    for t in range(steps):
+        last = t == steps - 1
+        buffer.add(frame(episode, t), action_of(episode, t), -float(t), frame(episode, t + 1),
+                   terminated=terminated and last, truncated=last and not terminated)
+
+
+def add_demo(buffer: ReplayBuffer, demo: int, steps: int = 10) -> None:
+    frames = [frame(DEMO_MARK, 100 * demo + t) for t in range(steps + 1)]
+    buffer.add_demo_episode(frames, np.stack([action_of(DEMO_MARK, 100 * demo + t) for t in range(steps)]), np.zeros(steps))
+
+
+def ids(obs: dict[str, torch.Tensor]) -> tuple[np.ndarray, np.ndarray]:
+    x = obs["eye_to_hand"].numpy()
+    return x[:, 0, 0, 0].astype(int), x[:, 0, 0, 1].astype(int)
+
+
+def test_memory_per_transition_is_at_most_1_1_observations():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=1020)
+    for episode in range(25):  # 25 * 51 frames: the ring wraps
+        add_episode(buffer, episode)
+    frame_bytes = sum(t.nelement() * t.element_size() for t in buffer._online.frames.values())
+    assert frame_bytes == 1020 * OBS_BYTES, "next_obs must not be stored as a second copy"
+    assert buffer.num_online >= 1000
+    assert buffer.nbytes / buffer.num_online <= 1.1 * OBS_BYTES
+
+
+def test_next_obs_is_the_following_frame_and_episodes_do_not_mix():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=400, seed=0)
+    for episode in range(12):  # 612 frames into 400 slots
+        add_episode(buffer, episode)
+    batch = buffer.sample(512)
+    episode, t = ids(batch.obs)
+    next_episode, next_t = ids(batch.next_obs)
+    np.testing.assert_array_equal(next_episode, episode)
+    np.testing.assert_array_equal(next_t, t + 1)
+    np.testing.assert_allclose(batch.action.numpy(), np.stack([action_of(e, s) for e, s in zip(episode, t)]))
+    np.testing.assert_array_equal(batch.reward.numpy()[:, 0], -t)
+    assert (t == EPISODE - 1).any(), "the last transition of an episode should be sampled"
+    for view in SHAPES:  # whole frames, not only the id pixels
+        i = int(np.argmax(t == EPISODE - 1))
+        np.testing.assert_array_equal(batch.next_obs[view][i].numpy(), frame(episode[i], EPISODE)[view])
+    assert episode.min() >= 12 - 400 // 51 - 1, "evicted episodes must not be sampled"
+    assert batch.obs["saliency"].dtype == torch.uint8 and batch.not_done.shape == (512, 1)
+
+
+def test_terminal_step_stops_bootstrapping():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=100, seed=0)
+    add_episode(buffer, 1, steps=5, terminated=True)
+    batch = buffer.sample(256)
+    _, t = ids(batch.obs)
+    np.testing.assert_array_equal(batch.not_done.numpy()[:, 0], (t != 4).astype(np.float32))
+
+
+def test_demos_survive_the_ring_wrapping_many_times():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=60, demo_fraction=1.0, seed=0)
+    for demo in range(2):
+        add_demo(buffer, demo)
+    for episode in range(12):  # 612 frames: the 60-slot ring wraps 10 times
+        add_episode(buffer, episode)
+    assert buffer.num_demos == 20
+    batch = buffer.sample(200)
+    episode, t = ids(batch.obs)
+    assert (episode == DEMO_MARK).all() and batch.is_demo.all()
+    for i in range(5):
+        np.testing.assert_array_equal(batch.obs["eye_in_hand"][i].numpy(), frame(DEMO_MARK, int(t[i]))["eye_in_hand"])
+        np.testing.assert_array_equal(batch.next_obs["saliency"][i].numpy(), frame(DEMO_MARK, int(t[i]) + 1)["saliency"])
+    assert set(t % 100) == set(range(10)), "every demo step, and none past its end"
+
+
+def test_demo_fraction_is_honoured():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=300, demo_fraction=0.25, seed=0)
+    add_demo(buffer, 0)
+    for episode in range(3):
+        add_episode(buffer, episode)
+    batch = buffer.sample(64)
+    episode, _ = ids(batch.obs)
+    assert int(batch.is_demo.sum()) == 16
+    np.testing.assert_array_equal(episode == DEMO_MARK, batch.is_demo.numpy())
+
+
+def test_default_sampling_is_uniform_over_all_transitions():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=300, seed=0)
+    add_demo(buffer, 0)  # 10 demo transitions
+    add_episode(buffer, 0, steps=30)  # 30 online
+    share = np.mean([buffer.sample(100).is_demo.float().mean().item() for _ in range(40)])
+    assert share == pytest.approx(10 / 40, abs=0.03)
+
+
+def test_capacity_beyond_memory_raises_before_allocating():
+    with pytest.raises(DcctError, match="replay-capacity"):
+        ReplayBuffer(observation_shapes(ALL_VIEWS, 100), ACTION_DIM, capacity=10**9)
+
+
+def test_add_refuses_an_obs_that_does_not_continue_the_episode():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=100)
+    buffer.add(frame(0, 0), action_of(0, 0), -1.0, frame(0, 1), terminated=False, truncated=False)
+    with pytest.raises(DcctError, match="previous next_obs"):
+        buffer.add(frame(5, 0), action_of(5, 0), -1.0, frame(5, 1), terminated=False, truncated=False)
+    with pytest.raises(DcctError, match="uint8"):
+        buffer.add({v: x.astype(np.float32) for v, x in frame(0, 1).items()}, action_of(0, 1), 0.0, frame(0, 2), False, False)
+
+
+def test_sampling_an_empty_buffer_raises():
+    with pytest.raises(DcctError, match="empty"):
+        ReplayBuffer(SHAPES, ACTION_DIM, capacity=10).sample(4)
+
+
+def test_state_dict_round_trip_resumes_identically():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=80, seed=3)
+    add_demo(buffer, 0)
+    for episode in range(2):
+        add_episode(buffer, episode)
+    buffer.add(frame(7, 0), action_of(7, 0), 0.0, frame(7, 1), terminated=False, truncated=False)  # left open
+
+    restored = ReplayBuffer(SHAPES, ACTION_DIM, capacity=80)
+    restored.load_state_dict(buffer.state_dict())
+    for b in (buffer, restored):
+        b.add(frame(7, 1), action_of(7, 1), 0.0, frame(7, 2), terminated=False, truncated=True)
+    first, second = buffer.sample(32), restored.sample(32)
+    for view in SHAPES:
+        assert torch.equal(first.obs[view], second.obs[view]) and torch.equal(first.next_obs[view], second.next_obs[view])
+    assert torch.equal(first.action, second.action) and len(buffer) == len(restored)
+    with pytest.raises(DcctError, match="capacity"):
+        ReplayBuffer(SHAPES, ACTION_DIM, capacity=81).load_state_dict(buffer.state_dict())
+
+
+def test_add_demos_takes_a_demo_file_and_only_the_buffer_views():
+    from dcct.data.demos import Demos
+
+    episodes, steps = 3, 5
+    obs = {v: np.stack([np.stack([frame(DEMO_MARK, 10 * e + t)[v] for t in range(steps + 1)]) for e in range(episodes)])
+           for v in SHAPES}
+    demos = Demos("reach", ALL_VIEWS, SIZE, obs, np.zeros((episodes, steps, ACTION_DIM), np.float32),
+                  np.zeros((episodes, steps), np.float32), np.ones((episodes, steps), bool), np.arange(episodes), {})
+    two_views = {v: SHAPES[v] for v in ("eye_in_hand", "eye_to_hand")}
+    buffer = ReplayBuffer(two_views, ACTION_DIM, capacity=10, seed=0)
+    buffer.add_demos(demos)
+    assert buffer.num_demos == episodes * steps
+    batch = buffer.sample(64)
+    _, t = ids(batch.obs)
+    _, next_t = ids(batch.next_obs)
+    np.testing.assert_array_equal(next_t, t + 1)
+    assert set(batch.obs) == set(two_views) and set(t % 10) == set(range(steps))
