@@ -151,3 +151,26 @@ def test_same_seed_same_frames():
 def test_bad_input_gives_clear_error(kwargs, message):
     with pytest.raises(DcctError, match=message):
         make_env(**kwargs)
+
+
+@pytest.mark.parametrize("task", ["push", "pick_and_place"])
+def test_state_snapshot_continues_the_episode_exactly(task):
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1, 1, (20, 4)).astype(np.float32)
+    env = make_env(task, views=("eye_in_hand", "eye_to_hand"), image_size=32)
+    env.reset(seed=11)
+    for a in actions[:10]:
+        env.step(a)
+    snapshot = env.get_state()
+    first = [env.step(a) for a in actions[10:]]
+    other = make_env(task, views=("eye_in_hand", "eye_to_hand"), image_size=32)
+    other.reset(seed=99)  # a different episode, then restored
+    restored_obs = other.set_state(snapshot)
+    assert restored_obs is not None
+    for a, (obs, reward, _, truncated, info) in zip(actions[10:], first):
+        obs2, reward2, _, truncated2, info2 = other.step(a)
+        np.testing.assert_array_equal(info["robot_state"], info2["robot_state"])
+        np.testing.assert_array_equal(obs["eye_to_hand"], obs2["eye_to_hand"])
+        assert (reward, truncated) == (reward2, truncated2)
+    env.close()
+    other.close()

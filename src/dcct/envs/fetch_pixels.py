@@ -120,6 +120,39 @@ class FetchPixelsEnv(gym.Env):
         truncated = self._steps >= self.max_episode_steps
         return self._observe(), float(reward), bool(terminated), truncated, self._info(state, fetch_info["is_success"])
 
+    def get_state(self) -> dict[str, Any]:
+        """Everything needed to continue this episode exactly: physics, goal, step count, last frames.
+
+        Used by checkpoints, so that a run can stop and resume mid-episode.
+        """
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        physics = np.empty(mujoco.mj_stateSize(self.fetch.model, spec))
+        mujoco.mj_getState(self.fetch.model, self.fetch.data, physics, spec)
+        return {
+            "task": self.task.name,
+            "physics": physics,
+            # Derived, but Fetch's next step reads them (mocap_set_action re-anchors the mocap at
+            # the welded body's pose), and after mj_step they are one substep stale.
+            "xpos": self.fetch.data.xpos.copy(),
+            "xquat": self.fetch.data.xquat.copy(),
+            "goal": np.array(self.fetch.goal, copy=True),
+            "steps": self._steps,
+            "last_obs": None if self._last_obs is None else {k: v.copy() for k, v in self._last_obs.items()},
+        }
+
+    def set_state(self, state: dict[str, Any]) -> dict[str, np.ndarray] | None:
+        """Restore a `get_state` snapshot; returns the observation it held."""
+        if state["task"] != self.task.name:
+            raise DcctError(f"env state is for task {state['task']!r}, this env is {self.task.name!r}")
+        mujoco.mj_setState(self.fetch.model, self.fetch.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION)
+        self.fetch.goal = np.array(state["goal"], copy=True)
+        self.fetch._render_callback()  # moves the goal marker and runs mj_forward
+        self.fetch.data.xpos[:] = state["xpos"]
+        self.fetch.data.xquat[:] = state["xquat"]
+        self._steps = int(state["steps"])
+        self._last_obs = state["last_obs"]
+        return self._last_obs
+
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
