@@ -57,6 +57,85 @@ def cmd_experts(args: argparse.Namespace) -> None:
               f"({time.perf_counter() - started:.1f}s; failed seeds: {failed or 'none'})")
 
 
+def _overrides(extra: list[str]) -> dict[str, object]:
+    """`--field-name value` pairs (dotted for nested sections: --sac.batch-size 64) -> typed overrides."""
+    from dcct.train.config import all_fields, parse_value
+
+    fields = all_fields()
+    out: dict[str, object] = {}
+    i = 0
+    while i < len(extra):
+        token = extra[i]
+        if not token.startswith("--"):
+            raise DcctError(f"unexpected argument {token!r}; config fields are given as --field-name value")
+        name, _, value = token[2:].partition("=")
+        name = name.replace("-", "_")
+        if name not in fields:
+            raise DcctError(f"unknown option --{token[2:].split('=')[0]}; `dcct train --help-config` lists every config field")
+        if not value:
+            if i + 1 >= len(extra):
+                raise DcctError(f"--{token[2:]} needs a value")
+            value = extra[i + 1]
+            i += 1
+        out[name] = parse_value(value, fields[name], name)
+        i += 1
+    return out
+
+
+def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
+    from dcct.train.config import config_from_dict, describe_fields, load_config_file, preset
+    from dcct.train.loop import Trainer
+    from dcct.train.run_dir import check_resume_overrides, default_run_dir, load_run_config, prepare_new_run
+
+    if args.help_config:
+        print(describe_fields())
+        return
+    overrides = _overrides(extra)
+    for name in ("task", "method", "steps", "seed", "device"):
+        if getattr(args, name) is not None:
+            overrides[name] = getattr(args, name)
+    if args.pretrain_iters is not None:
+        overrides["curl.iterations"] = args.pretrain_iters
+
+    if args.resume:
+        run_dir = Path(args.resume)
+        if args.out and Path(args.out) != run_dir:
+            raise DcctError("--out and --resume name different directories; give only --resume RUN_DIR")
+        if args.config or args.preset:
+            raise DcctError("--config and --preset cannot change a resumed run; give only --resume RUN_DIR")
+        config = check_resume_overrides(load_run_config(run_dir), overrides)
+        trainer = Trainer(config, run_dir, quiet=args.quiet)
+    else:
+        file_values = load_config_file(args.config) if args.config else {}
+        name = args.preset or file_values.get("preset", "paper")
+        task = overrides.get("task", file_values.get("task", "reach"))
+        method = overrides.get("method", file_values.get("method", "dcct"))
+        config = preset(str(name), str(task), str(method))
+        if file_values:
+            config = config_from_dict({**config.to_dict(), **file_values, "preset": name})
+        config = config.with_overrides(overrides)
+        run_dir = Path(args.out) if args.out else default_run_dir(config)
+        trainer = Trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
+        prepare_new_run(run_dir, config, trainer.device)
+    summary = trainer.run(resume=bool(args.resume))
+    m = summary["metrics"]
+    print(f"{run_dir}: {summary['steps']} steps, final success {m.get('final_success', float('nan')):.2f} "
+          f"(last-step rate, mean of the last 3 evaluations), {m.get('ms_per_step', float('nan')):.1f} ms/step on "
+          f"{summary['device']}; see {run_dir}/summary.json, eval.csv, train.csv, videos/, tb/")
+
+
+def cmd_eval(args: argparse.Namespace) -> None:
+    from dcct.train.evaluate import EVAL_SEED_BASE
+    from dcct.train.policy import evaluate_saved_policy
+
+    result, where = evaluate_saved_policy(
+        args.target, episodes=args.episodes, seed_base=EVAL_SEED_BASE if args.seed is None else args.seed,
+        video=args.video, device=args.device,
+    )
+    print(f"{where}: success {result.success_last:.2f} at the last step, {result.success_any:.2f} at any step, "
+          f"mean return {result.mean_return:.1f}, over {result.episodes} episodes")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dcct",
@@ -90,14 +169,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=100, help="seeds to run per task (default 100)")
     p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     p.set_defaults(func=cmd_experts)
+
+    p = sub.add_parser(
+        "train", help="train and evaluate a policy (demos, CURL pretraining, SAC/SVEA)",
+        description="Train a policy. Any config field can be set as --field-name value "
+        "(nested: --sac.batch-size 64); --help-config lists them all with their defaults.",
+    )
+    p.add_argument("--task", choices=TASK_NAMES, default=None, help="default reach")
+    p.add_argument("--method", default=None, help="dcct, dcct-2view, ferm, svea-cnn, svea-vit, patch16, patch8, cnn-only")
+    p.add_argument("--preset", choices=("paper", "cpu"), default=None, help="paper (faithful, GPU) or cpu (2-core CPU)")
+    p.add_argument("--steps", type=int, default=None, help="online env steps")
+    p.add_argument("--pretrain-iters", type=int, default=None, help="CURL pretraining iterations")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None)
+    p.add_argument("--out", default=None, help="run directory (default runs/TASK-METHOD-PRESET-sSEED)")
+    p.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue a run from its last checkpoint")
+    p.add_argument("--config", default=None, help="a JSON config file (e.g. a run's config.json)")
+    p.add_argument("--quiet", action="store_true", help="plain log lines instead of a live progress bar")
+    p.add_argument("--help-config", action="store_true", help="list every config field and exit")
+    p.set_defaults(func=cmd_train, takes_extra=True)
+
+    p = sub.add_parser("eval", help="evaluate a saved policy (a run directory or a checkpoint file)")
+    p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT")
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--seed", type=int, default=None, help="first evaluation seed (default: the training-time eval seeds)")
+    p.add_argument("--video", action="store_true", help="also write an MP4 of the first episode next to the checkpoint")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.set_defaults(func=cmd_eval)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "takes_extra", False):
+        parser.error("unrecognized arguments: " + " ".join(extra))
     try:
-        args.func(args)
+        if getattr(args, "takes_extra", False):
+            args.func(args, extra)
+        else:
+            args.func(args)
     except DcctError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -47,6 +47,13 @@ def configure_cameras(model: mujoco.MjModel, options: CameraOptions) -> None:
             model.geom_rgba[geom, 3] = 0.0
 
 
+def _close_quietly(renderer: mujoco.Renderer) -> None:
+    try:
+        renderer.close()
+    except Exception:  # at interpreter exit EGL may already be terminated; nothing is left to free
+        pass
+
+
 class MultiViewRenderer:
     """Renders the requested views of one MuJoCo scene as a dict of uint8 CHW arrays."""
 
@@ -59,7 +66,7 @@ class MultiViewRenderer:
             raise rendering_error(exc) from exc
         # Free the GL context at interpreter exit too, while EGL is still loaded; otherwise
         # mujoco's __del__ runs after EGL teardown and prints a spurious EGLError.
-        self._finalizer = weakref.finalize(self, self._renderer.close)
+        self._finalizer = weakref.finalize(self, _close_quietly, self._renderer)
 
     def _rgb(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         self._renderer.update_scene(data, camera=camera)

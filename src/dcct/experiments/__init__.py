@@ -1,0 +1,1 @@
+"""Experiments: Table 1's metrics, sweeps and reports."""

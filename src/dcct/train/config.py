@@ -1,0 +1,274 @@
+"""The training configuration: one typed dataclass tree, two presets, file and CLI overrides.
+
+Precedence: the preset's values, then a config file (`--config FILE.json`), then command-line
+overrides (`--eval-every 500`, `--sac.batch-size 64`, `--encoder.embed-dim 32`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dcct.agents.curl import CurlConfig
+from dcct.agents.sac import SACConfig
+from dcct.agents.svea import SVEAConfig
+from dcct.envs.tasks import get_task
+from dcct.errors import DcctError
+from dcct.methods import get_method
+from dcct.models.config import CPU, PAPER, EncoderConfig
+
+PRESETS = ("paper", "cpu")
+DEVICES = ("auto", "cpu", "cuda")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything one `dcct train` run needs. Frozen: derive variants with `with_overrides`."""
+
+    task: str = "reach"
+    """Fetch task: reach, push or pick_and_place."""
+    method: str = "dcct"
+    """Method or ablation name (see `dcct.methods.METHODS`)."""
+    preset: str = "paper"
+    """The preset these values started from: `paper` (faithful) or `cpu` (sized for a 2-core CPU)."""
+    seed: int = 0
+    """Seeds torch, numpy and the training episodes. Evaluation episodes and demos do not depend on it."""
+    device: str = "auto"
+    """auto (CUDA when available), cpu or cuda."""
+
+    steps: int = 100_000
+    """Online environment steps (demos and pretraining not counted)."""
+    init_random_steps: int = 1000
+    """Steps of uniformly random actions at the start, before any update (FERM: 1000)."""
+    update_every: int = 1
+    """One agent update every this many env steps (1: one update per step, as FERM)."""
+    image_size: int = 100
+    """Rendered image size in pixels (FERM: 100)."""
+    crop_size: int = 84
+    """Size of the random crop in training and the centre crop when acting (FERM: 84)."""
+    saliency: str = "spectral_residual"
+    """Saliency method of the saliency view: spectral_residual, fine_grained or none."""
+
+    demo_episodes: int = 10
+    """Successful expert demonstrations put in the replay buffer (the paper: 10)."""
+    demos: str | None = None
+    """Path of a demo file to load; None records them into the run directory."""
+    replay_capacity: int = 100_000
+    """Online replay slots (one frame each); the demos are held apart and never evicted."""
+    demo_fraction: float | None = None
+    """Fraction of each batch drawn from the demos; None samples uniformly over all transitions."""
+
+    eval_every: int = 1000
+    """Evaluate every this many env steps (and at step 0, after pretraining); 0 disables."""
+    eval_episodes: int = 20
+    """Episodes per evaluation, deterministic action on the centre crop, fixed seeds."""
+    video_every: int = 5000
+    """Save an MP4 of the first evaluation episode every this many steps (and at the end); 0: never."""
+    log_every: int = 100
+    """Write a train.csv row (metrics averaged over the window) every this many env steps."""
+    checkpoint_every: int = 2000
+    """Save a checkpoint every this many env steps (and at the end and on Ctrl-C)."""
+
+    encoder: EncoderConfig = field(default_factory=lambda: PAPER)
+    """The encoder's hyperparameters (each encoder kind reads the fields it needs)."""
+    sac: SACConfig = field(default_factory=SACConfig)
+    """SAC's hyperparameters (FERM's recipe)."""
+    curl: CurlConfig = field(default_factory=CurlConfig)
+    """Contrastive pretraining, for the methods that pretrain."""
+    svea: SVEAConfig = field(default_factory=SVEAConfig)
+    """SVEA's loss weights, for svea-cnn and svea-vit."""
+
+    def __post_init__(self) -> None:
+        get_task(self.task)
+        get_method(self.method)
+        if self.preset not in PRESETS:
+            raise DcctError(f"unknown preset {self.preset!r}; choose from " + ", ".join(PRESETS))
+        if self.device not in DEVICES:
+            raise DcctError(f"unknown device {self.device!r}; choose from " + ", ".join(DEVICES))
+        non_negative = ("steps", "init_random_steps", "eval_every", "video_every", "demo_episodes")
+        positive = ("update_every", "eval_episodes", "log_every", "checkpoint_every", "replay_capacity")
+        for name in non_negative + positive:
+            value = getattr(self, name)
+            low = 1 if name in positive else 0
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                kind = "a positive" if low else "a non-negative"
+                raise DcctError(f"{_flag(name)} must be {kind} integer, got {value!r}")
+        if not 32 <= self.image_size <= 480:
+            raise DcctError(f"{_flag('image_size')} {self.image_size} is out of range; use 32 to 480")
+        if not 1 <= self.crop_size <= self.image_size:
+            raise DcctError(
+                f"{_flag('crop_size')} {self.crop_size} is larger than {_flag('image_size')} {self.image_size}; "
+                "the crop must fit in the rendered image"
+            )
+        if self.demo_fraction is not None and not 0 <= self.demo_fraction <= 1:
+            raise DcctError(f"{_flag('demo_fraction')} must be in [0, 1] or none, got {self.demo_fraction}")
+        if self.demo_episodes == 0 and self.demos is None and get_method(self.method).pretrain:
+            raise DcctError(f"method {self.method} pretrains on demos; set {_flag('demo_episodes')} to 1 or more")
+
+    @property
+    def views(self) -> tuple[str, ...]:
+        return get_method(self.method).views
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> TrainConfig:
+        """A copy with dotted-name overrides applied, e.g. {"sac.batch_size": 64, "steps": 500}."""
+        return _replace(self, overrides)
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
+    """The named preset for a task and method."""
+    if name == "paper":
+        return TrainConfig(task=task, method=method, preset="paper")
+    if name == "cpu":
+        # Sized by measurement on a 2-core CPU (docs/training.md): 64 px renders, 56 px crops,
+        # batch 64, the cheap lite ViT shape, 1000 CURL iterations, 15K steps.
+        return TrainConfig(
+            task=task, method=method, preset="cpu", steps=15_000, image_size=64, crop_size=56,
+            replay_capacity=50_000, eval_every=1000, eval_episodes=20, video_every=5000,
+            encoder=CPU, sac=SACConfig(batch_size=64), curl=CurlConfig(iterations=1000, batch_size=64),
+        )
+    raise DcctError(f"unknown preset {name!r}; choose from " + ", ".join(PRESETS))
+
+
+# ------------------------------------------------------------------ overrides
+
+
+def field_types(cls: type) -> dict[str, Any]:
+    """Field name -> resolved type of a dataclass."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def _is_dataclass_type(tp: Any) -> bool:
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
+
+
+def all_fields(cls: type = TrainConfig, prefix: str = "") -> dict[str, Any]:
+    """Every leaf field of the tree, by dotted name, with its type."""
+    out: dict[str, Any] = {}
+    for name, tp in field_types(cls).items():
+        if _is_dataclass_type(tp):
+            out.update(all_fields(tp, f"{prefix}{name}."))
+        else:
+            out[prefix + name] = tp
+    return out
+
+
+def parse_value(text: str, tp: Any, name: str) -> Any:
+    """Parse a command-line string into a field's type (int, float, str, bool, Optional, Literal)."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if type(None) in args and text.lower() in ("none", "null"):
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return parse_value(text, inner, name)
+    if origin is typing.Literal:
+        if text not in args:
+            raise DcctError(f"{_flag(name)}: {text!r} is not one of " + ", ".join(map(str, args)))
+        return text
+    try:
+        if tp is bool:
+            if text.lower() in ("1", "true", "yes", "on"):
+                return True
+            if text.lower() in ("0", "false", "no", "off"):
+                return False
+            raise ValueError
+        if tp is int:
+            return int(text.replace("_", ""))
+        if tp is float:
+            return float(text)
+    except ValueError:
+        raise DcctError(f"{_flag(name)}: {text!r} is not a valid {tp.__name__}") from None
+    return text
+
+
+def _replace(config: Any, overrides: dict[str, Any]) -> Any:
+    nested: dict[str, dict[str, Any]] = {}
+    flat: dict[str, Any] = {}
+    names = {f.name for f in dataclasses.fields(config)}
+    for key, value in overrides.items():
+        head, _, rest = key.partition(".")
+        if head not in names:
+            raise DcctError(f"unknown config field {key!r}; `dcct train --help-config` lists them")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        elif dataclasses.is_dataclass(getattr(config, head)) and isinstance(value, dict):
+            nested.setdefault(head, {}).update(value)
+        else:
+            flat[head] = value
+    for head, sub in nested.items():
+        flat[head] = _replace(getattr(config, head), sub)
+    try:
+        return dataclasses.replace(config, **flat)
+    except TypeError as exc:
+        raise DcctError(f"bad config value: {exc}") from None
+
+
+def config_from_dict(data: dict[str, Any]) -> TrainConfig:
+    """Build a config from a (possibly partial) nested dict, e.g. a saved config.json."""
+    data = dict(data)
+    base = preset(data.get("preset", "paper"), data.get("task", "reach"), data.get("method", "dcct"))
+    return _replace(base, data)
+
+
+def load_config_file(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise DcctError(f"config file {path} not found") from None
+    except json.JSONDecodeError as exc:
+        raise DcctError(f"config file {path} is not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise DcctError(f"config file {path} must hold a JSON object")
+    data.pop("versions", None)  # a saved run config carries its library versions
+    return data
+
+
+def save_config(config: TrainConfig, path: str | Path, extra: dict[str, Any] | None = None) -> None:
+    payload = config.to_dict()
+    if extra:
+        payload.update(extra)
+    Path(path).write_text(json.dumps(payload, indent=2) + "\n")
+
+
+def describe_fields() -> str:
+    """One line per config field: dotted name, type, default (paper preset) and docstring."""
+    docs = _field_docs()
+    lines = []
+    default = TrainConfig().to_dict()
+    for name, tp in all_fields().items():
+        value: Any = default
+        for part in name.split("."):
+            value = value[part]
+        type_name = getattr(tp, "__name__", str(tp).replace("typing.", ""))
+        lines.append(f"--{name.replace('_', '-'):32s} {type_name:12s} {value!r:>12}  {docs.get(name, '')}")
+    return "\n".join(lines)
+
+
+def _field_docs() -> dict[str, str]:
+    """Field docstrings (the string literal after each field), read from the source."""
+    import ast
+    import inspect
+
+    out: dict[str, str] = {}
+    classes = {"": TrainConfig, "encoder.": EncoderConfig, "sac.": SACConfig, "curl.": CurlConfig, "svea.": SVEAConfig}
+    for prefix, cls in classes.items():
+        tree = ast.parse(inspect.getsource(cls))
+        body = tree.body[0].body  # type: ignore[attr-defined]
+        for node, nxt in zip(body, body[1:]):
+            if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
+                out[prefix + node.target.id] = " ".join(str(nxt.value.value).split())  # type: ignore[attr-defined]
+    return out

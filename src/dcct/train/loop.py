@@ -1,0 +1,350 @@
+"""`dcct train`: demos, contrastive pretraining, then online SAC/SVEA with evaluation and checkpoints.
+
+One env step at a time, like FERM: act, step, store, update. Checkpoints hold everything that a
+run's future depends on (networks, optimisers, replay with demos, env state mid-episode, RNG
+states, counters and timers), so a resumed run continues exactly as the uninterrupted one would
+on the same machine. Ctrl-C (SIGINT) and SIGTERM save a checkpoint at the next step boundary and
+exit cleanly; a second Ctrl-C stops at once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import random
+import signal
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dcct.agents.curl import pretrain
+from dcct.agents.sac import SACAgent, make_agent
+from dcct.data.demos import load_demos, record_demos, save_demos
+from dcct.data.replay import ReplayBuffer, observation_shapes
+from dcct.envs import make_env
+from dcct.envs.fetch_pixels import FetchPixelsEnv
+from dcct.errors import DcctError
+from dcct.experiments.metrics import summarize
+from dcct.methods import get_method
+from dcct.train.checkpoint import capture_rng_state, load_checkpoint, restore_rng_state, save_checkpoint
+from dcct.train.config import TrainConfig
+from dcct.train.evaluate import evaluate
+from dcct.train.progress import RunProgress
+from dcct.train.run_dir import (
+    CHECKPOINT_FILE, EVAL_FIELDS, SUMMARY_FILE, TRAIN_FIELDS, device_name, resolve_device, versions,
+)
+from dcct.train.run_logs import RunLogger, read_rows
+from dcct.train.video import write_episode_video
+from dcct.views import ALL_VIEWS
+
+#: Demos are recorded from seeds DEMO_SEED_BASE, DEMO_SEED_BASE + 1, ... (the same for every run).
+DEMO_SEED_BASE = 3_000_000_000
+#: Chunk of pretraining iterations between progress updates and interrupt checks.
+PRETRAIN_CHUNK = 50
+
+
+def train_episode_seed(run_seed: int, episode: int) -> int:
+    """Reset seed of training episode `episode` of a run: disjoint from eval and demo seeds."""
+    return 1_000_000 * (run_seed + 1) + episode
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+
+
+def clear_logs(run_dir: Path) -> None:
+    """Remove the logs of a run that never reached its first checkpoint."""
+    import shutil
+
+    for name in ("eval.csv", "train.csv", "pretrain.csv"):
+        (run_dir / name).unlink(missing_ok=True)
+    for name in ("tb", "videos"):
+        shutil.rmtree(run_dir / name, ignore_errors=True)
+
+
+class StopRequested:
+    """Turns the first SIGINT/SIGTERM into a flag the loop checks at step boundaries."""
+
+    def __init__(self) -> None:
+        self.flag = False
+
+    @contextmanager
+    def installed(self) -> Iterator[None]:
+        def handler(signum: int, frame: Any) -> None:
+            if self.flag:  # second signal: stop now
+                raise KeyboardInterrupt
+            self.flag = True
+
+        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+
+
+class Trainer:
+    def __init__(self, config: TrainConfig, run_dir: Path, quiet: bool = False):
+        self.config = config
+        self.run_dir = run_dir
+        self.device = resolve_device(config.device)
+        self.quiet = quiet
+        self.spec = get_method(config.method)
+        self.stop = StopRequested()
+        self.env_options = dict(views=self.spec.views, image_size=config.image_size, saliency=config.saliency)
+        seed_everything(config.seed)  # before the networks are initialised
+
+        self.agent: SACAgent = make_agent(
+            config.method, config.image_size, config.crop_size, 4, self.device,
+            sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl, svea_config=config.svea,
+        )
+        self.buffer = ReplayBuffer(
+            observation_shapes(self.spec.views, config.image_size), 4, config.replay_capacity, self.device,
+            demo_fraction=config.demo_fraction, seed=config.seed,
+        )
+        # Counters and timers: all in the checkpoint.
+        self.step = 0
+        self.episode = 0
+        self.updates = 0
+        self.phase = "demos"
+        self.timers = {"train_s": 0.0, "pretrain_s": 0.0, "eval_s": 0.0, "wall_s": 0.0}
+        self.pretrain_losses: list[float] = []
+        self.window: dict[str, list[float]] = defaultdict(list)
+        self.last_episode = {"episode_return": float("nan"), "episode_success": float("nan")}
+        self.episode_return = 0.0
+        self.explore_rng = np.random.default_rng(config.seed)
+        self.obs: dict[str, np.ndarray] | None = None
+        self._wall_origin = time.perf_counter()
+
+    # ------------------------------------------------------------------ setup
+
+    def _demos(self, progress: RunProgress) -> None:
+        cfg = self.config
+        if cfg.demo_episodes == 0 and cfg.demos is None:
+            return
+        if cfg.demos is not None:
+            demos = load_demos(cfg.demos, task=cfg.task, image_size=cfg.image_size)
+        else:
+            path = self.run_dir / "demos.npz"
+            if path.exists():
+                demos = load_demos(path, task=cfg.task, image_size=cfg.image_size)
+            else:
+                progress.phase("demos", cfg.demo_episodes)
+                demos = record_demos(cfg.task, cfg.demo_episodes, views=ALL_VIEWS, image_size=cfg.image_size,
+                                     first_seed=DEMO_SEED_BASE, saliency=cfg.saliency)
+                save_demos(demos, path)
+                progress.advance(cfg.demo_episodes)
+        self.buffer.add_demos(demos)
+
+    def _pretrain(self, progress: RunProgress) -> None:
+        iterations = self.config.curl.iterations if self.spec.pretrain else 0
+        if iterations == 0:
+            return
+        progress.phase("pretraining", iterations)
+        started = time.perf_counter()
+        while len(self.pretrain_losses) < iterations and not self.stop.flag:
+            chunk = min(PRETRAIN_CHUNK, iterations - len(self.pretrain_losses))
+            self.pretrain_losses += pretrain(self.agent, self.buffer, iterations=chunk)
+            progress.advance(len(self.pretrain_losses))
+        self.timers["pretrain_s"] += time.perf_counter() - started
+        if self.stop.flag:
+            raise KeyboardInterrupt  # no checkpoint inside pretraining: a resume redoes it
+        with open(self.run_dir / "pretrain.csv", "w") as f:
+            f.write("iteration,curl_loss\n")
+            f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(self.pretrain_losses))
+        progress.log(f"pretraining: {iterations} iterations, CURL loss {self.pretrain_losses[0]:.3f} -> "
+                     f"{np.mean(self.pretrain_losses[-50:]):.3f}")
+
+    # ------------------------------------------------------------------ checkpoints
+
+    def state_dict(self, env: FetchPixelsEnv) -> dict[str, Any]:
+        return {
+            "config": self.config.to_dict(),
+            "counters": {"step": self.step, "episode": self.episode, "updates": self.updates,
+                         "episode_return": self.episode_return},
+            "phase": self.phase,
+            "timers": dict(self.timers),
+            "pretrain_losses": list(self.pretrain_losses),
+            "window": {k: list(v) for k, v in self.window.items()},
+            "last_episode": dict(self.last_episode),
+            "agent": self.agent.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "env": env.get_state(),
+            "rng": capture_rng_state(),
+            "explore_rng": self.explore_rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any], env: FetchPixelsEnv) -> None:
+        saved = state["config"]
+        mine = self.config.to_dict()
+        for key in ("steps", "device"):
+            saved.pop(key, None), mine.pop(key, None)
+        if saved != mine:
+            diff = sorted(k for k in mine if mine[k] != saved.get(k))
+            raise DcctError(
+                f"checkpoint {self.run_dir / CHECKPOINT_FILE} was made with another config (differs in {', '.join(diff)}); "
+                "resume it with its own config.json, or start a new run"
+            )
+        c = state["counters"]
+        self.step, self.episode, self.updates = c["step"], c["episode"], c["updates"]
+        self.episode_return = c["episode_return"]
+        self.phase = state["phase"]
+        self.timers = dict(state["timers"])
+        self.pretrain_losses = list(state["pretrain_losses"])
+        self.window = defaultdict(list, {k: list(v) for k, v in state["window"].items()})
+        self.last_episode = dict(state["last_episode"])
+        self.agent.load_state_dict(state["agent"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.obs = env.set_state(state["env"])
+        restore_rng_state(state["rng"])
+        self.explore_rng.bit_generator.state = state["explore_rng"]
+
+    def save(self, env: FetchPixelsEnv) -> None:
+        self.timers["wall_s"] = self._wall()
+        save_checkpoint(self.run_dir / CHECKPOINT_FILE, self.state_dict(env))
+
+    # ------------------------------------------------------------------ the run
+
+    def run(self, resume: bool = False) -> dict[str, Any]:
+        cfg = self.config
+        env = make_env(cfg.task, **self.env_options)
+        eval_env = make_env(cfg.task, **self.env_options)
+        logger: RunLogger | None = None
+        try:
+            checkpoint = self.run_dir / CHECKPOINT_FILE
+            resume_step = None
+            if resume and checkpoint.exists():
+                self.load_state_dict(load_checkpoint(checkpoint, map_location=self.device), env)
+                resume_step = self.step
+            elif resume:  # stopped before its first checkpoint: nothing to resume, start over
+                clear_logs(self.run_dir)
+            self._wall_origin = time.perf_counter() - self.timers["wall_s"]
+            logger = RunLogger(self.run_dir, EVAL_FIELDS[1:], TRAIN_FIELDS[1:], resume_step=resume_step)
+            with self.stop.installed(), RunProgress(self.quiet) as progress:
+                if resume_step is not None:
+                    progress.log(f"resumed {self.run_dir} at step {self.step}")
+                else:
+                    progress.log(f"{cfg.method} on {cfg.task}, preset {cfg.preset}, device {device_name(self.device)}")
+                    self._demos(progress)
+                    self._pretrain(progress)
+                    self.phase = "train"
+                    self.obs, _ = env.reset(seed=train_episode_seed(cfg.seed, self.episode))
+                    self._maybe_evaluate(eval_env, logger, progress, force=True)
+                    self.save(env)
+                self._train(env, eval_env, logger, progress)
+        finally:
+            if logger is not None:
+                logger.close()
+            env.close()
+            eval_env.close()
+        return self.summary()
+
+    def _train(self, env: FetchPixelsEnv, eval_env: FetchPixelsEnv, logger: RunLogger, progress: RunProgress) -> None:
+        cfg = self.config
+        progress.phase("training", cfg.steps, completed=self.step)
+        window_started, window_steps = time.perf_counter(), 0
+        while self.step < cfg.steps:
+            if self.stop.flag:
+                self.save(env)
+                progress.log(f"stopped at step {self.step}; checkpoint saved, resume with --resume {self.run_dir}")
+                raise KeyboardInterrupt
+            started = time.perf_counter()
+            self._env_step_and_update(env)
+            self.timers["train_s"] += time.perf_counter() - started
+            window_steps += 1
+
+            if self.step % cfg.log_every == 0:
+                elapsed = time.perf_counter() - window_started
+                sps = window_steps / elapsed if elapsed > 0 else 0.0
+                self._log_train(logger, sps)
+                progress.advance(self.step, sps)
+                window_started, window_steps = time.perf_counter(), 0
+            evaluated = self._maybe_evaluate(eval_env, logger, progress)
+            if self.step % cfg.checkpoint_every == 0 or self.step == cfg.steps:
+                self.save(env)
+            if evaluated:  # evaluation and checkpoint time are not steps/s
+                window_started, window_steps = time.perf_counter(), 0
+        progress.advance(self.step)
+
+    def _env_step_and_update(self, env: FetchPixelsEnv) -> None:
+        cfg = self.config
+        assert self.obs is not None
+        if self.step < cfg.init_random_steps:
+            action = self.explore_rng.uniform(-1.0, 1.0, 4).astype(np.float32)
+        else:
+            action = self.agent.act(self.obs, eval_mode=False)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        self.buffer.add(self.obs, action, reward, next_obs, terminated, truncated)
+        self.step += 1
+        self.episode_return += reward
+        if self.step >= cfg.init_random_steps and self.step % cfg.update_every == 0:
+            metrics = self.agent.update(self.buffer.sample(cfg.sac.batch_size), self.updates)
+            self.updates += 1
+            for name, value in metrics.items():
+                self.window[name].append(value)
+        if terminated or truncated:
+            self.last_episode = {"episode_return": self.episode_return, "episode_success": float(info["is_success"])}
+            self.episode += 1
+            self.episode_return = 0.0
+            self.obs, _ = env.reset(seed=train_episode_seed(cfg.seed, self.episode))
+        else:
+            self.obs = next_obs
+
+    def _log_train(self, logger: RunLogger, sps: float) -> None:
+        row: dict[str, float] = {k: float(np.mean(v)) for k, v in self.window.items() if k in TRAIN_FIELDS and v}
+        row.update(self.last_episode, updates=self.updates, steps_per_s=sps,
+                   wall_s=self._wall())
+        logger.log_train(self.step, row)
+        self.window.clear()
+
+    def _maybe_evaluate(self, eval_env: FetchPixelsEnv, logger: RunLogger, progress: RunProgress,
+                        force: bool = False) -> bool:
+        cfg = self.config
+        due = cfg.eval_every > 0 and (force or self.step % cfg.eval_every == 0 or self.step == cfg.steps)
+        if not due:
+            return False
+        started = time.perf_counter()
+        video_due = cfg.video_every > 0 and (self.step % cfg.video_every == 0 or self.step == cfg.steps)
+        result = evaluate(self.agent, eval_env, cfg.eval_episodes, record_first=video_due)
+        if video_due:
+            write_episode_video(self.run_dir / "videos" / f"eval_{self.step:07d}.mp4", result.frames)
+        self.timers["eval_s"] += time.perf_counter() - started
+        logger.log_eval(self.step, {
+            "success_last": result.success_last, "success_any": result.success_any,
+            "mean_return": result.mean_return, "train_s": self.timers["train_s"],
+            "wall_s": self._wall(),
+        })
+        progress.evaluated(self.step, result.success_last, result.success_any, result.mean_return)
+        return True
+
+    def _wall(self) -> float:
+        """Wall-clock seconds of this run so far, across resumes (time between sessions excluded)."""
+        return time.perf_counter() - self._wall_origin
+
+    # ------------------------------------------------------------------ results
+
+    def summary(self) -> dict[str, Any]:
+        """Table 1's metrics for this run (docs/metrics.md), written to summary.json."""
+        rows = read_rows(self.run_dir / "eval.csv")
+        steps = [int(r["step"]) for r in rows]
+        success = [float(r["success_last"]) for r in rows]
+        metrics = summarize(steps, success, self.timers["train_s"], max(self.step, 1)).to_dict() if rows else {}
+        summary = {
+            "task": self.config.task, "method": self.config.method, "preset": self.config.preset,
+            "seed": self.config.seed, "steps": self.step, "finished": self.step >= self.config.steps,
+            "metrics": metrics, "success_rate_definition": "is_success at the last step of each evaluation episode",
+            "final_success_any_step": float(np.mean([float(r["success_any"]) for r in rows[-3:]])) if rows else None,
+            "timers": self.timers, "device": device_name(self.device), "versions": versions(),
+            "pretrain_iterations": len(self.pretrain_losses),
+            "config": dataclasses.asdict(self.config),
+        }
+        (self.run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+        return summary

@@ -1,0 +1,99 @@
+"""Run directories: what a run writes, and the checks before a run starts or resumes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from dcct.errors import DcctError
+from dcct.train.config import TrainConfig, config_from_dict, save_config
+
+CONFIG_FILE = "config.json"
+CHECKPOINT_FILE = "checkpoint.pt"
+SUMMARY_FILE = "summary.json"
+EVAL_FIELDS = ("step", "success_last", "success_any", "mean_return", "train_s", "wall_s")
+TRAIN_FIELDS = (
+    "step", "updates", "critic_loss", "actor_loss", "alpha", "entropy", "q1", "target_q", "batch_reward",
+    "curl_loss", "episode_return", "episode_success", "steps_per_s", "wall_s",
+)
+
+
+def default_run_dir(config: TrainConfig) -> Path:
+    return Path("runs") / f"{config.task}-{config.method}-{config.preset}-s{config.seed}"
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise DcctError("--device cuda was asked for but torch sees no CUDA device; use --device cpu or auto")
+    return torch.device(name)
+
+
+def device_name(device: torch.device) -> str:
+    if device.type == "cuda":
+        return torch.cuda.get_device_name(device)
+    import platform
+
+    cpu = platform.processor() or "CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"cpu ({cpu}, {torch.get_num_threads()} threads)"
+
+
+def versions() -> dict[str, str]:
+    from dcct.data.demos import library_versions
+
+    out = library_versions()
+    out["torch"] = torch.__version__
+    return out
+
+
+def prepare_new_run(run_dir: Path, config: TrainConfig, device: torch.device) -> None:
+    """Create the run directory and write the resolved config with versions and device."""
+    if (run_dir / CONFIG_FILE).exists() or (run_dir / CHECKPOINT_FILE).exists():
+        raise DcctError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it, or choose another --out")
+    if run_dir.exists() and any(run_dir.iterdir()):
+        raise DcctError(f"{run_dir} exists and is not empty; choose another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    save_config(config, run_dir / CONFIG_FILE, extra={"versions": versions(), "device_name": device_name(device)})
+
+
+def load_run_config(run_dir: Path) -> TrainConfig:
+    path = run_dir / CONFIG_FILE
+    if not path.is_file():
+        raise DcctError(f"{run_dir} is not a dcct run directory (no {CONFIG_FILE}); check the path")
+    try:
+        data: dict[str, Any] = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DcctError(f"{path} is corrupted ({exc}); the run cannot be resumed") from None
+    data.pop("versions", None)
+    data.pop("device_name", None)
+    return config_from_dict(data)
+
+
+RESUME_MAY_CHANGE = ("steps", "device")
+
+
+def check_resume_overrides(saved: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
+    """Apply the overrides a resume may change (steps, device); refuse any other change."""
+    changed = saved.with_overrides(overrides)
+    for name, value in overrides.items():
+        if name in RESUME_MAY_CHANGE:
+            continue
+        old: Any = saved.to_dict()
+        new: Any = changed.to_dict()
+        for part in name.split("."):
+            old, new = old[part], new[part]
+        if old != new:
+            raise DcctError(
+                f"--{name.replace('_', '-')} {value} differs from the run's {old!r}; a resumed run keeps its config "
+                "(only --steps and --device may change); start a new run with another --out"
+            )
+    return changed

@@ -1,0 +1,206 @@
+"""A run directory's logs: ``eval.csv`` and ``train.csv``, mirrored to TensorBoard under ``tb/``.
+
+Every row has a ``step`` column (env steps). After a kill, a resumed run calls
+`RunLogger(..., resume_step=step)` with the checkpoint's step: both CSVs drop the rows logged
+after that step and TensorBoard purges its later events, so the logs continue without gaps or
+duplicate steps.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import numbers
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING
+
+from dcct.errors import DcctError
+
+if TYPE_CHECKING:
+    from torch.utils.tensorboard import SummaryWriter
+
+Value = float | int | str
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def read_rows(path: str | os.PathLike) -> list[dict[str, str]]:
+    """The rows of a log file (header excluded) as strings, without opening it for writing."""
+    path = Path(path)
+    if not path.is_file():
+        raise DcctError(f"log {path}: not found; check the run directory")
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+class CsvLog:
+    """An append-only CSV file with a fixed header, flushed after every row."""
+
+    def __init__(self, path: str | os.PathLike, fieldnames: Sequence[str]) -> None:
+        self.path = Path(path)
+        self.fieldnames: tuple[str, ...] = tuple(fieldnames)
+        if not self.fieldnames:
+            raise DcctError(f"log {self.path}: no fields given; name at least one column")
+        if len(set(self.fieldnames)) != len(self.fieldnames):
+            raise DcctError(f"log {self.path}: a field is listed twice in {list(self.fieldnames)}; list each once")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        text = ""
+        if self.path.is_file():
+            with open(self.path, newline="") as f:
+                text = f.read()
+        if text:
+            header = next(csv.reader(io.StringIO(text)), [])
+            if tuple(header) != self.fieldnames:
+                raise DcctError(
+                    f"log {self.path}: header {header} does not match the fields {list(self.fieldnames)}; "
+                    "log into a new run directory, or delete the file"
+                )
+            if not text.endswith("\n"):
+                # A kill mid-row left a partial last line: drop it, or the next row would join it.
+                _atomic_write_text(self.path, text[: text.rfind("\n") + 1])
+        else:
+            _atomic_write_text(self.path, self._header_text())
+        self._open_for_append()
+
+    def _open_for_append(self) -> None:
+        self._file = open(self.path, "a", newline="")
+        self._writer = csv.DictWriter(self._file, self.fieldnames, restval="", lineterminator="\n")
+
+    def _header_text(self) -> str:
+        out = io.StringIO()
+        csv.writer(out, lineterminator="\n").writerow(self.fieldnames)
+        return out.getvalue()
+
+    def append(self, row: Mapping[str, Value]) -> None:
+        """Write one row (fields not in `row` stay empty) and flush it to the OS."""
+        unknown = [k for k in row if k not in self.fieldnames]
+        if unknown:
+            raise DcctError(
+                f"log {self.path}: unknown field {unknown[0]!r}; the fields are {list(self.fieldnames)}"
+            )
+        self._writer.writerow(row)
+        self._file.flush()
+
+    def rows(self) -> list[dict[str, str]]:
+        """Every row written so far, as strings, header excluded (readable after `close` too)."""
+        if not self._file.closed:
+            self._file.flush()
+        return read_rows(self.path)
+
+    def truncate_after(self, step: int) -> int:
+        """Keep only the rows whose ``step`` is <= `step` (atomically); return how many were dropped.
+
+        Damaged rows (a ``step`` that is not a number, or more cells than the header) are dropped too.
+        """
+        if "step" not in self.fieldnames:
+            raise DcctError(f"log {self.path}: has no 'step' column to truncate by; add 'step' to its fields")
+        rows = self.rows()
+        kept = [r for r in rows if None not in r and (s := _step_of(r)) is not None and s <= step]
+        out = io.StringIO()
+        writer = csv.DictWriter(out, self.fieldnames, restval="", lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(kept)
+        self._file.close()
+        _atomic_write_text(self.path, out.getvalue())
+        self._open_for_append()
+        return len(rows) - len(kept)
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> CsvLog:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+        self.close()
+
+
+def _step_of(row: Mapping[str, str | None]) -> float | None:
+    try:
+        return float(row.get("step") or "")
+    except ValueError:
+        return None
+
+
+class RunLogger:
+    """The logs of one run directory: ``eval.csv``, ``train.csv`` and TensorBoard events in ``tb/``.
+
+    `eval_fields` and `train_fields` name the CSV columns after ``step`` (which is added first).
+    A fresh run (`resume_step` None) refuses a directory whose CSVs already hold rows, so two runs
+    never mix; a resumed run passes the checkpoint's step.
+    """
+
+    def __init__(
+        self,
+        run_dir: str | os.PathLike,
+        eval_fields: Sequence[str],
+        train_fields: Sequence[str],
+        tensorboard: bool = True,
+        resume_step: int | None = None,
+    ) -> None:
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.eval = CsvLog(self.run_dir / "eval.csv", _with_step(eval_fields))
+        self.train = CsvLog(self.run_dir / "train.csv", _with_step(train_fields))
+        if resume_step is None:
+            for log in (self.eval, self.train):
+                if log.rows():
+                    self.eval.close()
+                    self.train.close()
+                    raise DcctError(
+                        f"run directory {self.run_dir} already holds logs ({log.path.name}); "
+                        "resume that run, or choose a new run directory"
+                    )
+        else:
+            self.eval.truncate_after(resume_step)
+            self.train.truncate_after(resume_step)
+        self.writer: SummaryWriter | None = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter  # imports tensorboard: slow, so only when asked
+
+            # purge_step makes TensorBoard drop the earlier session's events at steps >= it.
+            purge = None if resume_step is None else resume_step + 1
+            self.writer = SummaryWriter(log_dir=str(self.run_dir / "tb"), purge_step=purge)
+
+    def log_eval(self, step: int, values: Mapping[str, Value]) -> None:
+        """One evaluation: a row of eval.csv, and scalars ``eval/<name>`` in TensorBoard."""
+        self._log(self.eval, "eval", step, values)
+        if self.writer is not None:
+            self.writer.flush()  # evaluations are rare and worth seeing at once
+
+    def log_train(self, step: int, values: Mapping[str, Value]) -> None:
+        """Training metrics: a row of train.csv, and scalars ``train/<name>`` in TensorBoard."""
+        self._log(self.train, "train", step, values)
+
+    def _log(self, log: CsvLog, prefix: str, step: int, values: Mapping[str, Value]) -> None:
+        log.append({**values, "step": step})
+        if self.writer is not None:
+            for name, value in values.items():
+                if isinstance(value, numbers.Real) and name != "step":
+                    self.writer.add_scalar(f"{prefix}/{name}", float(value), step)
+
+    def close(self) -> None:
+        self.eval.close()
+        self.train.close()
+        if self.writer is not None:
+            self.writer.close()
+
+    def __enter__(self) -> RunLogger:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+        self.close()
+
+
+def _with_step(fields: Sequence[str]) -> list[str]:
+    return ["step", *(f for f in fields if f != "step")]

@@ -1,0 +1,164 @@
+"""End-to-end tests of `dcct train` and `dcct eval` at tiny sizes."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from dcct.cli import main
+from dcct.data.demos import record_demos, save_demos
+from dcct.methods import METHODS
+
+IMAGE, CROP = 48, 44  # SVEA's 11-layer CNN needs at least 43 px
+TINY = [
+    "--preset", "cpu", "--image-size", str(IMAGE), "--crop-size", str(CROP), "--init-random-steps", "60",
+    "--eval-every", "100", "--eval-episodes", "1", "--log-every", "20", "--checkpoint-every", "100",
+    "--video-every", "0", "--pretrain-iters", "4", "--curl.batch-size", "8", "--sac.batch-size", "8",
+    "--sac.hidden-dim", "32", "--encoder.embed-dim", "16", "--encoder.tokenizer-filters", "8",
+    "--encoder.svea-vit-embed-dim", "16", "--encoder.svea-vit-depth", "1", "--encoder.svea-vit-heads", "2",
+    "--encoder.cnn-filters", "8", "--replay-capacity", "1000", "--quiet",
+]
+
+
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory) -> Path:
+    demos = record_demos("reach", episodes=2, image_size=IMAGE, first_seed=3_000_000_000)
+    return save_demos(demos, tmp_path_factory.mktemp("demos") / "reach.npz")
+
+
+def tiny(demo_file: Path, *extra: str) -> list[str]:
+    return ["train", "--task", "reach", *TINY, "--demos", str(demo_file), *extra]
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, timeout=600, cwd=cwd)
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_smoke_run_of_every_method(method, demo_file, tmp_path):
+    out = tmp_path / method
+    assert main(tiny(demo_file, "--method", method, "--steps", "200", "--out", str(out))) == 0
+    evals = rows(out / "eval.csv")
+    assert [int(r["step"]) for r in evals] == [0, 100, 200]
+    train = rows(out / "train.csv")
+    assert [int(r["step"]) for r in train] == list(range(20, 201, 20))
+    assert float(train[-1]["critic_loss"]) >= 0 and int(train[-1]["updates"]) == 141
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["finished"] and summary["method"] == method
+    assert set(summary["metrics"]) >= {"steps_to_90", "steps_to_convergence", "final_success", "ms_per_step"}
+    config = json.loads((out / "config.json").read_text())
+    assert config["versions"]["mujoco"] and config["device_name"]
+    assert (out / "checkpoint.pt").exists() and list((out / "tb").iterdir())
+    pretrained = (out / "pretrain.csv").exists()
+    assert pretrained == METHODS[method].pretrain
+
+
+def test_same_seed_same_losses_and_resume_after_kill_is_exact(demo_file, tmp_path):
+    args = tiny(demo_file, "--method", "ferm", "--steps", "300")
+    reference = tmp_path / "reference"
+    assert main([*args, "--out", str(reference)]) == 0
+
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "dcct.cli", *args, "--out", str(killed)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline:  # kill -9 between the step-200 checkpoint and the end
+        if (killed / "eval.csv").exists() and any(r["step"] == "200" for r in rows(killed / "eval.csv")):
+            break
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.kill()
+    proc.wait()
+    assert main(["train", "--resume", str(killed), "--quiet"]) == 0
+
+    losses = ("step", "updates", "critic_loss", "actor_loss", "alpha", "q1", "target_q")
+    ref_rows, res_rows = rows(reference / "train.csv"), rows(killed / "train.csv")
+    assert [int(r["step"]) for r in res_rows] == list(range(20, 301, 20)), "gap or duplicate rows after resume"
+    assert [[r[k] for k in losses] for r in res_rows] == [[r[k] for k in losses] for r in ref_rows]
+    evals = ("step", "success_last", "success_any", "mean_return")
+    assert [[r[k] for k in evals] for r in rows(killed / "eval.csv")] == [[r[k] for k in evals] for r in rows(reference / "eval.csv")]
+
+
+def test_ctrl_c_saves_and_resume_finishes(demo_file, tmp_path):
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "dcct.cli", *tiny(demo_file, "--method", "ferm", "--steps", "400"),
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (out / "train.csv").exists() or len(rows(out / "train.csv")) < 6:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert "checkpoint saved" in err and "Traceback" not in err
+    assert main(["train", "--resume", str(out), "--quiet"]) == 0
+    assert [int(r["step"]) for r in rows(out / "eval.csv")] == [0, 100, 200, 300, 400]
+
+
+def test_eval_command_on_a_run_and_a_checkpoint(demo_file, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(tiny(demo_file, "--method", "ferm", "--steps", "100", "--out", str(out))) == 0
+    capsys.readouterr()
+    assert main(["eval", str(out), "--episodes", "2", "--video"]) == 0
+    printed = capsys.readouterr().out
+    assert "success" in printed and "over 2 episodes" in printed
+    assert list((out / "videos").glob("eval_cli_*.mp4"))
+    assert main(["eval", str(out / "checkpoint.pt"), "--episodes", "1"]) == 0
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["train", "--task", "stack"], "invalid choice: 'stack'"),
+        (["train", "--method", "resnet"], "unknown method 'resnet'"),
+        (["train", "--preset", "cpu", "--crop-size", "80"], "--crop-size 80 is larger than --image-size 64"),
+        (["train", "--steps", "-5"], "--steps must be a non-negative integer, got -5"),
+        (["train", "--sac.batch-size", "many"], "--sac.batch-size: 'many' is not a valid int"),
+        (["train", "--no-such-field", "3"], "unknown option --no-such-field"),
+        (["eval", "nowhere"], "no checkpoint found"),
+    ],
+)
+def test_bad_input_is_one_clear_line(args, message, tmp_path):
+    result = cli(*args, cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "runs").exists(), "nothing is written for bad input"
+
+
+def test_existing_run_and_bad_checkpoints_are_refused_without_loss(demo_file, tmp_path):
+    out = tmp_path / "run"
+    assert main(tiny(demo_file, "--method", "ferm", "--steps", "100", "--out", str(out))) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+
+    again = cli(*tiny(demo_file, "--method", "ferm", "--steps", "100", "--out", str(out)))
+    assert again.returncode == 2 and f"pass --resume {out}" in again.stderr
+
+    other = cli("train", "--resume", str(out), "--method", "dcct")
+    assert other.returncode == 2 and "a resumed run keeps its config" in other.stderr
+
+    config = json.loads((out / "config.json").read_text())
+    (out / "config.json").write_text(json.dumps({**config, "eval_episodes": 7}))
+    mismatch = cli("train", "--resume", str(out), "--steps", "200")
+    assert mismatch.returncode == 2 and "was made with another config" in mismatch.stderr
+    (out / "config.json").write_bytes(before["config.json"])
+
+    (out / "checkpoint.pt").write_bytes(before["checkpoint.pt"][:1000])
+    corrupted = cli("train", "--resume", str(out), "--steps", "200")
+    assert corrupted.returncode == 2 and "checkpoint" in corrupted.stderr and "Traceback" not in corrupted.stderr
+    assert len(corrupted.stderr.strip().splitlines()) == 1
+    for name, data in before.items():
+        if name != "checkpoint.pt":
+            assert (out / name).read_bytes() == data, f"{name} changed"
