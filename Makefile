@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.dcct-installed
 export MUJOCO_GL ?= egl
-OUT ?= runs/quickstart
+OUT ?= runs/reach-dcct-cpu
 
 .PHONY: install run test bench clean
 
@@ -18,10 +18,13 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The main job: dcct on FetchReach at the cpu preset (about an hour on 2 cores), then a final
+# evaluation. Run it again after an interruption and it resumes from the last checkpoint.
 run: $(STAMP)
-	$(VENV)/bin/dcct demos --task reach --episodes 10 --out $(OUT)/demos_reach.npz --force
-	$(VENV)/bin/dcct render --task reach --out $(OUT)/views_reach.png
-	@echo "Results: $(OUT)/demos_reach.npz (10 expert demos) and $(OUT)/views_reach.png (all views)"
+	if [ -f $(OUT)/config.json ]; then $(VENV)/bin/dcct train --resume $(OUT); \
+	else $(VENV)/bin/dcct train --preset cpu --task reach --method dcct --out $(OUT); fi
+	$(VENV)/bin/dcct eval $(OUT) --episodes 20 --video
+	@echo "Results in $(OUT): summary.json (Table 1 metrics), eval.csv, train.csv, videos/, tb/ (tensorboard --logdir $(OUT)/tb)"
 
 test: $(STAMP)
 	$(PY) -m pytest -q
