@@ -216,7 +216,8 @@ class Trainer:
     def run(self, resume: bool = False) -> dict[str, Any]:
         cfg = self.config
         env = make_env(cfg.task, **self.env_options)
-        eval_env = make_env(cfg.task, **self.env_options)
+        # Evaluation renders every view, so videos always show the saliency; the agent reads its own.
+        eval_env = make_env(cfg.task, **{**self.env_options, "views": ALL_VIEWS})
         logger: RunLogger | None = None
         try:
             checkpoint = self.run_dir / CHECKPOINT_FILE

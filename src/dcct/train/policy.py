@@ -12,6 +12,7 @@ from dcct.train.config import TrainConfig, config_from_dict
 from dcct.train.evaluate import EVAL_SEED_BASE, EvalResult, evaluate
 from dcct.train.run_dir import CHECKPOINT_FILE, resolve_device
 from dcct.train.video import write_episode_video
+from dcct.views import ALL_VIEWS
 
 
 def checkpoint_path(target: str | Path) -> Path:
@@ -46,7 +47,7 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
     agent, config, counters = load_policy(target, device)
-    env = make_env(config.task, views=agent.views, image_size=config.image_size, saliency=config.saliency)
+    env = make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
     try:
         result = evaluate(agent, env, episodes, record_first=video, seed_base=seed_base)
     finally:

@@ -20,6 +20,8 @@ class RunProgress:
         self._success = "–"
         self._sps = 0.0
         self._phase = ""
+        self._total = 0
+        self._next_report = 0
         self._started = time.monotonic()
 
     def __enter__(self) -> RunProgress:
@@ -44,6 +46,8 @@ class RunProgress:
     def phase(self, name: str, total: int, completed: int = 0) -> None:
         """Start a phase (demos, pretraining, training) with its own bar."""
         self._phase = name
+        self._total = total
+        self._next_report = completed + max(total // 10, 1)
         if self._progress is not None:
             if self._task is not None:
                 self._progress.update(self._task, visible=True)
@@ -57,6 +61,9 @@ class RunProgress:
             self._sps = sps
         if self._progress is not None and self._task is not None:
             self._progress.update(self._task, completed=completed, success=self._success, sps=self._sps)
+        elif self.quiet and completed >= self._next_report:  # a line every 10% in quiet mode
+            self.log(f"{self._phase}: {completed}/{self._total}" + (f", {self._sps:.1f} steps/s" if sps else ""))
+            self._next_report = completed + max(self._total // 10, 1)
 
     def evaluated(self, step: int, success_last: float, success_any: float, mean_return: float) -> None:
         self._success = f"{success_last:.2f}"
