@@ -1,0 +1,73 @@
+import json
+
+import pytest
+
+from dcct.errors import DcctError
+from dcct.train.config import (
+    TrainConfig, all_fields, config_from_dict, describe_fields, load_config_file, parse_value, preset,
+)
+
+
+def test_presets_follow_the_design():
+    paper = preset("paper", "push", "dcct")
+    assert (paper.image_size, paper.crop_size, paper.sac.batch_size, paper.curl.iterations) == (100, 84, 128, 2000)
+    assert (paper.encoder.embed_dim, paper.encoder.first_conv_stride, paper.encoder.tokenizer_filters) == (128, 1, None)
+    assert (paper.sac.critic_tau, paper.sac.encoder_tau, paper.sac.init_temperature) == (0.01, 0.05, 0.1)
+    cpu = preset("cpu", "reach", "ferm")
+    assert (cpu.image_size, cpu.crop_size, cpu.sac.batch_size) == (64, 56, 64)
+    assert cpu.views == ("eye_in_hand", "eye_to_hand")
+    assert preset("cpu", "reach", "dcct").views == ("eye_in_hand", "eye_to_hand", "saliency")
+
+
+def test_nested_overrides_and_dict_round_trip():
+    config = preset("cpu").with_overrides({"sac.batch_size": 32, "encoder.embed_dim": 32, "steps": 10})
+    assert (config.sac.batch_size, config.encoder.embed_dim, config.steps) == (32, 32, 10)
+    assert config.sac.discount == 0.99, "untouched fields keep the preset's value"
+    assert config_from_dict(json.loads(json.dumps(config.to_dict()))) == config
+
+
+def test_a_config_file_may_be_partial(tmp_path):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"preset": "cpu", "eval_every": 500, "sac": {"batch_size": 16}}))
+    config = config_from_dict({**preset("cpu").to_dict(), **load_config_file(path)})
+    assert (config.eval_every, config.sac.batch_size, config.image_size) == (500, 16, 64)
+
+
+def test_every_field_is_documented_and_parseable():
+    fields = all_fields()
+    assert "sac.batch_size" in fields and "encoder.fusion" in fields and "demo_fraction" in fields
+    listing = describe_fields()
+    assert len(listing.splitlines()) == len(fields)
+    assert all(len(line.split(None, 3)) == 4 for line in listing.splitlines()), "a field lacks a docstring"
+    assert parse_value("none", fields["demo_fraction"], "demo_fraction") is None
+    assert parse_value("0.25", fields["demo_fraction"], "demo_fraction") == 0.25
+    assert parse_value("mean", fields["encoder.fusion"], "encoder.fusion") == "mean"
+    with pytest.raises(DcctError, match="is not one of"):
+        parse_value("sum", fields["encoder.fusion"], "encoder.fusion")
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"crop_size": 120}, "larger than --image-size"),
+        ({"steps": -1}, "--steps must be a non-negative integer"),
+        ({"eval_episodes": 0}, "--eval-episodes must be a positive integer"),
+        ({"demo_fraction": 1.5}, "--demo-fraction must be in"),
+        ({"task": "stack"}, "unknown task"),
+        ({"method": "resnet"}, "unknown method"),
+        ({"sac.discount": 2.0}, "discount must be in"),
+        ({"bogus": 1}, "unknown config field 'bogus'"),
+    ],
+)
+def test_out_of_range_values_are_refused(overrides, message):
+    with pytest.raises(DcctError, match=message):
+        TrainConfig().with_overrides(overrides)
+
+
+def test_bad_config_files(tmp_path):
+    with pytest.raises(DcctError, match="not found"):
+        load_config_file(tmp_path / "missing.json")
+    broken = tmp_path / "broken.json"
+    broken.write_text("{not json")
+    with pytest.raises(DcctError, match="is not valid JSON"):
+        load_config_file(broken)
