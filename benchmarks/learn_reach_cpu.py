@@ -86,15 +86,17 @@ def report(methods: list[str], seed: int, parallel: bool) -> None:
         success = [float(r["success_last"]) for r in rows]
         wall = [float(r["wall_s"]) for r in rows]
         summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
-        timers = summary.get("timers", {})
-        metrics = summarize(steps, success, float(timers.get("train_s", float("nan"))), max(steps[-1], 1))
+        finished = bool(summary.get("finished"))
+        # eval.csv alone is enough, so a run still going (or interrupted) can be reported too.
+        metrics = summarize(steps, success, float(rows[-1]["train_s"]), max(steps[-1], 1))
         at90 = next((i for i, s in enumerate(success) if s >= 0.9 - 1e-9), None)
         wall90 = f"{wall[at90] / 60:.1f} min" if at90 is not None else "–"
         ax.plot([s / 1000 for s in steps], success, marker="o", ms=3, label=method)
+        status = f"{steps[-1]}" + ("" if finished else " (unfinished)")
         lines.append(
             f"| {method} | {format_steps(metrics.steps_to_90)} | {wall90} | {format_steps(metrics.steps_to_convergence)} | "
-            f"{metrics.final_success:.2f} | {metrics.ms_per_step:.0f} | {steps[-1]} | "
-            f"{timers.get('pretrain_s', float('nan')) / 60:.1f} min | {wall[-1] / 60:.1f} min |"
+            f"{metrics.final_success:.2f} | {metrics.ms_per_step:.0f} | {status} | "
+            f"{wall[0] / 60:.1f} min | {wall[-1] / 60:.1f} min |"
         )
     ax.axhline(0.9, color="grey", lw=0.8, ls="--")
     ax.set_xlabel("env steps (thousands)")
@@ -114,7 +116,7 @@ Success is `is_success` at the last step. Wall-clock counts everything from the 
 (recording demos, CURL pretraining, training, evaluations, checkpoints). The target: 90% within 60
 minutes, and no more than 120. {mode}
 
-| method | steps to 90% | wall-clock to 90% | steps to convergence | final success | ms/step (training) | steps run | pretraining | total wall-clock |
+| method | steps to 90% | wall-clock to 90% | steps to convergence | final success (last 3 evals) | ms/step (training) | steps run | demos + pretraining | wall-clock so far |
 |---|---|---|---|---|---|---|---|---|
 {chr(10).join(lines)}
 

@@ -155,8 +155,9 @@ class Trainer:
             self.pretrain_losses += pretrain(self.agent, self.buffer, iterations=chunk)
             progress.advance(len(self.pretrain_losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
-        if self.stop.flag:
-            raise KeyboardInterrupt  # no checkpoint inside pretraining: a resume redoes it
+        if self.stop.flag:  # no checkpoint inside pretraining: a resume redoes it
+            progress.log(f"stopped during pretraining, before the first checkpoint; --resume {self.run_dir} starts it over")
+            raise KeyboardInterrupt
         with open(self.run_dir / "pretrain.csv", "w") as f:
             f.write("iteration,curl_loss\n")
             f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(self.pretrain_losses))
