@@ -136,6 +136,56 @@ def cmd_eval(args: argparse.Namespace) -> None:
           f"mean return {result.mean_return:.1f}, over {result.episodes} episodes")
 
 
+def _task_list(text: str) -> tuple[str, ...]:
+    tasks = tuple(t.strip() for t in text.split(",") if t.strip())
+    unknown = [t for t in tasks if t not in TASK_NAMES]
+    if unknown or not tasks:
+        raise argparse.ArgumentTypeError(f"unknown task {unknown[0] if unknown else text!r}; choose from " + ", ".join(TASK_NAMES))
+    return tasks
+
+
+def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
+    from dcct.experiments.grids import EXPERIMENTS
+    from dcct.experiments.sweep import Resources, SweepSpec, default_resources, plan, run_sweep, run_status
+
+    if args.list:
+        for experiment in EXPERIMENTS.values():
+            print(f"{experiment.name:22s} {experiment.description} (tasks: {', '.join(experiment.tasks)})")
+        return
+    if args.experiment is None:
+        raise DcctError("name an experiment, e.g. `dcct sweep table1`; `dcct sweep --list` lists them")
+    if args.seeds < 1:
+        raise DcctError(f"--seeds must be at least 1, got {args.seeds}")
+    spec = SweepSpec(args.experiment, preset=args.preset, seeds=tuple(range(args.seeds)), steps=args.steps,
+                     tasks=args.tasks, overrides=_overrides(extra))
+    out = Path(args.out) if args.out else Path("sweeps") / f"{args.experiment}-{args.preset}"
+    if args.dry_run:
+        for run in plan(spec, args.device):
+            print(f"{run.name:32s} {run_status(out / 'runs' / run.name):12s} {run.task} {run.label} seed {run.seed}")
+        return
+    resources = None
+    if args.cpus_per_run is not None or args.gpus_per_run is not None:
+        import torch
+
+        base = default_resources(torch.cuda.is_available())
+        resources = Resources(base.cpus_per_run if args.cpus_per_run is None else args.cpus_per_run,
+                              base.gpus_per_run if args.gpus_per_run is None else args.gpus_per_run)
+        if resources.cpus_per_run <= 0 or resources.gpus_per_run < 0:
+            raise DcctError("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
+    outcome = run_sweep(spec, out, device=args.device, address=args.address, resources=resources)
+    if outcome.failed:
+        names = ", ".join(outcome.failed)
+        raise DcctError(f"{len(outcome.failed)} run(s) failed: {names}; see {out}/logs/, fix, and run the same command again")
+    print(f"{out}: all runs finished; write the report with `dcct report {out}`")
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    from dcct.experiments.report import write_report
+
+    path = write_report(Path(args.sweep_dir), Path(args.out) if args.out else None)
+    print(f"wrote {path}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dcct",
@@ -188,6 +238,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="plain log lines instead of a live progress bar")
     p.add_argument("--help-config", action="store_true", help="list every config field and exit")
     p.set_defaults(func=cmd_train, takes_extra=True)
+
+    p = sub.add_parser(
+        "sweep", help="run a named experiment's grid (every cell x seed) through Ray; resumable",
+        description="Run one of the paper's experiments: every grid cell and seed is a `dcct train` run in "
+        "SWEEP_DIR/runs/. Finished runs are skipped and interrupted ones resumed, so repeat the command after a "
+        "crash. Extra --field-name value pairs override the config of every run.",
+    )
+    p.add_argument("experiment", nargs="?", help="table1, ablation-patching, ablation-transformer, ablation-pretrain, "
+                   "ablation-saliency (--list describes them)")
+    p.add_argument("--seeds", type=int, default=5, help="seeds per cell, 0..N-1 (default 5)")
+    p.add_argument("--preset", choices=("paper", "cpu"), default="paper", help="training preset (default paper)")
+    p.add_argument("--steps", type=int, default=None, help="online env steps per run (default: the preset's)")
+    p.add_argument("--tasks", type=_task_list, default=None, help="comma-separated subset of the experiment's tasks")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--out", default=None, help="sweep directory (default sweeps/EXPERIMENT-PRESET)")
+    p.add_argument("--address", default=None, help="join this Ray cluster (e.g. auto, or HEAD_IP:6379) instead of "
+                   "starting a local instance")
+    p.add_argument("--cpus-per-run", type=float, default=None, help="CPUs Ray reserves per run (default 1; 2 with a GPU)")
+    p.add_argument("--gpus-per-run", type=float, default=None, help="GPUs per run, fractions allowed (default 0; 0.25 "
+                   "with a GPU)")
+    p.add_argument("--dry-run", action="store_true", help="list the runs and their status, train nothing")
+    p.add_argument("--list", action="store_true", help="list the experiments and exit")
+    p.set_defaults(func=cmd_sweep, takes_extra=True)
+
+    p = sub.add_parser("report", help="write report.md and figures (Table 1, curves, rliable aggregates) for a sweep")
+    p.add_argument("sweep_dir", metavar="SWEEP_DIR")
+    p.add_argument("--out", default=None, help="output folder (default SWEEP_DIR/report)")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("eval", help="evaluate a saved policy (a run directory or a checkpoint file)")
     p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT")

@@ -83,10 +83,15 @@ class StopRequested:
                 raise KeyboardInterrupt
             self.flag = True
 
-        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        stop_signals = (signal.SIGINT, signal.SIGTERM)
+        previous = {s: signal.signal(s, handler) for s in stop_signals}
+        # A launcher may hand us these signals blocked (Ray's workers block them in the mask a
+        # subprocess inherits); unblock them, or Ctrl-C and `dcct sweep`'s stop would never arrive.
+        previous_mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, stop_signals)
         try:
             yield
         finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
             for s, h in previous.items():
                 signal.signal(s, h)
 
