@@ -38,9 +38,12 @@ def cmd_demos(args: argparse.Namespace) -> None:
 
 
 def cmd_render(args: argparse.Namespace) -> None:
-    from dcct.envs.view_figure import render_views_figure
+    from dcct.envs.view_figure import render_perturbations_figure, render_views_figure
 
-    out = render_views_figure(args.task, args.out, seed=args.seed, image_size=args.image_size)
+    if args.perturb is not None:
+        out = render_perturbations_figure(args.task, args.out, args.perturb, seed=args.seed, image_size=args.image_size)
+    else:
+        out = render_views_figure(args.task, args.out, seed=args.seed, image_size=args.image_size)
     print(f"wrote {out}")
 
 
@@ -128,12 +131,37 @@ def cmd_eval(args: argparse.Namespace) -> None:
     from dcct.train.evaluate import EVAL_SEED_BASE
     from dcct.train.policy import evaluate_saved_policy
 
+    if args.perturb is not None:
+        _eval_robustness(args)
+        return
     result, where = evaluate_saved_policy(
         args.target, episodes=args.episodes, seed_base=EVAL_SEED_BASE if args.seed is None else args.seed,
         video=args.video, device=args.device,
     )
     print(f"{where}: success {result.success_last:.2f} at the last step, {result.success_any:.2f} at any step, "
           f"mean return {result.mean_return:.1f}, over {result.episodes} episodes")
+
+
+def _eval_robustness(args: argparse.Namespace) -> None:
+    from dcct.envs.perturb import parse_perturbations
+    from dcct.train.evaluate import EVAL_SEED_BASE
+    from dcct.train.policy import evaluate_robustness, robustness_path
+
+    if args.video:
+        raise DcctError("--video and --perturb cannot be combined; run `dcct eval --video` without --perturb")
+    names = parse_perturbations(args.perturb)  # a bad name fails before the checkpoint is loaded
+    report = evaluate_robustness(args.target, names, episodes=args.episodes,
+                                 seed_base=EVAL_SEED_BASE if args.seed is None else args.seed, device=args.device)
+    print(f"{report['checkpoint']} ({report['method']} on {report['task']}, step {report['step']}), "
+          f"{report['episodes']} episodes from seed {report['seed_base']}:")
+    print(f"{'perturbation':14s} {'success(last)':>13s} {'success(any)':>12s} {'kept':>6s}")
+    clean = report["clean"]
+    rows = [("clean", clean, 1.0 if clean["success_last"] > 0 else None)]
+    rows += [(name, rates, rates["kept"]) for name, rates in report["perturbations"].items()]
+    for name, rates, kept in rows:
+        kept_text = "n/a" if kept is None else f"{kept:.2f}"
+        print(f"{name:14s} {rates['success_last']:13.2f} {rates['success_any']:12.2f} {kept_text:>6s}")
+    print(f"wrote {robustness_path(args.target)}")
 
 
 def _task_list(text: str) -> tuple[str, ...]:
@@ -186,6 +214,21 @@ def cmd_report(args: argparse.Namespace) -> None:
     print(f"wrote {path}")
 
 
+def cmd_bench(args: argparse.Namespace, extra: list[str]) -> None:
+    from dcct.bench import QUICK_OVERRIDES, BenchConfig, format_table, parse_methods, run_bench, write_results
+
+    overrides = {**(QUICK_OVERRIDES if args.quick else {}), **_overrides(extra)}
+    bench = BenchConfig(preset=args.preset, task=args.task, methods=parse_methods(args.methods), device=args.device,
+                        repeats=3 if args.quick and args.repeats is None else (args.repeats or 20),
+                        warmup=1 if args.quick and args.warmup is None else (5 if args.warmup is None else args.warmup),
+                        overrides=overrides)
+    results = run_bench(bench)
+    print(format_table(results))
+    if args.out:
+        write_results(results, Path(args.out))
+        print(f"wrote {args.out}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dcct",
@@ -212,6 +255,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output .png file")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--image-size", type=int, default=100)
+    p.add_argument("--perturb", metavar="NAMES", default=None,
+                   help="instead, one row per visual perturbation (comma-separated, or all), clean first; see "
+                   "docs/robustness.md")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("experts", help="measure the scripted experts' success rate (last step) over many seeds")
@@ -267,12 +313,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output folder (default SWEEP_DIR/report)")
     p.set_defaults(func=cmd_report)
 
+    p = sub.add_parser(
+        "bench", help="time env step, update, training step and CURL iteration of each method, with ratios to ferm",
+        description="Medians after a warm-up, in this one process; CUDA timings are synchronised. Extra "
+        "--field-name value pairs override the preset (e.g. --sac.batch-size 256).",
+    )
+    p.add_argument("--preset", choices=("paper", "cpu"), default="cpu")
+    p.add_argument("--task", choices=TASK_NAMES, default="reach")
+    p.add_argument("--methods", default=None, help="comma-separated (default: all); ferm is always timed")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--repeats", type=int, default=None, help="timed repetitions per measurement (default 20)")
+    p.add_argument("--warmup", type=int, default=None, help="untimed repetitions first (default 5)")
+    p.add_argument("--quick", action="store_true", help="tiny sizes and 3 repeats: a smoke test of the benchmark")
+    p.add_argument("--out", default=None, help="also write the results as JSON to this file")
+    p.set_defaults(func=cmd_bench, takes_extra=True)
+
     p = sub.add_parser("eval", help="evaluate a saved policy (a run directory or a checkpoint file)")
     p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=None, help="first evaluation seed (default: the training-time eval seeds)")
     p.add_argument("--video", action="store_true", help="also write an MP4 of the first episode next to the checkpoint")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--perturb", metavar="NAMES", default=None,
+                   help="also evaluate under these visual perturbations (comma-separated, or all: color-easy, "
+                   "color-hard, lighting, camera-easy, camera-hard, distractors, texture) on the same seeds; prints a "
+                   "table and writes robustness.json next to the checkpoint")
     p.set_defaults(func=cmd_eval)
     return parser
 

@@ -10,6 +10,7 @@ Views (see ``dcct.views``):
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -60,6 +61,8 @@ class MultiViewRenderer:
     def __init__(self, model: mujoco.MjModel, views: tuple[str, ...], image_size: int, saliency: SaliencyFn):
         self.views = views
         self._saliency = saliency
+        self.scene_hook: Callable[[mujoco.MjvScene], None] | None = None
+        """Called after each `update_scene`, before drawing: may add geoms or lights (see envs.perturb)."""
         try:
             self._renderer = mujoco.Renderer(model, image_size, image_size)
         except Exception as exc:  # mujoco raises plain Exceptions for GL failures
@@ -70,6 +73,8 @@ class MultiViewRenderer:
 
     def _rgb(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         self._renderer.update_scene(data, camera=camera)
+        if self.scene_hook is not None:
+            self.scene_hook(self._renderer.scene)
         return self._renderer.render()  # HxWx3 uint8, a fresh array each call
 
     def render(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
@@ -83,6 +88,13 @@ class MultiViewRenderer:
                 # Saliency of the full frame, before any crop (the crop is cut later, aligned).
                 out["saliency"] = to_uint8_map(self._saliency(frame))
         return out
+
+    def upload_texture(self, model: mujoco.MjModel, texture: int) -> None:
+        """Send `model.tex_data` of one texture to this renderer's GL context again, after a change."""
+        gl = self._renderer._gl_context
+        if gl is not None:
+            gl.make_current()
+        mujoco.mjr_uploadTexture(model, self._renderer._mjr_context, texture)
 
     def close(self) -> None:
         self._finalizer()

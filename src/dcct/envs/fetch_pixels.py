@@ -12,6 +12,7 @@ import gymnasium_robotics
 import mujoco
 
 from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
+from dcct.envs.perturb import Perturber
 from dcct.envs.saliency import make_saliency
 from dcct.envs.tasks import get_task
 from dcct.errors import DcctError
@@ -34,6 +35,8 @@ class FetchPixelsEnv(gym.Env):
     Episodes last 50 steps and end by truncation only; ``info["is_success"]`` says whether the
     goal is reached at that step. ``info`` also carries the privileged state the scripted experts
     use: ``robot_state`` (Fetch's observation vector), ``achieved_goal`` and ``desired_goal``.
+    ``perturbation``: visual robustness perturbation(s) drawn at every reset, e.g. ``"color-hard"``
+    or ``"color-hard,camera-easy"`` (see `dcct.envs.perturb`); rendering only, physics untouched.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -48,6 +51,7 @@ class FetchPixelsEnv(gym.Env):
         cameras: CameraOptions = CameraOptions(),
         max_episode_steps: int = EPISODE_STEPS,
         render_mode: str | None = None,
+        perturbation: str | Sequence[str] | None = None,
     ):
         self.task = get_task(task)
         self.views = check_views(views)
@@ -68,6 +72,9 @@ class FetchPixelsEnv(gym.Env):
         self.fetch = gym.make(self.task.fetch_id).unwrapped
         configure_cameras(self.fetch.model, cameras)
         self._renderer = MultiViewRenderer(self.fetch.model, self.views, image_size, make_saliency(saliency))
+        self._perturber: Perturber | None = None
+        if perturbation:
+            self.set_perturbation(perturbation)
 
         self.observation_space = gym.spaces.Dict(
             {
@@ -88,6 +95,19 @@ class FetchPixelsEnv(gym.Env):
     def mujoco_data(self) -> mujoco.MjData:
         return self.fetch.data
 
+    @property
+    def perturbation(self) -> tuple[str, ...]:
+        """The perturbations drawn at each reset (empty: the clean scene)."""
+        return () if self._perturber is None else self._perturber.names
+
+    def set_perturbation(self, perturbation: str | Sequence[str] | None) -> None:
+        """Switch perturbations (None: clean) from the next reset on; the scene is restored at once."""
+        if self._perturber is None:
+            if not perturbation:
+                return
+            self._perturber = Perturber(self.fetch.model, self.fetch.data, [self._renderer])
+        self._perturber.set(perturbation or ())
+
     def _info(self, state: dict[str, np.ndarray], is_success: float) -> dict[str, Any]:
         return {
             "is_success": bool(is_success),
@@ -107,6 +127,9 @@ class FetchPixelsEnv(gym.Env):
         state, _ = self.fetch.reset(seed=seed)
         # The goal marker moves only in _render_callback, which only env.render() calls.
         self.fetch._render_callback()
+        if self._perturber is not None and self._perturber.names:
+            # Drawn from (name, reset seed) only; an unseeded reset takes a seed from this env's RNG.
+            self._perturber.apply(seed if seed is not None else int(self.np_random.integers(2**31)))
         self._steps = 0
         is_success = self.fetch._is_success(state["achieved_goal"], state["desired_goal"])
         return self._observe(), self._info(state, is_success)
@@ -137,6 +160,7 @@ class FetchPixelsEnv(gym.Env):
             "xquat": self.fetch.data.xquat.copy(),
             "goal": np.array(self.fetch.goal, copy=True),
             "steps": self._steps,
+            "perturbation": None if self._perturber is None else (self._perturber.names, self._perturber.seed),
             "last_obs": None if self._last_obs is None else {k: v.copy() for k, v in self._last_obs.items()},
         }
 
@@ -149,6 +173,13 @@ class FetchPixelsEnv(gym.Env):
         self.fetch._render_callback()  # moves the goal marker and runs mj_forward
         self.fetch.data.xpos[:] = state["xpos"]
         self.fetch.data.xquat[:] = state["xquat"]
+        names, seed = state.get("perturbation") or ((), None)
+        if names:  # the snapshot's scene, drawn again from its seed
+            self.set_perturbation(names)
+            if seed is not None:
+                self._perturber.apply(seed)
+        elif self._perturber is not None:
+            self._perturber.restore()
         self._steps = int(state["steps"])
         self._last_obs = state["last_obs"]
         return self._last_obs

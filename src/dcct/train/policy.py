@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+from collections.abc import Sequence
 from pathlib import Path
 
 from dcct.agents.sac import SACAgent, make_agent
@@ -13,6 +15,9 @@ from dcct.train.evaluate import EVAL_SEED_BASE, EvalResult, evaluate
 from dcct.train.run_dir import CHECKPOINT_FILE, resolve_device
 from dcct.train.video import write_episode_video
 from dcct.views import ALL_VIEWS
+
+#: Written next to the checkpoint by `evaluate_robustness`.
+ROBUSTNESS_FILE = "robustness.json"
 
 
 def checkpoint_path(target: str | Path) -> Path:
@@ -57,3 +62,47 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
         write_episode_video(path.parent / "videos" / f"eval_cli_step{counters['step']:07d}_seed{seed_base}.mp4",
                             result.frames)
     return result, f"{path} ({config.method} on {config.task}, step {counters['step']})"
+
+
+def _rates(result: EvalResult) -> dict[str, float]:
+    return {"success_last": result.success_last, "success_any": result.success_any, "mean_return": result.mean_return}
+
+
+def robustness_path(target: str | Path) -> Path:
+    """Where `evaluate_robustness` writes its report: next to the checkpoint (in the run directory)."""
+    return checkpoint_path(target).parent / ROBUSTNESS_FILE
+
+
+def evaluate_robustness(target: str | Path, perturbations: Sequence[str] | str, episodes: int = 20,
+                        seed_base: int = EVAL_SEED_BASE, device: str = "auto", write: bool = True) -> dict:
+    """Evaluate a saved policy on the clean env and under each visual perturbation.
+
+    Every condition uses the same evaluation seeds (``seed_base + i``), so the episodes differ only
+    in what the cameras see. Returns (and, with `write`, saves as `robustness_path(target)`):
+    ``{"episodes", "seed_base", "method", "task", "step", "clean": {success_last, success_any,
+    mean_return}, "perturbations": {name: {..., "kept"}}}``, where ``kept`` is the perturbed
+    last-step success over the clean one (None when the clean rate is 0).
+    """
+    from dcct.envs.perturb import parse_perturbations
+
+    names = parse_perturbations(perturbations)
+    if episodes < 1:
+        raise DcctError(f"--episodes must be at least 1, got {episodes}")
+    agent, config, counters = load_policy(target, device)
+    env = make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
+    try:
+        clean = _rates(evaluate(agent, env, episodes, seed_base=seed_base))
+        perturbed = {}
+        for name in names:
+            env.set_perturbation(name)
+            rates = _rates(evaluate(agent, env, episodes, seed_base=seed_base))
+            rates["kept"] = rates["success_last"] / clean["success_last"] if clean["success_last"] > 0 else None
+            perturbed[name] = rates
+    finally:
+        env.close()
+    report = {"episodes": episodes, "seed_base": seed_base, "method": config.method, "task": config.task,
+              "step": int(counters["step"]), "checkpoint": str(checkpoint_path(target)),
+              "clean": clean, "perturbations": perturbed}
+    if write:
+        robustness_path(target).write_text(json.dumps(report, indent=2) + "\n")
+    return report

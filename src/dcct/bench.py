@@ -1,0 +1,237 @@
+"""`dcct bench`: what one training step costs, per method, in one process on one machine.
+
+For each method at a preset it times, as medians over repeats after a warm-up:
+- `env_ms`: one env step with the method's views rendered (and the saliency map, where it has one);
+- `update_ms`: one agent update (critic, then actor, alpha and targets on their schedule) on a
+  batch sampled from the replay buffer, sampling included;
+- `step_ms`: one full training step exactly as `dcct train` runs it (act, env step, store,
+  sample, update), through the Trainer's own step function;
+- `pretrain_ms`: one contrastive (CURL) iteration, for the methods that pretrain;
+- `peak_mem_mb`: on CUDA the peak allocated memory (`torch.cuda.max_memory_allocated`); on CPU the
+  peak resident memory above the process's level before the method was built (sampled every 5 ms).
+
+Timings on CUDA are synchronised. The table gives each method's `step_ms` ratio to `ferm` measured
+in the same run, beside the paper's ms/step and its ratio (Table 1).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dcct.errors import DcctError
+from dcct.methods import METHODS, get_method
+from dcct.train.config import TrainConfig, preset
+from dcct.train.run_dir import device_name
+
+#: The paper's Table 1, ms per step (its hardware), for the methods it reports.
+PAPER_MS_PER_STEP: dict[str, float] = {"ferm": 32.2, "svea-cnn": 102.3, "svea-vit": 128.6, "dcct": 91.4}
+
+#: `--quick`: tiny networks and images, so the whole table takes seconds (for the test suite).
+QUICK_OVERRIDES: dict[str, Any] = {
+    "image_size": 48, "crop_size": 44, "sac.batch_size": 8, "sac.hidden_dim": 32, "curl.batch_size": 8,
+    "encoder.embed_dim": 16, "encoder.tokenizer_filters": 8, "encoder.svea_vit_embed_dim": 16,
+    "encoder.svea_vit_depth": 1, "encoder.svea_vit_heads": 2, "encoder.cnn_filters": 8, "replay_capacity": 500,
+}
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    preset: str = "cpu"
+    """The training preset whose sizes are timed: cpu or paper."""
+    task: str = "reach"
+    methods: tuple[str, ...] = tuple(METHODS)
+    """Methods to time; `ferm` is always added, as the reference of the ratios."""
+    device: str = "auto"
+    repeats: int = 20
+    """Timed repetitions of each measurement (the median is reported)."""
+    warmup: int = 5
+    """Untimed repetitions first (allocator, cuDNN autotuning, lazy init)."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Config overrides for every method (e.g. {"sac.batch_size": 256})."""
+
+    def __post_init__(self) -> None:
+        for method in self.methods:
+            get_method(method)
+        if self.repeats < 1 or self.warmup < 0:
+            raise DcctError(f"--repeats must be >= 1 and --warmup >= 0, got {self.repeats} and {self.warmup}")
+
+
+@dataclass
+class MethodTiming:
+    method: str
+    env_ms: float
+    update_ms: float
+    step_ms: float
+    pretrain_ms: float | None
+    peak_mem_mb: float
+    ratio_to_ferm: float = float("nan")
+    """step_ms / ferm's step_ms, both from this run."""
+    paper_ms: float | None = None
+    paper_ratio: float | None = None
+
+
+class _PeakRSS:
+    """Samples this process's resident memory in a thread; `peak_mb` is the peak above the start."""
+
+    def __init__(self) -> None:
+        self.start = self.peak = _rss_bytes()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+        self._thread.start()
+
+    def _sample(self) -> None:
+        while not self._stop.wait(0.005):
+            self.peak = max(self.peak, _rss_bytes())
+
+    def stop(self) -> float:
+        self._stop.set()
+        self._thread.join()
+        return (max(self.peak, _rss_bytes()) - self.start) / 2**20
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int, device: torch.device) -> float:
+    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
+    for _ in range(warmup):
+        fn()
+    sync()
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        fn()
+        sync()
+        times.append(time.perf_counter() - started)
+    return statistics.median(times) * 1000.0
+
+
+def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming:
+    """Time one method's env step, update, full training step and CURL iteration."""
+    from dcct.envs import make_env
+    from dcct.train.loop import Trainer
+
+    # Fill the buffer with random steps first (no updates), then every timed step updates.
+    config = config.with_overrides({"init_random_steps": config.sac.batch_size + 2, "eval_every": 0, "video_every": 0})
+    with tempfile.TemporaryDirectory(prefix="dcct-bench-") as tmp:
+        device = torch.device("cuda" if config.device in ("auto", "cuda") and torch.cuda.is_available() else "cpu")
+        if device.type == "cuda":
+            torch.cuda.reset_peak_memory_stats(device)
+        rss = _PeakRSS()
+        trainer = Trainer(config, Path(tmp), quiet=True)
+        env = make_env(config.task, **trainer.env_options)
+        try:
+            trainer.obs, _ = env.reset(seed=0)
+            while trainer.step < config.init_random_steps:
+                trainer._env_step_and_update(env)
+            rng = np.random.default_rng(0)
+
+            def env_step() -> None:
+                _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+                if truncated:
+                    env.reset(seed=1)
+
+            def update() -> None:
+                trainer.agent.update(trainer.buffer.sample(config.sac.batch_size), trainer.updates)
+                trainer.updates += 1
+
+            update_ms = _median_ms(update, repeats, warmup, device)
+            step_ms = _median_ms(lambda: trainer._env_step_and_update(env), repeats, warmup, device)
+            pretrain_ms = None
+            if get_method(config.method).pretrain and trainer.agent.curl is not None:
+                curl, batch = trainer.agent.curl, config.curl.batch_size
+                views = trainer.agent.views
+
+                def curl_iteration() -> None:
+                    obs = trainer.buffer.sample_observations(batch, demos_only=False)
+                    curl.update({v: obs[v] for v in views}, ema=True)
+
+                pretrain_ms = _median_ms(curl_iteration, repeats, warmup, device)
+            env.reset(seed=1)
+            env_ms = _median_ms(env_step, repeats, warmup, device)
+        finally:
+            env.close()
+        peak = torch.cuda.max_memory_allocated(device) / 2**20 if device.type == "cuda" else rss.stop()
+        if device.type == "cuda":
+            rss.stop()
+    return MethodTiming(config.method, env_ms, update_ms, step_ms, pretrain_ms, peak)
+
+
+def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[str, Any]:
+    """Time every method of `bench`; returns the JSON-ready results (machine, config, rows)."""
+    methods = list(dict.fromkeys(["ferm", *bench.methods]))
+    timings: dict[str, MethodTiming] = {}
+    device_label = ""
+    for method in methods:
+        config = preset(bench.preset, bench.task, method).with_overrides({**bench.overrides, "device": bench.device})
+        echo(f"timing {method} ...")
+        timings[method] = bench_method(config, bench.repeats, bench.warmup)
+        if not device_label:
+            from dcct.train.run_dir import resolve_device
+
+            device_label = device_name(resolve_device(bench.device))
+    ferm = timings["ferm"].step_ms
+    for t in timings.values():
+        t.ratio_to_ferm = t.step_ms / ferm
+        if t.method in PAPER_MS_PER_STEP:
+            t.paper_ms = PAPER_MS_PER_STEP[t.method]
+            t.paper_ratio = PAPER_MS_PER_STEP[t.method] / PAPER_MS_PER_STEP["ferm"]
+    return {
+        "preset": bench.preset, "task": bench.task, "device": device_label, "repeats": bench.repeats,
+        "warmup": bench.warmup, "overrides": bench.overrides, "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+        "rows": [asdict(timings[m]) for m in methods],
+    }
+
+
+def format_table(results: dict[str, Any]) -> str:
+    """The results as a Markdown table."""
+    def num(x: float | None, digits: int = 1) -> str:
+        return "–" if x is None else f"{x:.{digits}f}"
+
+    lines = [
+        f"`dcct bench`, preset {results['preset']}, {results['task']}, on {results['device']} "
+        f"(torch {results['torch']}, {results['threads']} threads); medians of {results['repeats']} after "
+        f"{results['warmup']} warm-up",
+        "",
+        "| method | env step (ms) | update (ms) | training step (ms) | ratio to ferm | paper ms/step | paper ratio "
+        "| CURL iteration (ms) | peak memory (MB) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results["rows"]:
+        lines.append(
+            f"| {r['method']} | {num(r['env_ms'])} | {num(r['update_ms'])} | {num(r['step_ms'])} | "
+            f"{num(r['ratio_to_ferm'], 2)} | {num(r['paper_ms'])} | {num(r['paper_ratio'], 2)} | "
+            f"{num(r['pretrain_ms'])} | {num(r['peak_mem_mb'], 0)} |"
+        )
+    return "\n".join(lines)
+
+
+def write_results(results: dict[str, Any], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(results, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def parse_methods(text: str | None) -> tuple[str, ...]:
+    if not text:
+        return tuple(METHODS)
+    methods: Sequence[str] = [m.strip() for m in text.split(",") if m.strip()]
+    for m in methods:
+        get_method(m)
+    return tuple(methods)

@@ -1,0 +1,60 @@
+"""`dcct bench --quick`: a well-formed timing table; and the hot path hands out uint8 until the crop."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from dcct.cli import main
+from dcct.data.replay import ReplayBuffer, observation_shapes
+from dcct.errors import DcctError
+from dcct.views import ALL_VIEWS
+
+
+def test_quick_bench_writes_a_table_with_ratios_to_ferm(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--methods", "dcct,svea-cnn", "--out", str(out)]) == 0
+    results = json.loads(out.read_text())
+    rows = {r["method"]: r for r in results["rows"]}
+    assert list(rows) == ["ferm", "dcct", "svea-cnn"]  # ferm first: the reference
+    assert rows["ferm"]["ratio_to_ferm"] == 1.0
+    for r in rows.values():
+        for key in ("env_ms", "update_ms", "step_ms", "peak_mem_mb"):
+            assert math.isfinite(r[key]) and r[key] >= 0, (r["method"], key)
+        assert r["step_ms"] > 0 and r["update_ms"] > 0 and r["env_ms"] > 0
+        assert r["ratio_to_ferm"] == pytest.approx(r["step_ms"] / rows["ferm"]["step_ms"])
+    assert rows["dcct"]["pretrain_ms"] > 0 and rows["svea-cnn"]["pretrain_ms"] is None  # SVEA does not pretrain
+    assert rows["dcct"]["paper_ratio"] == pytest.approx(91.4 / 32.2)
+    table = capsys.readouterr().out
+    assert "| dcct |" in table and "ratio to ferm" in table and "paper ms/step" in table
+
+
+def test_bench_rejects_an_unknown_method(capsys):
+    assert main(["bench", "--quick", "--methods", "dcct,fern"]) == 2
+    assert "unknown method 'fern'" in capsys.readouterr().err
+    with pytest.raises(DcctError, match="--repeats"):
+        from dcct.bench import BenchConfig
+
+        BenchConfig(repeats=0)
+
+
+def test_replay_hands_out_uint8_on_the_device_until_the_crop():
+    """The hot path: frames stay uint8 from the env to the device; only the agent's crop converts them."""
+    shapes = observation_shapes(ALL_VIEWS, 48)
+    buffer = ReplayBuffer(shapes, 4, 64, torch.device("cpu"), seed=0)
+    rng = np.random.default_rng(0)
+    obs = {v: rng.integers(0, 255, s, dtype=np.uint8) for v, s in shapes.items()}
+    for _ in range(20):
+        buffer.add(obs, np.zeros(4, np.float32), -1.0, obs, False, False)
+    batch = buffer.sample(8)
+    for view in ALL_VIEWS:
+        assert batch.obs[view].dtype == torch.uint8 and batch.next_obs[view].dtype == torch.uint8
+    assert buffer.sample_observations(4, demos_only=False)["eye_to_hand"].dtype == torch.uint8
+    from dcct.data.augment import random_crop
+
+    cropped = random_crop({v: batch.obs[v] for v in ALL_VIEWS}, 44)
+    assert all(c.dtype == torch.uint8 and c.shape[-1] == 44 for c in cropped.values())  # still uint8 after it
