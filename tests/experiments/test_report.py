@@ -312,3 +312,26 @@ def test_grid_variables_may_differ(tmp_path):
         Run("reach", "dcct", 0, RISING[:4], label="b", config_changes={"device": "cuda"}),
     ]
     assert len(load_sweep(make_sweep(tmp_path / "s", runs)).runs) == 2
+
+
+def test_robustness_table_from_the_runs_robustness_json(tmp_path):
+    runs = [Run("reach", m, s, RISING) for m in ("dcct", "ferm") for s in (0, 1)]
+    root = make_sweep(tmp_path / "sweep", runs)
+    rates = {("dcct", 0): (1.0, 0.5), ("dcct", 1): (0.8, 0.4), ("ferm", 0): (0.5, 0.0), ("ferm", 1): (0.5, 0.5)}
+    for (method, seed), (clean, hard) in rates.items():
+        data = {"episodes": 20, "seed_base": 2_000_000_000, "method": method, "task": "reach", "step": 5000,
+                "clean": {"success_last": clean, "success_any": clean, "mean_return": -5.0},
+                "perturbations": {"color-hard": {"success_last": hard, "success_any": hard, "mean_return": -9.0}}}
+        (root / "runs" / f"reach-{method}-s{seed}" / "robustness.json").write_text(json.dumps(data))
+    text = write_report(root).read_text()
+    assert "## Robustness" in text
+    row = table_row(text, "dcct | color-hard")
+    # dcct: mean perturbed 0.45; kept 0.45 / 0.9 = 50%; the CI brackets the point
+    assert "| 45 [" in row and "| 50 [" in row and row.rstrip().endswith("| 2 |")
+    assert "| 25 [0, 50] | 50 [0, 100] | 2 |" in table_row(text, "ferm | color-hard")
+    assert "| 90 [80, 100] | – | 2 |" in table_row(text, "dcct | clean")
+
+
+def test_no_robustness_section_without_robustness_json(two_task_report):
+    _, text = two_task_report
+    assert "## Robustness" not in text

@@ -892,6 +892,28 @@ def _runs_table(sweep: Sweep) -> list[str]:
     return ["## Runs", "", *_table(header, rows), ""]
 
 
+def _robustness_lines(sweep: Sweep) -> list[str]:
+    """The robustness table, from the runs that `dcct eval --perturb` has evaluated (none: no section)."""
+    from dcct.experiments.robustness import read_robustness, robustness_markdown, robustness_rows
+
+    results: dict[str, list[dict]] = {}
+    for r in sweep.runs:
+        data = read_robustness(sweep.path / "runs" / r.name)
+        if data is not None:
+            name = r.entry.label if len(sweep.tasks) == 1 else f"{r.entry.label} ({TASK_NAMES[r.entry.task]})"
+            results.setdefault(name, []).append(data)
+    if not results:
+        return []
+    episodes = sorted({d["episodes"] for per_seed in results.values() for d in per_seed})
+    return [
+        "## Robustness", "",
+        f"Success under visual perturbations (docs/robustness.md), from `dcct eval RUN --perturb ...` on each run's "
+        f"final policy, {', '.join(map(str, episodes))} episodes per condition on the same fixed seeds. Kept: mean "
+        "perturbed success over mean clean success. CIs: 95% percentile bootstrap over seeds.", "",
+        *robustness_markdown(robustness_rows(results)), "",
+    ]
+
+
 def render_report(sweep: Sweep, out: Path, now: dt.datetime | None = None) -> str:
     """report.md's text; writes its PNGs into `out` (which must exist)."""
     lines = _header_lines(sweep, now or dt.datetime.now().astimezone())
@@ -902,6 +924,7 @@ def render_report(sweep: Sweep, out: Path, now: dt.datetime | None = None) -> st
     lines += _aggregate_lines(sweep, out)
     if sweep.experiment == "ablation-pretrain":
         lines += _iteration_lines(sweep, out)
+    lines += _robustness_lines(sweep)
     lines += _runs_table(sweep)
     return "\n".join(lines)
 
