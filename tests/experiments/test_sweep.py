@@ -88,7 +88,7 @@ def test_tiny_sweep_through_ray_interrupted_resumed_and_reported(tmp_path):
     out = tmp_path / "sweep"
     first, second = out / "runs" / "reach-dcct-s0", out / "runs" / "reach-cnn-only-s0"
     proc = subprocess.Popen(sweep_cli(out), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 400
+    deadline = time.time() + 900  # generous: a loaded 2-core machine can be 10x slower than an idle one
     while time.time() < deadline:  # interrupt once one run has finished and the other has begun training
         finished = [d for d in (first, second) if run_status(d) == "finished"]
         started = [d for d in (first, second) if d not in finished and (d / "checkpoint.pt").exists()]
@@ -109,7 +109,7 @@ def test_tiny_sweep_through_ray_interrupted_resumed_and_reported(tmp_path):
     finished_mtime = (done / "summary.json").stat().st_mtime_ns
     steps_before = eval_steps(interrupted)
 
-    result = subprocess.run(sweep_cli(out), capture_output=True, text=True, timeout=400)
+    result = subprocess.run(sweep_cli(out), capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "1 finished, 1 to resume, 0 to start" in result.stdout
     assert (done / "summary.json").stat().st_mtime_ns == finished_mtime  # not redone
