@@ -33,7 +33,7 @@ import torch
 from dcct.errors import DcctError
 from dcct.methods import METHODS, get_method
 from dcct.train.config import TrainConfig, preset
-from dcct.train.run_dir import device_name
+from dcct.train.run_dir import device_name, resolve_device
 
 #: The paper's Table 1, ms per step (its hardware), for the methods it reports.
 PAPER_MS_PER_STEP: dict[str, float] = {"ferm": 32.2, "svea-cnn": 102.3, "svea-vit": 128.6, "dcct": 91.4}
@@ -128,7 +128,7 @@ def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming
     # Fill the buffer with random steps first (no updates), then every timed step updates.
     config = config.with_overrides({"init_random_steps": config.sac.batch_size + 2, "eval_every": 0, "video_every": 0})
     with tempfile.TemporaryDirectory(prefix="dcct-bench-") as tmp:
-        device = torch.device("cuda" if config.device in ("auto", "cuda") and torch.cuda.is_available() else "cpu")
+        device = resolve_device(config.device)
         if device.type == "cuda":
             torch.cuda.reset_peak_memory_stats(device)
         rss = _PeakRSS()
@@ -175,15 +175,10 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
     """Time every method of `bench`; returns the JSON-ready results (machine, config, rows)."""
     methods = list(dict.fromkeys(["ferm", *bench.methods]))
     timings: dict[str, MethodTiming] = {}
-    device_label = ""
     for method in methods:
         config = preset(bench.preset, bench.task, method).with_overrides({**bench.overrides, "device": bench.device})
         echo(f"timing {method} ...")
         timings[method] = bench_method(config, bench.repeats, bench.warmup)
-        if not device_label:
-            from dcct.train.run_dir import resolve_device
-
-            device_label = device_name(resolve_device(bench.device))
     ferm = timings["ferm"].step_ms
     for t in timings.values():
         t.ratio_to_ferm = t.step_ms / ferm
@@ -191,7 +186,7 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
             t.paper_ms = PAPER_MS_PER_STEP[t.method]
             t.paper_ratio = PAPER_MS_PER_STEP[t.method] / PAPER_MS_PER_STEP["ferm"]
     return {
-        "preset": bench.preset, "task": bench.task, "device": device_label, "repeats": bench.repeats,
+        "preset": bench.preset, "task": bench.task, "device": device_name(resolve_device(bench.device)), "repeats": bench.repeats,
         "warmup": bench.warmup, "overrides": bench.overrides, "torch": torch.__version__,
         "threads": torch.get_num_threads(),
         "rows": [asdict(timings[m]) for m in methods],

@@ -218,10 +218,10 @@ def cmd_bench(args: argparse.Namespace, extra: list[str]) -> None:
     from dcct.bench import QUICK_OVERRIDES, BenchConfig, format_table, parse_methods, run_bench, write_results
 
     overrides = {**(QUICK_OVERRIDES if args.quick else {}), **_overrides(extra)}
+    repeats, warmup = (3, 1) if args.quick else (20, 5)
     bench = BenchConfig(preset=args.preset, task=args.task, methods=parse_methods(args.methods), device=args.device,
-                        repeats=3 if args.quick and args.repeats is None else (args.repeats or 20),
-                        warmup=1 if args.quick and args.warmup is None else (5 if args.warmup is None else args.warmup),
-                        overrides=overrides)
+                        repeats=repeats if args.repeats is None else args.repeats,
+                        warmup=warmup if args.warmup is None else args.warmup, overrides=overrides)
     results = run_bench(bench)
     print(format_table(results))
     if args.out:

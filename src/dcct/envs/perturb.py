@@ -44,6 +44,7 @@ arrays: qpos, qvel, the goal and every later state are the same as without a per
 from __future__ import annotations
 
 import zlib
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -67,13 +68,14 @@ def episode_rng(name: str, seed: int) -> np.random.Generator:
 
 
 @dataclass(frozen=True)
-class Perturbation:
+class Perturbation(ABC):
     """A named, seeded visual change; `apply` edits the scene through a `Perturber`."""
 
     name: str
 
-    def apply(self, scene: Perturber, rng: np.random.Generator) -> None:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def apply(self, scene: Perturber, rng: np.random.Generator) -> None:
+        """Draw this episode's change from `rng` and write it into `scene`."""
 
 
 @dataclass(frozen=True)

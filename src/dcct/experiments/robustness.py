@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from dcct.errors import DcctError
+from dcct.train.policy import ROBUSTNESS_FILE
 
-ROBUSTNESS_FILE = "robustness.json"
 BOOTSTRAP_REPS = 2000
 
 
