@@ -16,16 +16,17 @@ in the same run, beside the paper's ms/step and its ratio (Table 1).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import statistics
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -34,6 +35,9 @@ from dcct.errors import DcctError
 from dcct.methods import METHODS, get_method
 from dcct.train.config import TrainConfig, preset
 from dcct.train.run_dir import device_name, resolve_device
+
+if TYPE_CHECKING:
+    from dcct.train.loop import Trainer
 
 #: The paper's Table 1, ms per step (its hardware), for the methods it reports.
 PAPER_MS_PER_STEP: dict[str, float] = {"ferm": 32.2, "svea-cnn": 102.3, "svea-vit": 128.6, "dcct": 91.4}
@@ -120,54 +124,62 @@ def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int, device: torch.d
     return statistics.median(times) * 1000.0
 
 
-def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming:
-    """Time one method's env step, update, full training step and CURL iteration."""
+@contextlib.contextmanager
+def filled_trainer(config: TrainConfig) -> Iterator[tuple[Trainer, Any]]:
+    """A `Trainer` built as `dcct train` builds it, its buffer filled with `batch_size + 2` random
+    steps (no update yet), and an env to step it with. For timing and profiling the update."""
     from dcct.envs import make_env
     from dcct.train.loop import Trainer
 
-    # Fill the buffer with random steps first (no updates), then every timed step updates.
     config = config.with_overrides({"init_random_steps": config.sac.batch_size + 2, "eval_every": 0, "video_every": 0})
     with tempfile.TemporaryDirectory(prefix="dcct-bench-") as tmp:
-        device = resolve_device(config.device)
-        if device.type == "cuda":
-            torch.cuda.reset_peak_memory_stats(device)
-        rss = _PeakRSS()
         trainer = Trainer(config, Path(tmp), quiet=True)
         env = make_env(config.task, **trainer.env_options)
         try:
             trainer.obs, _ = env.reset(seed=0)
             while trainer.step < config.init_random_steps:
                 trainer._env_step_and_update(env)
-            rng = np.random.default_rng(0)
-
-            def env_step() -> None:
-                _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
-                if truncated:
-                    env.reset(seed=1)
-
-            def update() -> None:
-                trainer.agent.update(trainer.buffer.sample(config.sac.batch_size), trainer.updates)
-                trainer.updates += 1
-
-            update_ms = _median_ms(update, repeats, warmup, device)
-            step_ms = _median_ms(lambda: trainer._env_step_and_update(env), repeats, warmup, device)
-            pretrain_ms = None
-            if get_method(config.method).pretrain and trainer.agent.curl is not None:
-                curl, batch = trainer.agent.curl, config.curl.batch_size
-                views = trainer.agent.views
-
-                def curl_iteration() -> None:
-                    obs = trainer.buffer.sample_observations(batch, demos_only=False)
-                    curl.update({v: obs[v] for v in views}, ema=True)
-
-                pretrain_ms = _median_ms(curl_iteration, repeats, warmup, device)
-            env.reset(seed=1)
-            env_ms = _median_ms(env_step, repeats, warmup, device)
+            yield trainer, env
         finally:
             env.close()
-        peak = torch.cuda.max_memory_allocated(device) / 2**20 if device.type == "cuda" else rss.stop()
-        if device.type == "cuda":
-            rss.stop()
+
+
+def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming:
+    """Time one method's env step, update, full training step and CURL iteration."""
+    device = resolve_device(config.device)
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
+    rss = _PeakRSS()
+    with filled_trainer(config) as (trainer, env):
+        config = trainer.config
+        rng = np.random.default_rng(0)
+
+        def env_step() -> None:
+            _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+            if truncated:
+                env.reset(seed=1)
+
+        def update() -> None:
+            trainer.agent.update(trainer.buffer.sample(config.sac.batch_size), trainer.updates)
+            trainer.updates += 1
+
+        update_ms = _median_ms(update, repeats, warmup, device)
+        step_ms = _median_ms(lambda: trainer._env_step_and_update(env), repeats, warmup, device)
+        pretrain_ms = None
+        if get_method(config.method).pretrain and trainer.agent.curl is not None:
+            curl, batch = trainer.agent.curl, config.curl.batch_size
+            views = trainer.agent.views
+
+            def curl_iteration() -> None:
+                obs = trainer.buffer.sample_observations(batch, demos_only=False)
+                curl.update({v: obs[v] for v in views}, ema=True)
+
+            pretrain_ms = _median_ms(curl_iteration, repeats, warmup, device)
+        env.reset(seed=1)
+        env_ms = _median_ms(env_step, repeats, warmup, device)
+    peak = torch.cuda.max_memory_allocated(device) / 2**20 if device.type == "cuda" else rss.stop()
+    if device.type == "cuda":
+        rss.stop()
     return MethodTiming(config.method, env_ms, update_ms, step_ms, pretrain_ms, peak)
 
 

@@ -164,7 +164,7 @@ def test_aggregates_iqm_and_probability_of_improvement(two_task_report):
 def test_runs_table(two_task_report):
     _, text = two_task_report
     row = table_row(text, "reach-dcct-s0")
-    assert row == f"| reach-dcct-s0 | Reach | dcct | 0 | finished | 5,000 | 93 | {DEVICE} | 2.13.0 | 3.3.7 | 10.0 |"
+    assert row == f"| reach-dcct-s0 | Reach | dcct | 0 | finished | 5,000 | 93 | {DEVICE} | 2.13.0 | 3.3.7 | – | 10.0 |"
 
 
 def test_unfinished_and_missing_runs(tmp_path):

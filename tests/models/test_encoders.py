@@ -18,6 +18,7 @@ from dcct.models.fusion import LateFusionEncoder
 from dcct.models.lite_vit import CNNOnlyEncoder, LiteViTEncoder
 from dcct.models.patch_vit import PatchViTEncoder
 from dcct.models.svea_vit import SveaViTEncoder
+from dcct.models.tokenizer import ConvTokenizer
 from dcct.views import ALL_VIEWS, VIEW_CHANNELS, check_views
 
 SIZE = 48  # the smallest handy size every kind accepts (SVEA's 11-layer CNN needs >= 43 px)
@@ -335,3 +336,43 @@ def test_observations_that_do_not_fit_raise_dcct_error(kind):
         encoder({v: x for v, x in obs.items() if v != "saliency"})
     with pytest.raises(DcctError, match="crop to the encoder's image_size"):
         encoder(random_obs(ALL_VIEWS, size=SIZE + 8))
+
+
+def test_tokenizer_is_eq2_conv_relu_maxpool_in_value_and_gradient():
+    """The tokenizer computes Conv -> MaxPool -> ReLU; it must equal eq. 2's Conv -> ReLU -> MaxPool."""
+    torch.manual_seed(0)
+    tokenizer = ConvTokenizer(3, 28, embed_dim=8, num_layers=2, hidden_filters=4, first_conv_stride=1)
+    convs = [copy.deepcopy(m) for m in tokenizer.modules() if isinstance(m, nn.Conv2d)]
+    reference = nn.Sequential(
+        *[layer for conv in convs for layer in (conv, nn.ReLU(), nn.MaxPool2d(3, 2, 1))]
+    )
+    x = torch.rand(5, 3, 28, 28)
+    ours = tokenizer(x)
+    theirs = reference(x).flatten(2).transpose(1, 2)
+    torch.testing.assert_close(ours, theirs)
+    weights = torch.randn_like(ours)
+    (ours * weights).sum().backward()
+    (theirs * weights).sum().backward()
+    ours_grads = [m.weight.grad for m in tokenizer.modules() if isinstance(m, nn.Conv2d)]
+    for mine, ref in zip(ours_grads, [c.weight.grad for c in convs], strict=True):
+        torch.testing.assert_close(mine, ref)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_output_does_not_depend_on_input_memory_layout(kind):
+    """Encoders run their convs in channels_last; NCHW, channels_last and sliced inputs give the same features."""
+    torch.manual_seed(0)
+    encoder = build(kind, ALL_VIEWS if kind in LATE_FUSION_KINDS else ("eye_in_hand", "eye_to_hand"), TINY, SIZE)
+    obs = random_obs(encoder.views, 3, SIZE + 4)
+    sliced = {v: x[:, :, 2 : 2 + SIZE, 2 : 2 + SIZE] for v, x in obs.items()}  # a centre crop is a strided view
+    nchw = {v: x.contiguous() for v, x in sliced.items()}
+    nhwc = {v: x.contiguous(memory_format=torch.channels_last) for v, x in sliced.items()}
+    expected = encoder(nchw)
+    torch.testing.assert_close(encoder(nhwc), expected)
+    torch.testing.assert_close(encoder(sliced), expected)
+    torch.testing.assert_close(encoder({v: x.float() / 255 for v, x in nchw.items()}), expected)
+
+
+def test_conv_tokens_come_out_contiguous():
+    tokenizer = ConvTokenizer(3, 28, embed_dim=8, num_layers=2, hidden_filters=4)
+    assert tokenizer(torch.rand(2, 3, 28, 28)).is_contiguous()

@@ -20,6 +20,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from dcct.agents.ema import ema_update
+from dcct.agents.optim import adam
 from dcct.data.augment import random_crop
 from dcct.errors import DcctError
 from dcct.models.base import Encoder
@@ -87,7 +88,7 @@ class Curl:
         dim = query_encoder.feature_dim
         self.W = nn.Parameter(torch.rand(dim, dim, device=device))  # CURL's init
         # One optimizer over encoder and W: one step per contrastive loss (the old code took two).
-        self.optimizer = torch.optim.Adam([*query_encoder.parameters(), self.W], lr=self.config.lr)
+        self.optimizer = adam([*query_encoder.parameters(), self.W], lr=self.config.lr)
 
     def loss(self, obs: Mapping[str, Tensor]) -> Tensor:
         """InfoNCE of two independent random crops of each uint8 observation at the rendered size."""

@@ -22,6 +22,7 @@ from torch import Tensor, nn
 
 from dcct.agents.curl import Curl, CurlConfig
 from dcct.agents.ema import ema_update
+from dcct.agents.optim import adam
 from dcct.data.augment import center_crop, random_crop
 from dcct.data.replay import Batch
 from dcct.errors import DcctError
@@ -219,11 +220,9 @@ class SACAgent:
         self.log_alpha = torch.tensor(math.log(config.init_temperature), device=self.device, requires_grad=True)
         self.target_entropy = -float(action_dim) if config.target_entropy is None else config.target_entropy
 
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, betas=(config.actor_beta, 0.999))
-        self.critic_optimizer = torch.optim.Adam(
-            self.critic.parameters(), lr=config.critic_lr, betas=(config.critic_beta, 0.999)
-        )
-        self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999))
+        self.actor_optimizer = adam(self.actor.parameters(), lr=config.actor_lr, betas=(config.actor_beta, 0.999))
+        self.critic_optimizer = adam(self.critic.parameters(), lr=config.critic_lr, betas=(config.critic_beta, 0.999))
+        self.alpha_optimizer = adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999))
         # CURL's key encoder is the critic's target encoder: both are EMAs of the same encoder.
         self.curl = (
             Curl(self.critic.encoder, self.critic_target.encoder, crop_size, curl, self.device) if curl is not None else None

@@ -886,9 +886,12 @@ def _runs_table(sweep: Sweep) -> list[str]:
             "–" if r.steps_done is None else f"{r.steps_done:,}",
             "–" if r.metrics is None else _pct(r.metrics.final_success),
             r.device_name or "–", r.versions.get("torch", "–"), r.versions.get("mujoco", "–"),
-            "–" if r.wall_s is None else f"{r.wall_s / 60:.1f}",
+            r.versions.get("dcct_commit", "–"), "–" if r.wall_s is None else f"{r.wall_s / 60:.1f}",
         ])
-    header = ["run", "task", "label", "seed", "status", "steps done", "final success (%)", "device", "torch", "mujoco", "wall (min)"]
+    header = [
+        "run", "task", "label", "seed", "status", "steps done", "final success (%)", "device", "torch", "mujoco",
+        "dcct commit", "wall (min)",
+    ]
     return ["## Runs", "", *_table(header, rows), ""]
 
 

@@ -14,13 +14,13 @@ import torch
 from torch import nn
 
 from dcct.errors import DcctError
-from dcct.models.base import Encoder, to_unit_float
+from dcct.models.base import Encoder, to_conv_input, to_unit_float
 from dcct.models.config import FUSIONS
 from dcct.views import VIEW_CHANNELS, check_views
 
 
-def view_image(obs: Mapping[str, torch.Tensor], view: str, image_size: int) -> torch.Tensor:
-    """Fetch one view from a batched observation, check its shape, and return it as float in [0, 1]."""
+def _checked_view(obs: Mapping[str, torch.Tensor], view: str, image_size: int) -> torch.Tensor:
+    """One view of a batched observation, as it is (uint8 or float), after checking its shape."""
     try:
         x = obs[view]
     except KeyError:
@@ -33,12 +33,21 @@ def view_image(obs: Mapping[str, torch.Tensor], view: str, image_size: int) -> t
             f"view {view!r} has shape {tuple(x.shape)}, the encoder expects (B, {expected[0]}, {image_size}, "
             f"{image_size}); crop to the encoder's image_size or rebuild the encoder for this size"
         )
-    return to_unit_float(x)
+    return x
+
+
+def view_image(obs: Mapping[str, torch.Tensor], view: str, image_size: int) -> torch.Tensor:
+    """Fetch one view from a batched observation, check its shape, and return it as float in [0, 1]
+    (channels_last, the layout the convs run fastest in)."""
+    return to_conv_input(_checked_view(obs, view, image_size))
 
 
 def stack_views(obs: Mapping[str, torch.Tensor], views: Sequence[str], image_size: int) -> torch.Tensor:
-    """Early fusion: the views concatenated as channels, float in [0, 1], shape (B, sum C, H, W)."""
-    return torch.cat([view_image(obs, v, image_size) for v in views], dim=1)
+    """Early fusion: the views concatenated as channels, float in [0, 1], shape (B, sum C, H, W), channels_last."""
+    raw = [_checked_view(obs, v, image_size) for v in views]
+    if all(x.dtype == torch.uint8 for x in raw):  # concatenate the small uint8 images, convert once
+        return to_conv_input(torch.cat(raw, dim=1))
+    return to_conv_input(torch.cat([to_unit_float(x) for x in raw], dim=1))
 
 
 def stacked_channels(views: Sequence[str]) -> int:

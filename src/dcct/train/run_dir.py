@@ -47,11 +47,32 @@ def device_name(device: torch.device) -> str:
     return f"cpu ({cpu}, {torch.get_num_threads()} threads)"
 
 
+def source_commit() -> str:
+    """The git commit dcct's source was imported from, with "+dirty" when src/ has uncommitted
+    changes; "unknown" outside a git checkout (e.g. installed from a wheel)."""
+    import subprocess
+
+    import dcct
+
+    src = Path(dcct.__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "-C", str(src), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10)
+        if head.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(
+            ["git", "-C", str(src), "status", "--porcelain", "--", "."], capture_output=True, text=True, timeout=10
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
 def versions() -> dict[str, str]:
     from dcct.data.demos import library_versions
 
     out = library_versions()
     out["torch"] = torch.__version__
+    out["dcct_commit"] = source_commit()
     return out
 
 
