@@ -9,7 +9,8 @@
 #   env         45 s   nvidia-smi, versions, a render and a CUDA check, matmul peaks -> env.txt
 #   bench_paper 130 s  dcct bench --preset paper --device cuda, all methods -> bench_paper.json, bench.md
 #   bench_cpu   35 s   dcct bench --preset cpu --device cuda, all methods -> bench_cpu.json, bench.md
-#   floor       35 s   FLOPs of one update (ferm, dcct, svea-cnn, svea-vit; paper preset) / the peaks
+#   bench_bf16  40 s   the paper-preset bench of dcct and ferm under --sac.precision bf16 -> bench.md
+#   floor       35 s   dcct floor --preset paper: FLOPs of one update per method / the matmul peaks
 #   train       <=220 s  dcct on FetchReach at the paper preset, as many steps as the bench says fit
 #   curve, summary (the last 25 s are kept for them) -> curve.png, summary.json
 # A failed or timed-out step is reported and the next one runs; the exit status is 1 if any failed.
@@ -187,60 +188,6 @@ with open(sys.argv[1], "w") as f:
     json.dump({"peak_flops": peaks, "sanity_env_ms": env_ms, "device": p.name}, f)
 EOF
 
-cat > "$WORK/floor.py" <<'EOF'
-"""FLOPs of one agent update at the paper preset (torch.utils.flop_counter), over the measured peaks."""
-import json
-import math
-import sys
-import tempfile
-from pathlib import Path
-
-import dcct.envs  # noqa: F401  (GL backend first)
-import torch
-from torch.utils.flop_counter import FlopCounterMode
-
-from dcct.envs import make_env
-from dcct.train.config import preset
-from dcct.train.loop import Trainer
-
-work = Path(sys.argv[1])
-peaks = json.loads((work / "peaks.json").read_text())["peak_flops"] if (work / "peaks.json").exists() else {}
-out = {"method": "FlopCounterMode around agent.update (matmul, conv, attention; elementwise ops and Adam not "
-                  "counted), mean over one actor/target schedule period, paper preset, FetchReach",
-       "peak_flops": peaks, "rows": {}}
-for method in ("ferm", "dcct", "svea-cnn", "svea-vit"):
-    base = preset("paper", "reach", method)
-    cfg = base.with_overrides({"device": "cuda", "init_random_steps": base.sac.batch_size + 2, "eval_every": 0,
-                               "video_every": 0, "replay_capacity": 1000})
-    with tempfile.TemporaryDirectory(prefix="dcct-floor-") as tmp:
-        trainer = Trainer(cfg, Path(tmp), quiet=True)
-        env = make_env(cfg.task, **trainer.env_options)
-        trainer.obs, _ = env.reset(seed=0)
-        while trainer.step < cfg.init_random_steps:
-            trainer._env_step_and_update(env)
-        env.close()
-        period = math.lcm(cfg.sac.actor_update_every, cfg.sac.target_update_every,
-                          cfg.curl.update_every if cfg.curl.during_rl else 1)
-        for _ in range(period):  # warm-up (lazy init), not counted
-            trainer.agent.update(trainer.buffer.sample(cfg.sac.batch_size), trainer.updates)
-            trainer.updates += 1
-        with FlopCounterMode(display=False) as counter:
-            for _ in range(period):
-                trainer.agent.update(trainer.buffer.sample(cfg.sac.batch_size), trainer.updates)
-                trainer.updates += 1
-        flops = counter.get_total_flops() / period
-        by_op = {str(k): v / period for k, v in counter.get_flop_counts().get("Global", {}).items()}
-    row = {"gflop_per_update": flops / 1e9, "by_op_gflop": {k: v / 1e9 for k, v in by_op.items()}}
-    for name, peak in peaks.items():
-        row[f"floor_ms_{name}"] = flops / peak * 1000
-    out["rows"][method] = row
-    print(method, json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()
-                              if k != "by_op_gflop"}))
-    del trainer
-    torch.cuda.empty_cache()
-(work / "floor.json").write_text(json.dumps(out, indent=2) + "\n")
-EOF
-
 cat > "$WORK/train_steps.py" <<'EOF'
 """How many training steps fit in the time given, from the dcct row of bench_paper.json."""
 import json
@@ -396,8 +343,13 @@ run_step bench_paper 130 "$OUT/bench.md" \
 printf '\n## dcct bench --preset cpu --device cuda --repeats 10 --warmup 3 (all methods)\n' >> "$OUT/bench.md"
 run_step bench_cpu 35 "$OUT/bench.md" \
     "$PY" -m dcct.cli bench --preset cpu --device cuda --repeats 10 --warmup 3 --out "$OUT/bench_cpu.json"
-printf '\n## floor: FLOPs of one update at the paper preset over the matmul peaks\n' >> "$OUT/bench.md"
-run_step floor 35 "$OUT/bench.md" "$PY" "$WORK/floor.py" "$WORK"
+printf '\n## dcct bench --preset paper --device cuda --sac.precision bf16 (dcct, ferm)\n' >> "$OUT/bench.md"
+run_step bench_bf16 40 "$OUT/bench.md" \
+    "$PY" -m dcct.cli bench --preset paper --device cuda --methods dcct --repeats 10 --warmup 3 --sac.precision bf16
+printf '\n## dcct floor --preset paper --device cuda: FLOPs of one update over the matmul peaks\n' >> "$OUT/bench.md"
+run_step floor 35 "$OUT/bench.md" \
+    "$PY" -m dcct.cli floor --preset paper --device cuda --methods dcct,dcct-2view,cnn-only,svea-cnn,svea-vit \
+    --bench "$OUT/bench_paper.json" --out "$WORK/floor.json"
 
 # Training: what is left of the budget (at most 220 s), and as many steps as the bench says fit.
 left=$(( TOTAL_S - RESERVE_S - $(elapsed) ))

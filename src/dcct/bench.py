@@ -128,13 +128,12 @@ def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int, device: torch.d
 def filled_trainer(config: TrainConfig) -> Iterator[tuple[Trainer, Any]]:
     """A `Trainer` built as `dcct train` builds it, its buffer filled with `batch_size + 2` random
     steps (no update yet), and an env to step it with. For timing and profiling the update."""
-    from dcct.envs import make_env
     from dcct.train.loop import Trainer
 
     config = config.with_overrides({"init_random_steps": config.sac.batch_size + 2, "eval_every": 0, "video_every": 0})
     with tempfile.TemporaryDirectory(prefix="dcct-bench-") as tmp:
         trainer = Trainer(config, Path(tmp), quiet=True)
-        env = make_env(config.task, **trainer.env_options)
+        env = trainer.make_train_env()
         try:
             trainer.obs, _ = env.reset(seed=0)
             while trainer.step < config.init_random_steps:

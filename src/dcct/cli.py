@@ -229,6 +229,30 @@ def cmd_bench(args: argparse.Namespace, extra: list[str]) -> None:
         print(f"wrote {args.out}")
 
 
+def cmd_floor(args: argparse.Namespace, extra: list[str]) -> None:
+    import json
+
+    from dcct.bench import QUICK_OVERRIDES, parse_methods, write_results
+    from dcct.floor import format_floor, run_floor
+
+    overrides = {**(QUICK_OVERRIDES if args.quick else {}), **_overrides(extra)}
+    measured = None
+    if args.bench:
+        try:
+            bench = json.loads(Path(args.bench).read_text())
+            measured = {r["method"]: r["update_ms"] for r in bench["rows"]}
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise DcctError(f"--bench {args.bench} is not a `dcct bench --out` JSON file ({e}); write one with dcct bench --out") from None
+        if bench.get("preset") != args.preset:
+            raise DcctError(f"--bench {args.bench} was measured at preset {bench.get('preset')!r}, not {args.preset!r}; "
+                            "pass a bench file of the same preset")
+    results = run_floor(args.preset, parse_methods(args.methods), args.device, args.task, args.count_batch, overrides)
+    print(format_floor(results, measured))
+    if args.out:
+        write_results(results, Path(args.out))
+        print(f"wrote {args.out}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dcct",
@@ -327,6 +351,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="tiny sizes and 3 repeats: a smoke test of the benchmark")
     p.add_argument("--out", default=None, help="also write the results as JSON to this file")
     p.set_defaults(func=cmd_bench, takes_extra=True)
+
+    p = sub.add_parser(
+        "floor", help="FLOPs of one update per method and the floor they set on this device (FLOPs / matmul peak)",
+        description="Counts matmul, conv and attention FLOPs of real updates (torch's FlopCounterMode) at a small batch, "
+        "scaled to the preset's batch, and measures the device's matmul peak. Extra --field-name value pairs override "
+        "the preset.",
+    )
+    p.add_argument("--preset", choices=("paper", "cpu"), default="paper")
+    p.add_argument("--task", choices=TASK_NAMES, default="reach")
+    p.add_argument("--methods", default=None, help="comma-separated (default: all); ferm is always counted")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--count-batch", type=int, default=8, help="batch the count runs at (the FLOPs are linear in it)")
+    p.add_argument("--bench", default=None, help="a `dcct bench --out` JSON of the same preset: adds measured/floor")
+    p.add_argument("--quick", action="store_true", help="the tiny sizes of `dcct bench --quick`")
+    p.add_argument("--out", default=None, help="also write the results as JSON to this file")
+    p.set_defaults(func=cmd_floor, takes_extra=True)
 
     p = sub.add_parser("eval", help="evaluate a saved policy (a run directory or a checkpoint file)")
     p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT")

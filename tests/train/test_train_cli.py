@@ -161,3 +161,21 @@ def test_existing_run_and_bad_checkpoints_are_refused_without_loss(demo_file, tm
     for name, data in before.items():
         if name != "checkpoint.pt":
             assert (out / name).read_bytes() == data, f"{name} changed"
+
+
+def test_overlapped_env_is_deterministic_and_a_resume_may_toggle_it(demo_file, tmp_path):
+    """--overlap-env steps the env in a thread during the update: same seed, same run; and it is really on
+    (each update samples without the transition being stepped, so the losses differ from the plain loop)."""
+    losses = ("step", "updates", "critic_loss", "actor_loss", "q1", "target_q")
+
+    def run(name: str, *extra: str) -> list[list[str]]:
+        assert main(tiny(demo_file, "--method", "ferm", "--steps", "200", "--out", str(tmp_path / name), *extra)) == 0
+        return [[r[k] for k in losses] for r in rows(tmp_path / name / "train.csv")]
+
+    overlapped = run("a", "--overlap-env", "true")
+    assert overlapped == run("b", "--overlap-env", "true")
+    assert overlapped != run("plain")
+    assert json.loads((tmp_path / "a" / "config.json").read_text())["overlap_env"] is True
+    # an execution option, not a learning one: a resume may switch it
+    assert main(["train", "--resume", str(tmp_path / "plain"), "--steps", "300", "--overlap-env", "true", "--quiet"]) == 0
+    assert [int(r["step"]) for r in rows(tmp_path / "plain" / "eval.csv")] == [0, 100, 200, 300]

@@ -21,6 +21,7 @@ from torch import Tensor, nn
 
 from dcct.agents.ema import ema_update
 from dcct.agents.optim import adam
+from dcct.agents.precision import encode
 from dcct.data.augment import random_crop
 from dcct.errors import DcctError
 from dcct.models.base import Encoder
@@ -81,8 +82,10 @@ class Curl:
         crop_size: int,
         config: CurlConfig | None = None,
         device: torch.device | str = "cpu",
+        precision: str = "fp32",
     ):
         self.config = config if config is not None else CurlConfig()
+        self.device, self.precision = torch.device(device), precision
         self.query_encoder, self.key_encoder = query_encoder, key_encoder
         self.crop_size = crop_size
         dim = query_encoder.feature_dim
@@ -92,9 +95,9 @@ class Curl:
 
     def loss(self, obs: Mapping[str, Tensor]) -> Tensor:
         """InfoNCE of two independent random crops of each uint8 observation at the rendered size."""
-        z_anchor = self.query_encoder(random_crop(obs, self.crop_size))
+        z_anchor = encode(self.query_encoder, random_crop(obs, self.crop_size), self.device, self.precision)
         with torch.no_grad():
-            z_positive = self.key_encoder(random_crop(obs, self.crop_size))
+            z_positive = encode(self.key_encoder, random_crop(obs, self.crop_size), self.device, self.precision)
         return info_nce(z_anchor, z_positive, self.W)
 
     def update(self, obs: Mapping[str, Tensor], ema: bool) -> Tensor:

@@ -23,6 +23,7 @@ from torch import Tensor, nn
 from dcct.agents.curl import Curl, CurlConfig
 from dcct.agents.ema import ema_update
 from dcct.agents.optim import adam
+from dcct.agents.precision import PRECISIONS, Precision, encode
 from dcct.data.augment import center_crop, random_crop
 from dcct.data.replay import Batch
 from dcct.errors import DcctError
@@ -74,6 +75,12 @@ class SACConfig:
     """Lower bound of the actor's log std (reached through a tanh rescale)."""
     log_std_max: float = 2.0
     """Upper bound of the actor's log std."""
+    precision: Precision = "fp32"
+    """Precision of the encoders' forward and backward passes: fp32, or bf16 (autocast; the heads, losses
+    and optimizer state stay fp32). Measured in docs/performance.md; check a learning curve before relying on it."""
+    compile: bool = False
+    """torch.compile the critic's encoder and its target copy in place (`nn.Module.compile`), so
+    checkpoints keep their names. The first updates pay the compile time (docs/performance.md)."""
 
     def __post_init__(self) -> None:
         for name in ("batch_size", "actor_update_every", "target_update_every", "hidden_dim"):
@@ -87,6 +94,8 @@ class SACConfig:
             raise DcctError(f"SAC discount must be in [0, 1], got {self.discount!r}")
         if not self.init_temperature > 0:
             raise DcctError(f"SAC init_temperature must be > 0, got {self.init_temperature!r}")
+        if self.precision not in PRECISIONS:
+            raise DcctError(f"unknown SAC precision {self.precision!r}; choose from " + ", ".join(PRECISIONS))
         if not self.log_std_min < self.log_std_max:
             raise DcctError(f"SAC log_std_min {self.log_std_min} must be below log_std_max {self.log_std_max}")
 
@@ -214,6 +223,9 @@ class SACAgent:
 
         self.critic = Critic(encoder, action_dim, config.hidden_dim).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        if config.compile:
+            self.critic.encoder.compile()
+            self.critic_target.encoder.compile()
         self.actor = Actor(encoder.feature_dim, action_dim, config.hidden_dim, config.log_std_min, config.log_std_max).to(
             self.device
         )
@@ -225,12 +237,18 @@ class SACAgent:
         self.alpha_optimizer = adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999))
         # CURL's key encoder is the critic's target encoder: both are EMAs of the same encoder.
         self.curl = (
-            Curl(self.critic.encoder, self.critic_target.encoder, crop_size, curl, self.device) if curl is not None else None
+            Curl(self.critic.encoder, self.critic_target.encoder, crop_size, curl, self.device, config.precision)
+            if curl is not None
+            else None
         )
 
     @property
     def alpha(self) -> Tensor:
         return self.log_alpha.exp()
+
+    def encode(self, encoder: Encoder, obs: Obs) -> Tensor:
+        """Features of `obs` from `encoder` (the critic's or its target), in the configured precision, as fp32."""
+        return encode(encoder, obs, self.device, self.config.precision)
 
     # ----------------------------------------------------------------- acting
 
@@ -249,7 +267,7 @@ class SACAgent:
         if missing:
             raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(self.views)})")
         batch = {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(self.device).unsqueeze(0) for v in self.views}
-        policy = self.actor(self.critic.encoder(self.eval_view(batch)))
+        policy = self.actor(self.encode(self.critic.encoder, self.eval_view(batch)))
         action = policy.mean if eval_mode else policy.action
         return action[0].cpu().numpy()
 
@@ -283,13 +301,13 @@ class SACAgent:
         return dict(zip(names, values, strict=True))
 
     def _target_q(self, next_obs: Obs, reward: Tensor, not_done: Tensor) -> Tensor:
-        next_policy = self.actor(self.critic.encoder(next_obs))
-        next_q1, next_q2 = self.critic_target(next_obs, next_policy.action)
+        next_policy = self.actor(self.encode(self.critic.encoder, next_obs))
+        next_q1, next_q2 = self.critic_target.q(self.encode(self.critic_target.encoder, next_obs), next_policy.action)
         return critic_target(reward, self.config.discount * not_done, next_q1, next_q2, next_policy.log_prob, self.alpha)
 
     def _critic_loss(self, obs: Obs, action: Tensor, target_q: Tensor) -> CriticLoss:
         """Eq. 3 summed over both heads. SVEA overrides this."""
-        features = self.critic.encoder(obs)
+        features = self.encode(self.critic.encoder, obs)
         q1, q2 = self.critic.q(features, action)
         loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
         return CriticLoss(loss, features, q1, q2)

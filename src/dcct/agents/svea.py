@@ -65,7 +65,7 @@ class SVEAAgent(SACAgent):
         strong = random_conv(obs)
         # One encoder pass over [clean; augmented]: the encoders are per-sample (no batch norm).
         both = {v: torch.cat([to_unit_float(obs[v]), strong[v]]) for v in obs}
-        features = self.critic.encoder(both)
+        features = self.encode(self.critic.encoder, both)
         q1, q2 = self.critic.q(features, action.repeat(2, 1))
         targets = target_q.repeat(2, 1)
 

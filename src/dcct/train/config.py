@@ -63,6 +63,11 @@ class TrainConfig:
     demo_fraction: float | None = None
     """Fraction of each batch drawn from the demos; None samples uniformly over all transitions."""
 
+    overlap_env: bool = False
+    """Step the env (physics, rendering, saliency) in a worker thread while the update runs. Each update
+    then samples the buffer without the transition being stepped (a one-step lag), so it is off by
+    default to keep FERM's loop; docs/performance.md measures the gain."""
+
     eval_every: int = 1000
     """Evaluate every this many env steps (and at step 0, after pretraining); 0 disables."""
     eval_episodes: int = 20

@@ -29,15 +29,16 @@ from dcct.data.demos import load_demos, record_demos, save_demos
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.envs import make_env
 from dcct.envs.fetch_pixels import FetchPixelsEnv
+from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
 from dcct.experiments.metrics import summarize
 from dcct.methods import get_method
 from dcct.train.checkpoint import capture_rng_state, load_checkpoint, restore_rng_state, save_checkpoint
-from dcct.train.config import TrainConfig
+from dcct.train.config import TrainConfig, config_from_dict
 from dcct.train.evaluate import evaluate
 from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
-    CHECKPOINT_FILE, EVAL_FIELDS, SUMMARY_FILE, TRAIN_FIELDS, device_name, resolve_device, versions,
+    CHECKPOINT_FILE, EVAL_FIELDS, RESUME_MAY_CHANGE, SUMMARY_FILE, TRAIN_FIELDS, device_name, resolve_device, versions,
 )
 from dcct.train.run_logs import RunLogger, read_rows
 from dcct.train.video import write_episode_video
@@ -94,6 +95,13 @@ class StopRequested:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
             for s, h in previous.items():
                 signal.signal(s, h)
+
+
+def _pop_dotted(tree: dict[str, Any], dotted: str) -> None:
+    *parents, leaf = dotted.split(".")
+    for name in parents:
+        tree = tree.get(name, {})
+    tree.pop(leaf, None)
 
 
 class Trainer:
@@ -189,10 +197,11 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict[str, Any], env: FetchPixelsEnv) -> None:
-        saved = state["config"]
+        # A checkpoint from before a config field existed gets that field's preset default.
+        saved = config_from_dict(state["config"]).to_dict()
         mine = self.config.to_dict()
-        for key in ("steps", "device"):
-            saved.pop(key, None), mine.pop(key, None)
+        for key in RESUME_MAY_CHANGE:
+            _pop_dotted(saved, key), _pop_dotted(mine, key)
         if saved != mine:
             diff = sorted(k for k in mine if mine[k] != saved.get(k))
             raise DcctError(
@@ -219,9 +228,15 @@ class Trainer:
 
     # ------------------------------------------------------------------ the run
 
+    def make_train_env(self) -> FetchPixelsEnv | ThreadedEnv:
+        """The env training steps: in a worker thread of its own with `overlap_env`."""
+        if self.config.overlap_env:
+            return ThreadedEnv(lambda: make_env(self.config.task, **self.env_options))
+        return make_env(self.config.task, **self.env_options)
+
     def run(self, resume: bool = False) -> dict[str, Any]:
         cfg = self.config
-        env = make_env(cfg.task, **self.env_options)
+        env = self.make_train_env()
         # Evaluation renders every view, so videos always show the saliency; the agent reads its own.
         eval_env = make_env(cfg.task, **{**self.env_options, "views": ALL_VIEWS})
         logger: RunLogger | None = None
@@ -281,22 +296,26 @@ class Trainer:
                 window_started, window_steps = time.perf_counter(), 0
         progress.advance(self.step)
 
-    def _env_step_and_update(self, env: FetchPixelsEnv) -> None:
+    def _env_step_and_update(self, env: FetchPixelsEnv | ThreadedEnv) -> None:
         cfg = self.config
         assert self.obs is not None
         if self.step < cfg.init_random_steps:
             action = self.explore_rng.uniform(-1.0, 1.0, 4).astype(np.float32)
         else:
             action = self.agent.act(self.obs, eval_mode=False)
-        next_obs, reward, terminated, truncated, info = env.step(action)
-        self.buffer.add(self.obs, action, reward, next_obs, terminated, truncated)
+        updates = self.step + 1 >= cfg.init_random_steps and (self.step + 1) % cfg.update_every == 0
+        if updates and isinstance(env, ThreadedEnv):
+            env.step_async(action)  # the env steps in its thread while this one updates
+            self._update()
+            next_obs, reward, terminated, truncated, info = env.step_wait()
+            self.buffer.add(self.obs, action, reward, next_obs, terminated, truncated)
+        else:
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            self.buffer.add(self.obs, action, reward, next_obs, terminated, truncated)
+            if updates:
+                self._update()
         self.step += 1
         self.episode_return += reward
-        if self.step >= cfg.init_random_steps and self.step % cfg.update_every == 0:
-            metrics = self.agent.update(self.buffer.sample(cfg.sac.batch_size), self.updates)
-            self.updates += 1
-            for name, value in metrics.items():
-                self.window[name].append(value)
         if terminated or truncated:
             self.last_episode = {"episode_return": self.episode_return, "episode_success": float(info["is_success"])}
             self.episode += 1
@@ -304,6 +323,12 @@ class Trainer:
             self.obs, _ = env.reset(seed=train_episode_seed(cfg.seed, self.episode))
         else:
             self.obs = next_obs
+
+    def _update(self) -> None:
+        metrics = self.agent.update(self.buffer.sample(self.config.sac.batch_size), self.updates)
+        self.updates += 1
+        for name, value in metrics.items():
+            self.window[name].append(value)
 
     def _log_train(self, logger: RunLogger, sps: float) -> None:
         row: dict[str, float] = {k: float(np.mean(v)) for k, v in self.window.items() if k in TRAIN_FIELDS and v}

@@ -99,11 +99,12 @@ def load_run_config(run_dir: Path) -> TrainConfig:
     return config_from_dict(data)
 
 
-RESUME_MAY_CHANGE = ("steps", "device")
+#: Config fields a resumed run may change: they do not change what is learned.
+RESUME_MAY_CHANGE = ("steps", "device", "sac.compile", "overlap_env")
 
 
 def check_resume_overrides(saved: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
-    """Apply the overrides a resume may change (steps, device); refuse any other change."""
+    """Apply the overrides a resume may change (`RESUME_MAY_CHANGE`); refuse any other change."""
     changed = saved.with_overrides(overrides)
     for name, value in overrides.items():
         if name in RESUME_MAY_CHANGE:
@@ -115,6 +116,7 @@ def check_resume_overrides(saved: TrainConfig, overrides: dict[str, Any]) -> Tra
         if old != new:
             raise DcctError(
                 f"--{name.replace('_', '-')} {value} differs from the run's {old!r}; a resumed run keeps its config "
-                "(only --steps and --device may change); start a new run with another --out"
+                f"(only {', '.join('--' + n.replace('_', '-') for n in RESUME_MAY_CHANGE)} may change); start a new run "
+                "with another --out"
             )
     return changed
