@@ -347,9 +347,11 @@ printf '\n## dcct bench --preset paper --device cuda --sac.precision bf16 (dcct,
 run_step bench_bf16 40 "$OUT/bench.md" \
     "$PY" -m dcct.cli bench --preset paper --device cuda --methods dcct --repeats 10 --warmup 3 --sac.precision bf16
 printf '\n## dcct floor --preset paper --device cuda: FLOPs of one update over the matmul peaks\n' >> "$OUT/bench.md"
+floor_bench=()
+[[ -f $OUT/bench_paper.json ]] && floor_bench=(--bench "$OUT/bench_paper.json")  # measured/floor beside it
 run_step floor 35 "$OUT/bench.md" \
     "$PY" -m dcct.cli floor --preset paper --device cuda --methods dcct,dcct-2view,cnn-only,svea-cnn,svea-vit \
-    --bench "$OUT/bench_paper.json" --out "$WORK/floor.json"
+    "${floor_bench[@]}" --out "$WORK/floor.json"
 
 # Training: what is left of the budget (at most 220 s), and as many steps as the bench says fit.
 left=$(( TOTAL_S - RESERVE_S - $(elapsed) ))
