@@ -34,11 +34,12 @@ from dcct.errors import DcctError
 from dcct.experiments.metrics import summarize
 from dcct.methods import get_method
 from dcct.train.checkpoint import capture_rng_state, load_checkpoint, restore_rng_state, save_checkpoint
-from dcct.train.config import TrainConfig, config_from_dict
+from dcct.train.config import TrainConfig
 from dcct.train.evaluate import evaluate
 from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
-    CHECKPOINT_FILE, EVAL_FIELDS, RESUME_MAY_CHANGE, SUMMARY_FILE, TRAIN_FIELDS, device_name, resolve_device, versions,
+    CHECKPOINT_FILE, EVAL_FIELDS, SUMMARY_FILE, TRAIN_FIELDS, checkpoint_config_differences, device_name, resolve_device,
+    versions,
 )
 from dcct.train.run_logs import RunLogger, read_rows
 from dcct.train.video import write_episode_video
@@ -95,13 +96,6 @@ class StopRequested:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
             for s, h in previous.items():
                 signal.signal(s, h)
-
-
-def _pop_dotted(tree: dict[str, Any], dotted: str) -> None:
-    *parents, leaf = dotted.split(".")
-    for name in parents:
-        tree = tree.get(name, {})
-    tree.pop(leaf, None)
 
 
 class Trainer:
@@ -197,13 +191,8 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict[str, Any], env: FetchPixelsEnv) -> None:
-        # A checkpoint from before a config field existed gets that field's preset default.
-        saved = config_from_dict(state["config"]).to_dict()
-        mine = self.config.to_dict()
-        for key in RESUME_MAY_CHANGE:
-            _pop_dotted(saved, key), _pop_dotted(mine, key)
-        if saved != mine:
-            diff = sorted(k for k in mine if mine[k] != saved.get(k))
+        diff = checkpoint_config_differences(state["config"], self.config)
+        if diff:
             raise DcctError(
                 f"checkpoint {self.run_dir / CHECKPOINT_FILE} was made with another config (differs in {', '.join(diff)}); "
                 "resume it with its own config.json, or start a new run"

@@ -103,6 +103,22 @@ def load_run_config(run_dir: Path) -> TrainConfig:
 RESUME_MAY_CHANGE = ("steps", "device", "sac.compile", "overlap_env")
 
 
+def _pop_dotted(tree: dict[str, Any], dotted: str) -> None:
+    *parents, leaf = dotted.split(".")
+    for name in parents:
+        tree = tree.get(name, {})
+    tree.pop(leaf, None)
+
+
+def checkpoint_config_differences(saved: dict[str, Any], config: TrainConfig) -> list[str]:
+    """Top-level config keys where a checkpoint's saved config differs from `config`, ignoring
+    `RESUME_MAY_CHANGE`. A checkpoint from before a field existed gets that field's preset default."""
+    old, new = config_from_dict(saved).to_dict(), config.to_dict()
+    for key in RESUME_MAY_CHANGE:
+        _pop_dotted(old, key), _pop_dotted(new, key)
+    return sorted(k for k in new if new[k] != old.get(k))
+
+
 def check_resume_overrides(saved: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
     """Apply the overrides a resume may change (`RESUME_MAY_CHANGE`); refuse any other change."""
     changed = saved.with_overrides(overrides)
