@@ -20,7 +20,7 @@ def make(tiny_encoder, alpha: float, beta: float) -> SVEAAgent:
 def shifted_and_target(agent: SVEAAgent, batch):
     obs = agent.augment(batch.obs)
     with torch.no_grad():
-        target = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.not_done)
+        target = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
     return obs, target
 
 

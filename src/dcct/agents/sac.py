@@ -78,6 +78,14 @@ class SACConfig:
     precision: Precision = "fp32"
     """Precision of the encoders' forward and backward passes: fp32, or bf16 (autocast; the heads, losses
     and optimizer state stay fp32). Measured in docs/performance.md; check a learning curve before relying on it."""
+    bc_weight: float = 0.0
+    """Weight of a behaviour-cloning term on the demo transitions of each batch (0: off, as the paper).
+    The actor loss adds bc_weight * mean|Q| * ||pi(o) - a_demo||^2 averaged over the batch's demo rows,
+    where pi(o) is the deterministic action; scaling by the batch's mean |Q| (detached) keeps the
+    balance independent of the reward scale, as in TD3+BC (Fujimoto & Gu 2021)."""
+    bc_q_filter: bool = True
+    """Clone a demo action only where the critic rates it above the policy's own action,
+    min Q(o, a_demo) > min Q(o, pi(o)) (the Q-filter of Nair et al. 2018)."""
     compile: bool = False
     """torch.compile the critic's encoder and its target copy in place (`nn.Module.compile`), so
     checkpoints keep their names. The first updates pay the compile time (docs/performance.md)."""
@@ -96,6 +104,8 @@ class SACConfig:
             raise DcctError(f"SAC init_temperature must be > 0, got {self.init_temperature!r}")
         if self.precision not in PRECISIONS:
             raise DcctError(f"unknown SAC precision {self.precision!r}; choose from " + ", ".join(PRECISIONS))
+        if not self.bc_weight >= 0:
+            raise DcctError(f"SAC bc_weight must be >= 0, got {self.bc_weight!r}")
         if not self.log_std_min < self.log_std_max:
             raise DcctError(f"SAC log_std_min {self.log_std_min} must be below log_std_max {self.log_std_max}")
 
@@ -281,7 +291,7 @@ class SACAgent:
         metrics: dict[str, Tensor] = {"batch_reward": batch.reward.mean()}
 
         with torch.no_grad():
-            target_q = self._target_q(next_obs, batch.reward, batch.not_done)
+            target_q = self._target_q(next_obs, batch.reward, batch.discount)
         critic = self._critic_loss(obs, batch.action, target_q)
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic.loss.backward()
@@ -290,7 +300,7 @@ class SACAgent:
 
         if step % cfg.actor_update_every == 0:
             # DrQ-v2 style: reuse this crop's features, computed once for the critic, detached.
-            metrics.update(self._update_actor_and_alpha(critic.features.detach()))
+            metrics.update(self._update_actor_and_alpha(critic.features.detach(), batch.action, batch.is_demo))
         if step % cfg.target_update_every == 0:
             self.update_targets()
         if self.curl is not None and self.curl.config.during_rl and step % self.curl.config.update_every == 0:
@@ -300,10 +310,11 @@ class SACAgent:
         values = torch.stack([metrics[k].detach().float() for k in names]).tolist()  # one device sync
         return dict(zip(names, values, strict=True))
 
-    def _target_q(self, next_obs: Obs, reward: Tensor, not_done: Tensor) -> Tensor:
+    def _target_q(self, next_obs: Obs, reward: Tensor, discount: Tensor) -> Tensor:
+        """`discount` is the batch's bootstrap factor, gamma^m * (1 - d) (`Batch.discount`)."""
         next_policy = self.actor(self.encode(self.critic.encoder, next_obs))
         next_q1, next_q2 = self.critic_target.q(self.encode(self.critic_target.encoder, next_obs), next_policy.action)
-        return critic_target(reward, self.config.discount * not_done, next_q1, next_q2, next_policy.log_prob, self.alpha)
+        return critic_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
 
     def _critic_loss(self, obs: Obs, action: Tensor, target_q: Tensor) -> CriticLoss:
         """Eq. 3 summed over both heads. SVEA overrides this."""
@@ -312,11 +323,17 @@ class SACAgent:
         loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
         return CriticLoss(loss, features, q1, q2)
 
-    def _update_actor_and_alpha(self, features: Tensor) -> dict[str, Tensor]:
+    def _update_actor_and_alpha(self, features: Tensor, action: Tensor, is_demo: Tensor) -> dict[str, Tensor]:
         policy = self.actor(features)
         with _frozen(self.critic.q):  # the actor loss trains the actor only
             q1, q2 = self.critic.q(features, policy.action)
-        actor_loss = (self.alpha.detach() * policy.log_prob - torch.min(q1, q2)).mean()  # eq. 5, negated
+        q = torch.min(q1, q2)
+        actor_loss = (self.alpha.detach() * policy.log_prob - q).mean()  # eq. 5, negated
+        bc: dict[str, Tensor] = {}
+        if self.config.bc_weight > 0:
+            bc_loss, bc["bc_accepted"] = self._bc_loss(features, policy.mean, action, is_demo)
+            actor_loss = actor_loss + self.config.bc_weight * q.detach().abs().mean() * bc_loss
+            bc["bc_loss"] = bc_loss
         self.actor_optimizer.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_optimizer.step()
@@ -326,7 +343,20 @@ class SACAgent:
         self.alpha_optimizer.zero_grad(set_to_none=True)
         alpha_loss.backward()
         self.alpha_optimizer.step()
-        return {"actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha, "entropy": -log_prob.mean()}
+        return {"actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha, "entropy": -log_prob.mean(), **bc}
+
+    def _bc_loss(self, features: Tensor, policy_action: Tensor, action: Tensor, is_demo: Tensor) -> tuple[Tensor, Tensor]:
+        """Mean squared error to the demo actions over the batch's demo rows (zero where none pass),
+        and the share of demo rows that passed the Q-filter. No per-row branching: a mask."""
+        mask = is_demo.float().unsqueeze(1)
+        if self.config.bc_q_filter:
+            with torch.no_grad():
+                demo_q = torch.min(*self.critic.q(features, action))
+                policy_q = torch.min(*self.critic.q(features, policy_action))
+            mask = mask * (demo_q > policy_q).float()
+        squared = (policy_action - action).pow(2).sum(-1, keepdim=True)
+        demos = is_demo.float().sum().clamp(min=1.0)
+        return (mask * squared).sum() / demos, mask.sum() / demos
 
     def update_targets(self) -> None:
         """EMA of the critic into its target: Q heads at `critic_tau`, encoder at `encoder_tau`."""

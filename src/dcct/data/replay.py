@@ -12,7 +12,9 @@ just before, which is always the frame written last, so no stale transition surv
 Demonstrations live in a separate store that only grows.
 
 Sampling is uniform over all valid transitions (demo and online) by default, or takes a fixed
-fraction of every batch from the demonstrations (`demo_fraction`). Frames stay uint8 all the way
+fraction of every batch from the demonstrations (`demo_fraction`). With `nstep` > 1 a sampled
+transition carries the discounted sum of up to n rewards and the frame n steps later, cut short
+where its episode ends (a truncation still bootstraps, from the last frame). Frames stay uint8 all the way
 to the training device; the agent crops and scales them there.
 """
 
@@ -65,6 +67,9 @@ class Batch:
     only truncate), so the agent does not bootstrap from o'."""
     is_demo: Tensor
     """bool (B,): True for transitions from the demonstrations."""
+    discount: Tensor
+    """float32 (B, 1): the factor of the bootstrap from o', gamma^m * (1 - d), where m is the number of
+    rewards summed into `reward` (m = `nstep`, fewer where the episode ends first)."""
 
 
 def available_ram_bytes() -> int:
@@ -154,6 +159,8 @@ class ReplayBuffer:
         one of the two is empty, the whole batch comes from the other.
     storage: where frames live. "cpu" (pinned copies to a GPU); "device" (on `device`, fastest on a
         GPU); "auto" picks "device" on a GPU when the frames take at most half its free memory.
+    nstep: rewards summed per sampled transition (1: the one-step transition).
+    discount: gamma, used to sum the n rewards and in `Batch.discount`.
     """
 
     def __init__(
@@ -164,7 +171,9 @@ class ReplayBuffer:
         device: torch.device | str = "cpu",
         demo_fraction: float | None = None,
         storage: Storage = "auto",
-        seed: int | None = None,
+        seed: int | np.random.SeedSequence | None = None,
+        nstep: int = 1,
+        discount: float = 0.99,
     ):
         if capacity < 2:
             raise DcctError(f"replay capacity must be at least 2, got {capacity}; raise --replay-capacity")
@@ -172,6 +181,10 @@ class ReplayBuffer:
             raise DcctError(f"demo fraction must be in [0, 1], got {demo_fraction}; use e.g. 0.25, or none for uniform")
         if storage not in ("auto", "cpu", "device"):
             raise DcctError(f"unknown replay storage {storage!r}; choose auto, cpu or device")
+        if not isinstance(nstep, int) or nstep < 1:
+            raise DcctError(f"n-step must be a positive integer, got {nstep!r}; use 1 for one-step returns")
+        self.nstep = nstep
+        self.discount = float(discount)
         self.obs_shapes = {v: tuple(int(d) for d in s) for v, s in obs_shapes.items()}
         self.action_dim = action_dim
         self.capacity = capacity
@@ -376,11 +389,33 @@ class ReplayBuffer:
             out[view] = gathered.to(self.device, non_blocking=pin)
         return out
 
+    def _returns(self, store: _FrameStore, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """n-step (reward sum, 1 - d of the last transition, bootstrap factor, slot of the bootstrap
+        frame) of the transitions at `index`.
+
+        The chain stops at the first frame that starts no transition (an episode's last frame, or
+        the ring's newest) and after a terminal transition. Vectorised over the batch; loops over n.
+        """
+        gamma = np.float32(self.discount)
+        reward = store.reward[index].copy()
+        last = index.copy()
+        factor = np.full(len(index), gamma, dtype=np.float32)
+        going = np.ones(len(index), dtype=bool)
+        for k in range(1, self.nstep):
+            nxt = (index + k) % store.slots
+            going &= store.valid[nxt] & (store.not_done[last] > 0)
+            reward += np.where(going, factor * store.reward[nxt], np.float32(0))
+            factor = np.where(going, factor * gamma, factor)
+            last = np.where(going, nxt, last)
+        not_done = store.not_done[last]
+        return reward, not_done, factor * not_done, store.next_slot(last)
+
     def sample(self, batch_size: int) -> Batch:
         """A batch of transitions, mixed from demos and online steps as `demo_fraction` says."""
         n_demo, n_online = self._split(batch_size)
         demo_idx, online_idx = self._draw(self._demos, n_demo), self._draw(self._online, n_online)
-        demo_next, online_next = self._demos.next_slot(demo_idx), self._online.next_slot(online_idx)
+        demo_reward, demo_not_done, demo_discount, demo_next = self._returns(self._demos, demo_idx)
+        online_reward, online_not_done, online_discount, online_next = self._returns(self._online, online_idx)
         # obs and next_obs in one gather per view: [demo obs, online obs, demo next, online next]
         frames = self._gather_frames(
             [(self._demos, demo_idx), (self._online, online_idx), (self._demos, demo_next), (self._online, online_next)]
@@ -394,13 +429,17 @@ class ReplayBuffer:
 
         is_demo = torch.zeros(batch_size, dtype=torch.bool)
         is_demo[:n_demo] = True
+        def joined(demo: np.ndarray, online: np.ndarray) -> Tensor:
+            return torch.from_numpy(np.concatenate([demo, online]).astype(np.float32)).to(self.device).unsqueeze(1)
+
         return Batch(
             obs=obs,
             action=column("action"),
-            reward=column("reward").unsqueeze(1),
+            reward=joined(demo_reward, online_reward),
             next_obs=next_obs,
-            not_done=column("not_done").unsqueeze(1),
+            not_done=joined(demo_not_done, online_not_done),
             is_demo=is_demo.to(self.device),
+            discount=joined(demo_discount, online_discount),
         )
 
     def sample_observations(self, batch_size: int, demos_only: bool = True) -> dict[str, Tensor]:

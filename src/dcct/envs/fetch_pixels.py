@@ -12,6 +12,7 @@ import gymnasium_robotics
 import mujoco
 
 from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
+from dcct.envs.experts import make_expert
 from dcct.envs.perturb import Perturber
 from dcct.envs.saliency import make_saliency
 from dcct.envs.tasks import get_task
@@ -37,6 +38,10 @@ class FetchPixelsEnv(gym.Env):
     use: ``robot_state`` (Fetch's observation vector), ``achieved_goal`` and ``desired_goal``.
     ``perturbation``: visual robustness perturbation(s) drawn at every reset, e.g. ``"color-hard"``
     or ``"color-hard,camera-easy"`` (see `dcct.envs.perturb`); rendering only, physics untouched.
+
+    ``reset(options={"expert_steps": k})`` starts the episode where the task's scripted expert is
+    after k steps from the seeded initial state (physics only, nothing rendered): a reset
+    distribution for training curricula. The episode then runs its full length from there.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -125,6 +130,13 @@ class FetchPixelsEnv(gym.Env):
             seed, self._first_seed = self._first_seed, None
         super().reset(seed=seed)
         state, _ = self.fetch.reset(seed=seed)
+        expert_steps = int((options or {}).get("expert_steps", 0))
+        if expert_steps < 0:
+            raise DcctError(f"expert_steps must be >= 0, got {expert_steps}")
+        if expert_steps:
+            expert = make_expert(self.task.name)
+            for _ in range(expert_steps):
+                state, *_ = self.fetch.step(expert.act(state["observation"], state["desired_goal"]))
         # The goal marker moves only in _render_callback, which only env.render() calls.
         self.fetch._render_callback()
         if self._perturber is not None and self._perturber.names:

@@ -62,7 +62,23 @@ class TrainConfig:
     """Online replay slots (one frame each); the demos are held apart and never evicted."""
     demo_fraction: float | None = None
     """Fraction of each batch drawn from the demos; None samples uniformly over all transitions."""
+    nstep: int = 1
+    """Rewards summed per sampled transition before bootstrapping (1: one-step SAC, as FERM; DrQ-v2: 3)."""
+    expert_reset_share: float = 0.0
+    """Share of training episodes, at step 0, that start where the scripted expert is after a random
+    1 to `expert_reset_max_steps` steps from the episode's own reset (a curriculum of demo-like
+    states; the expert reads privileged state only to place the scene). Falls linearly to 0 at
+    `expert_reset_until` of the run. 0: every episode starts from the task's reset (the paper).
+    Evaluation always uses the task's reset."""
+    expert_reset_until: float = 0.5
+    """Fraction of `steps` after which no training episode starts from an expert state."""
+    expert_reset_max_steps: int = 25
+    """Most expert steps taken before such an episode starts (uniform from 1)."""
 
+    threads: int = 1
+    """torch intra-op threads of this run (execution only). 1 by default: on the 2-core machine two
+    threads alone are 1.4x faster, but beside one other run they collapse 3-4x, while two one-thread
+    runs side by side each keep their speed (docs/performance.md). Use 2 for a run alone."""
     overlap_env: bool = False
     """Step the env (physics, rendering, saliency) in a worker thread while the update runs. Each update
     then samples the buffer without the transition being stepped (a one-step lag), so it is off by
@@ -96,7 +112,8 @@ class TrainConfig:
         if self.device not in DEVICES:
             raise DcctError(f"unknown device {self.device!r}; choose from " + ", ".join(DEVICES))
         non_negative = ("steps", "init_random_steps", "eval_every", "video_every", "demo_episodes")
-        positive = ("update_every", "eval_episodes", "log_every", "checkpoint_every", "replay_capacity")
+        positive = ("update_every", "eval_episodes", "log_every", "checkpoint_every", "replay_capacity", "nstep", "threads",
+                    "expert_reset_max_steps")
         for name in non_negative + positive:
             value = getattr(self, name)
             low = 1 if name in positive else 0
@@ -112,6 +129,9 @@ class TrainConfig:
             )
         if self.demo_fraction is not None and not 0 <= self.demo_fraction <= 1:
             raise DcctError(f"{_flag('demo_fraction')} must be in [0, 1] or none, got {self.demo_fraction}")
+        for name in ("expert_reset_share", "expert_reset_until"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise DcctError(f"{_flag(name)} must be in [0, 1], got {getattr(self, name)}")
         if self.demo_episodes == 0 and self.demos is None and get_method(self.method).pretrain:
             raise DcctError(f"method {self.method} pretrains on demos; set {_flag('demo_episodes')} to 1 or more")
 
@@ -131,17 +151,30 @@ def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
+#: The paper preset's online steps per task: at least 1.2x the largest step count Table 1 reports
+#: for the task (Reach 19K, Pick-and-Place 83K, Push 203K).
+PAPER_STEPS = {"reach": 25_000, "pick_and_place": 100_000, "push": 250_000}
+#: The cpu recipe's online steps per task, the same for every method (docs/decisions.md).
+CPU_STEPS = {"reach": 10_000, "pick_and_place": 30_000, "push": 40_000}
+
+
 def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
     """The named preset for a task and method."""
+    task_name = get_task(task).name
     if name == "paper":
-        return TrainConfig(task=task, method=method, preset="paper")
+        return TrainConfig(task=task, method=method, preset="paper", steps=PAPER_STEPS[task_name])
     if name == "cpu":
         # Sized by measurement on a 2-core CPU (docs/training.md): 64 px renders, 56 px crops,
-        # batch 64, the cheap lite ViT shape, 1000 CURL iterations, 15K steps.
+        # batch 64, the cheap lite ViT shape, 1000 CURL iterations. Then the sample-efficiency
+        # levers, identical for every method (docs/decisions.md, "The cpu recipe"): half of each
+        # batch from the demos (RLPD, SERL), 3-step returns (DrQ-v2), Q-filtered BC on the demo rows
+        # at TD3+BC's weight 1/2.5, and half of the early episodes started from expert states.
         return TrainConfig(
-            task=task, method=method, preset="cpu", steps=15_000, image_size=64, crop_size=56,
+            task=task, method=method, preset="cpu", steps=CPU_STEPS[task_name], image_size=64, crop_size=56,
             replay_capacity=50_000, eval_every=1000, eval_episodes=20, video_every=5000,
-            encoder=CPU, sac=SACConfig(batch_size=64), curl=CurlConfig(iterations=1000, batch_size=64),
+            demo_fraction=0.5, nstep=3, expert_reset_share=0.5, expert_reset_until=0.5,
+            encoder=CPU, sac=SACConfig(batch_size=64, bc_weight=0.4),
+            curl=CurlConfig(iterations=1000, batch_size=64),
         )
     raise DcctError(f"unknown preset {name!r}; choose from " + ", ".join(PRESETS))
 

@@ -107,6 +107,7 @@ class Trainer:
         self.spec = get_method(config.method)
         self.stop = StopRequested()
         self.env_options = dict(views=self.spec.views, image_size=config.image_size, saliency=config.saliency)
+        torch.set_num_threads(config.threads)  # before any compute
         seed_everything(config.seed)  # before the networks are initialised
 
         self.agent: SACAgent = make_agent(
@@ -115,7 +116,7 @@ class Trainer:
         )
         self.buffer = ReplayBuffer(
             observation_shapes(self.spec.views, config.image_size), 4, config.replay_capacity, self.device,
-            demo_fraction=config.demo_fraction, seed=config.seed,
+            demo_fraction=config.demo_fraction, seed=config.seed, nstep=config.nstep, discount=config.sac.discount,
         )
         # Counters and timers: all in the checkpoint.
         self.step = 0
@@ -128,6 +129,8 @@ class Trainer:
         self.last_episode = {"episode_return": float("nan"), "episode_success": float("nan")}
         self.episode_return = 0.0
         self.explore_rng = np.random.default_rng(config.seed)
+        # Its own stream, so that turning the curriculum on leaves exploration's draws unchanged.
+        self.curriculum_rng = np.random.default_rng(np.random.SeedSequence(config.seed).spawn(2)[1])
         self.obs: dict[str, np.ndarray] | None = None
         self._wall_origin = time.perf_counter()
 
@@ -188,6 +191,7 @@ class Trainer:
             "env": env.get_state(),
             "rng": capture_rng_state(),
             "explore_rng": self.explore_rng.bit_generator.state,
+            "curriculum_rng": self.curriculum_rng.bit_generator.state,
         }
 
     def load_state_dict(self, state: dict[str, Any], env: FetchPixelsEnv) -> None:
@@ -210,6 +214,8 @@ class Trainer:
         self.obs = env.set_state(state["env"])
         restore_rng_state(state["rng"])
         self.explore_rng.bit_generator.state = state["explore_rng"]
+        if "curriculum_rng" in state:  # absent in checkpoints from before the curriculum existed
+            self.curriculum_rng.bit_generator.state = state["curriculum_rng"]
 
     def save(self, env: FetchPixelsEnv) -> None:
         self.timers["wall_s"] = self._wall()
@@ -247,7 +253,7 @@ class Trainer:
                     self._demos(progress)
                     self._pretrain(progress)
                     self.phase = "train"
-                    self.obs, _ = env.reset(seed=train_episode_seed(cfg.seed, self.episode))
+                    self.obs = self._reset_train_env(env)
                     self._maybe_evaluate(eval_env, logger, progress, force=True)
                     self.save(env)
                 self._train(env, eval_env, logger, progress)
@@ -309,9 +315,26 @@ class Trainer:
             self.last_episode = {"episode_return": self.episode_return, "episode_success": float(info["is_success"])}
             self.episode += 1
             self.episode_return = 0.0
-            self.obs, _ = env.reset(seed=train_episode_seed(cfg.seed, self.episode))
+            self.obs = self._reset_train_env(env)
         else:
             self.obs = next_obs
+
+    def expert_reset_share(self) -> float:
+        """Share of training episodes starting now that start from an expert state (the curriculum)."""
+        cfg = self.config
+        end = cfg.expert_reset_until * cfg.steps
+        if cfg.expert_reset_share == 0 or self.step >= end:
+            return 0.0
+        return cfg.expert_reset_share * (1.0 - self.step / end)
+
+    def _reset_train_env(self, env: FetchPixelsEnv | ThreadedEnv) -> dict[str, np.ndarray]:
+        cfg = self.config
+        options = None
+        share = self.expert_reset_share()
+        if share > 0 and self.curriculum_rng.random() < share:
+            options = {"expert_steps": int(self.curriculum_rng.integers(1, cfg.expert_reset_max_steps + 1))}
+        obs, _ = env.reset(seed=train_episode_seed(cfg.seed, self.episode), options=options)
+        return obs
 
     def _update(self) -> None:
         metrics = self.agent.update(self.buffer.sample(self.config.sac.batch_size), self.updates)

@@ -17,7 +17,7 @@ SUMMARY_FILE = "summary.json"
 EVAL_FIELDS = ("step", "success_last", "success_any", "mean_return", "train_s", "wall_s")
 TRAIN_FIELDS = (
     "step", "updates", "critic_loss", "actor_loss", "alpha", "entropy", "q1", "target_q", "batch_reward",
-    "curl_loss", "episode_return", "episode_success", "steps_per_s", "wall_s",
+    "bc_loss", "bc_accepted", "curl_loss", "episode_return", "episode_success", "steps_per_s", "wall_s",
 )
 
 
@@ -100,7 +100,7 @@ def load_run_config(run_dir: Path) -> TrainConfig:
 
 
 #: Config fields a resumed run may change: they do not change what is learned.
-RESUME_MAY_CHANGE = ("steps", "device", "sac.compile", "overlap_env")
+RESUME_MAY_CHANGE = ("steps", "device", "sac.compile", "overlap_env", "threads")
 
 
 def _pop_dotted(tree: dict[str, Any], dotted: str) -> None:
