@@ -27,6 +27,10 @@ class MethodSpec:
     """Whether CURL pretraining on the demonstrations runs before RL."""
     rl: Literal["sac", "svea"]
     """`sac`: SAC with random crop. `svea`: SVEA's clean+augmented critic loss."""
+    actor_own_head: bool = False
+    """How the actor reads the encoder. True, as FERM's, CURL's and SVEA's code: the actor has its own
+    Linear -> LayerNorm head over the critic's trunk, detached, recomputed after the critic step.
+    False, as DrQ-v2: the actor takes the critic encoder's whole output, detached (docs/decisions.md)."""
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -34,9 +38,9 @@ METHODS: dict[str, MethodSpec] = {
     for m in [
         MethodSpec("dcct", "lite_vit", ALL_VIEWS, True, "sac"),
         MethodSpec("dcct-2view", "lite_vit", TWO_VIEWS, True, "sac"),
-        MethodSpec("ferm", "ferm_cnn", TWO_VIEWS, True, "sac"),
-        MethodSpec("svea-cnn", "svea_cnn", TWO_VIEWS, False, "svea"),
-        MethodSpec("svea-vit", "svea_vit", TWO_VIEWS, False, "svea"),
+        MethodSpec("ferm", "ferm_cnn", TWO_VIEWS, True, "sac", actor_own_head=True),
+        MethodSpec("svea-cnn", "svea_cnn", TWO_VIEWS, False, "svea", actor_own_head=True),
+        MethodSpec("svea-vit", "svea_vit", TWO_VIEWS, False, "svea", actor_own_head=True),
         MethodSpec("patch16", "patch_vit16", ALL_VIEWS, True, "sac"),
         MethodSpec("patch8", "patch_vit8", ALL_VIEWS, True, "sac"),
         MethodSpec("cnn-only", "cnn_only", ALL_VIEWS, True, "sac"),

@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from dcct.data.replay import Batch
-from dcct.models.base import Encoder, to_unit_float
+from dcct.models.base import Encoder, SplitEncoder, to_unit_float
 from dcct.views import VIEW_CHANNELS, TWO_VIEWS
 
 RENDER, CROP, ACTION_DIM = 12, 8, 4
@@ -33,6 +33,20 @@ class TinyEncoder(Encoder):
         return self.norm(self.fc(h))
 
 
+class TinySplitEncoder(SplitEncoder):
+    """TinyEncoder's layers as a trunk (the convs) and a head (Linear, LayerNorm)."""
+
+    def __init__(self, views: Sequence[str], image_size: int, feature_dim: int = 6):
+        super().__init__()
+        self.views, self.feature_dim, self.image_size = tuple(views), feature_dim, image_size
+        self.convs = nn.ModuleDict({v: nn.Conv2d(VIEW_CHANNELS[v], 4, 3, stride=2) for v in self.views})
+        side = (image_size - 3) // 2 + 1
+        self.head = nn.Sequential(nn.Linear(4 * side * side * len(self.views), feature_dim), nn.LayerNorm(feature_dim))
+
+    def trunk(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        return torch.cat([self.convs[v](to_unit_float(obs[v])).flatten(1) for v in self.views], dim=1)
+
+
 def random_batch(views: Sequence[str] = TWO_VIEWS, size: int = RENDER, batch: int = 8, seed: int = 0) -> Batch:
     g = torch.Generator().manual_seed(seed)
 
@@ -48,6 +62,11 @@ def random_batch(views: Sequence[str] = TWO_VIEWS, size: int = RENDER, batch: in
         is_demo=torch.zeros(batch, dtype=torch.bool),
         discount=torch.full((batch, 1), 0.99),
     )
+
+
+@pytest.fixture
+def tiny_split_encoder() -> Callable[..., TinySplitEncoder]:
+    return lambda views=TWO_VIEWS, image_size=CROP, feature_dim=6: TinySplitEncoder(views, image_size, feature_dim)
 
 
 @pytest.fixture

@@ -62,7 +62,7 @@ def test_critic_loss_trains_encoder_and_actor_loss_does_not(tiny_encoder, batch_
     encoder_before, q_before = params(agent.critic.encoder), params(agent.critic.q)
     agent.critic_optimizer.zero_grad(set_to_none=True)
     features = agent.critic.encoder(agent.augment(batch.obs)).detach()
-    agent._update_actor_and_alpha(features, batch.action, batch.is_demo)
+    agent._update_actor_and_alpha(features, features, batch.action, batch.is_demo)
     assert changed(actor_before, agent.actor)
     assert not changed(encoder_before, agent.critic.encoder)
     assert not changed(q_before, agent.critic.q)
@@ -76,9 +76,9 @@ def test_update_feeds_the_actor_detached_features(tiny_encoder, batch_factory, m
     real_actor_update = agent._update_actor_and_alpha
     seen = []
 
-    def spy(features, action, is_demo):
+    def spy(features, critic_features, action, is_demo):
         grads_before = [p.grad.clone() for p in agent.critic.encoder.parameters()]  # left by the critic loss
-        metrics = real_actor_update(features, action, is_demo)
+        metrics = real_actor_update(features, critic_features, action, is_demo)
         grads_after = [p.grad for p in agent.critic.encoder.parameters()]
         seen.append((features.requires_grad, all(torch.equal(a, b) for a, b in zip(grads_before, grads_after))))
         return metrics

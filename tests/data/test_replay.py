@@ -171,3 +171,60 @@ def test_add_demos_takes_a_demo_file_and_only_the_buffer_views():
     _, next_t = ids(batch.next_obs)
     np.testing.assert_array_equal(next_t, t + 1)
     assert set(batch.obs) == set(two_views) and set(t % 10) == set(range(steps))
+
+
+def expected_nstep(t: np.ndarray, steps: int, n: int, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reward sum, bootstrap factor and bootstrap frame of a step-t transition in a truncated episode
+    of `steps` steps whose rewards are -t, written out term by term."""
+    rewards, factors, ends = [], [], []
+    for start in t:
+        m = min(n, steps - start)
+        rewards.append(sum(gamma**k * -(start + k) for k in range(m)))
+        factors.append(gamma**m)
+        ends.append(start + m)
+    return np.array(rewards), np.array(factors), np.array(ends)
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_nstep_sums_rewards_and_stops_at_the_episode_end(n):
+    gamma = 0.9
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=300, seed=0, nstep=n, discount=gamma)
+    for episode in range(7):  # 357 frames into 300 slots: the ring wraps
+        add_episode(buffer, episode, steps=EPISODE)
+    add_demo(buffer, 0, steps=10)
+    batch = buffer.sample(1024)
+    episode, t = ids(batch.obs)
+    next_episode, next_t = ids(batch.next_obs)
+    demo = episode == DEMO_MARK
+    online_reward, online_factor, online_end = expected_nstep(t[~demo], EPISODE, n, gamma)
+    np.testing.assert_allclose(batch.reward.numpy()[~demo, 0], online_reward, rtol=1e-5)
+    np.testing.assert_allclose(batch.discount.numpy()[~demo, 0], online_factor, rtol=1e-5)
+    np.testing.assert_array_equal(next_t[~demo], online_end)
+    np.testing.assert_array_equal(next_episode, episode)
+    if n > 1:
+        assert (t[~demo] > EPISODE - n).any(), "transitions cut short by the episode end should be sampled"
+    _, demo_factor, demo_end = expected_nstep(t[demo], 10, n, gamma)
+    np.testing.assert_allclose(batch.discount.numpy()[demo, 0], demo_factor, rtol=1e-5)
+    np.testing.assert_array_equal(next_t[demo], demo_end)
+
+
+def test_nstep_does_not_run_into_the_open_episode_or_past_a_terminal_step():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=100, seed=0, nstep=3, discount=0.5)
+    add_episode(buffer, 1, steps=4, terminated=True)
+    for t in range(2):  # an open episode: its newest frame starts no transition yet
+        buffer.add(frame(2, t), action_of(2, t), -float(t), frame(2, t + 1), terminated=False, truncated=False)
+    batch = buffer.sample(512)
+    episode, t = ids(batch.obs)
+    _, next_t = ids(batch.next_obs)
+    first = episode == 1
+    np.testing.assert_array_equal(next_t[first], np.minimum(t[first] + 3, 4))
+    np.testing.assert_array_equal(batch.discount.numpy()[first & (t >= 1), 0], 0.0)  # the chain reaches the terminal step
+    np.testing.assert_array_equal(batch.not_done.numpy()[first & (t >= 1), 0], 0.0)
+    open_ = episode == 2
+    np.testing.assert_array_equal(next_t[open_], 2)
+    np.testing.assert_allclose(batch.discount.numpy()[open_, 0], np.where(t[open_] == 0, 0.25, 0.5))
+
+
+def test_nstep_must_be_positive():
+    with pytest.raises(DcctError, match="n-step"):
+        ReplayBuffer(SHAPES, ACTION_DIM, capacity=10, nstep=0)

@@ -174,3 +174,26 @@ def test_state_snapshot_continues_the_episode_exactly(task):
         assert (reward, truncated) == (reward2, truncated2)
     env.close()
     other.close()
+
+
+@pytest.mark.parametrize("task", ["push", "pick_and_place"])
+def test_expert_reset_starts_where_the_expert_is_after_k_steps(task):
+    from dcct.envs.experts import make_expert
+
+    k = 15
+    env = make_env(task, views=("eye_to_hand",), image_size=32)
+    _, info = env.reset(seed=7)
+    expert = make_expert(task)
+    for _ in range(k):
+        _, _, _, _, info = env.step(expert.act(info["robot_state"], info["desired_goal"]))
+    obs, started = env.reset(seed=7, options={"expert_steps": k})
+    np.testing.assert_allclose(started["robot_state"], info["robot_state"], atol=1e-6)
+    np.testing.assert_array_equal(started["desired_goal"], info["desired_goal"])
+    _, plain = env.reset(seed=7)
+    assert np.linalg.norm(plain["robot_state"][:3] - started["robot_state"][:3]) > 0.02, "the expert did not move"
+    for _ in range(env.max_episode_steps - 1):  # the episode then runs its full length
+        assert not env.step(np.zeros(4, np.float32))[3]
+    assert env.step(np.zeros(4, np.float32))[3]
+    with pytest.raises(DcctError, match="expert_steps"):
+        env.reset(seed=7, options={"expert_steps": -1})
+    env.close()

@@ -71,3 +71,30 @@ def test_bad_config_files(tmp_path):
     broken.write_text("{not json")
     with pytest.raises(DcctError, match="is not valid JSON"):
         load_config_file(broken)
+
+
+def test_paper_budgets_cover_table_1_and_the_cpu_recipe_is_the_same_for_every_method():
+    table1_largest = {"reach": 19_000, "pick_and_place": 83_000, "push": 203_000}
+    for task, largest in table1_largest.items():
+        assert preset("paper", task).steps >= 1.2 * largest
+    paper = preset("paper", "push")
+    assert (paper.demo_fraction, paper.nstep, paper.expert_reset_share, paper.sac.bc_weight) == (None, 1, 0.0, 0.0)
+    for task in table1_largest:
+        recipes = {m: preset("cpu", task, m).to_dict() for m in ("dcct", "dcct-2view", "ferm", "svea-cnn", "svea-vit")}
+        learning = {m: {k: v for k, v in r.items() if k not in ("method", "encoder")} for m, r in recipes.items()}
+        assert all(r == learning["dcct"] for r in learning.values()), f"the cpu recipe differs between methods on {task}"
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"nstep": 0}, "--nstep must be a positive integer"),
+        ({"expert_reset_share": 1.5}, "--expert-reset-share must be in"),
+        ({"expert_reset_until": -0.1}, "--expert-reset-until must be in"),
+        ({"threads": 0}, "--threads must be a positive integer"),
+        ({"sac.bc_weight": -1.0}, "bc_weight must be >= 0"),
+    ],
+)
+def test_lever_values_are_checked(overrides, message):
+    with pytest.raises(DcctError, match=message):
+        preset("cpu").with_overrides(overrides)

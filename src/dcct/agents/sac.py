@@ -1,7 +1,9 @@
 """SAC from pixels with random-crop augmentation (paper eqs. 3-5, FERM's recipe).
 
 The critic owns the encoder, and only the critic loss (and CURL, when on) trains it. The actor is
-an MLP on the critic encoder's features, detached. Targets are EMAs of the critic: the Q heads
+an MLP on the critic encoder's features, detached (DrQ-v2's wiring); with `actor_own_head` it has
+its own Linear -> LayerNorm head over the critic's detached trunk, recomputed after the critic
+step (FERM's, CURL's and SVEA's wiring). Targets are EMAs of the critic: the Q heads
 with `critic_tau`, the encoder with `encoder_tau`. Images reach `update` as uint8 at the rendered
 size; the agent crops them on the device.
 """
@@ -23,12 +25,13 @@ from torch import Tensor, nn
 from dcct.agents.curl import Curl, CurlConfig
 from dcct.agents.ema import ema_update
 from dcct.agents.optim import adam
-from dcct.agents.precision import PRECISIONS, Precision, encode
+from dcct.agents.precision import PRECISIONS, Precision, autocast, encode
 from dcct.data.augment import center_crop, random_crop
 from dcct.data.replay import Batch
 from dcct.errors import DcctError
 from dcct.methods import get_method
-from dcct.models.base import Encoder
+from dcct.models.base import Encoder, SplitEncoder
+from dcct.models.cnn import init_rl_weights
 from dcct.models.config import EncoderConfig
 
 if TYPE_CHECKING:
@@ -214,6 +217,8 @@ class SACAgent:
     encoder: built for `crop_size` images (it sees crops), e.g. by `dcct.models.make_encoder`.
     curl: when given, a CURL module on the critic's encoder is built for pretraining (see
         `dcct.agents.curl.pretrain`) and, with `curl.during_rl`, as an auxiliary loss in `update`.
+    actor_own_head: give the actor its own copy of the encoder's head (a `SplitEncoder`), freshly
+        initialised, over the critic's detached trunk.
     """
 
     def __init__(
@@ -224,6 +229,7 @@ class SACAgent:
         device: torch.device | str = "cpu",
         config: SACConfig | None = None,
         curl: CurlConfig | None = None,
+        actor_own_head: bool = False,
     ):
         self.config = config = config if config is not None else SACConfig()
         self.device = torch.device(device)
@@ -239,10 +245,17 @@ class SACAgent:
         self.actor = Actor(encoder.feature_dim, action_dim, config.hidden_dim, config.log_std_min, config.log_std_max).to(
             self.device
         )
+        self.actor_head: nn.Module | None = None
+        if actor_own_head:
+            if not isinstance(encoder, SplitEncoder):
+                raise DcctError(f"{type(encoder).__name__} has no trunk/head split; an actor head of its own needs one")
+            self.actor_head = copy.deepcopy(self.critic.encoder.head)
+            self.actor_head.apply(init_rl_weights)
         self.log_alpha = torch.tensor(math.log(config.init_temperature), device=self.device, requires_grad=True)
         self.target_entropy = -float(action_dim) if config.target_entropy is None else config.target_entropy
 
-        self.actor_optimizer = adam(self.actor.parameters(), lr=config.actor_lr, betas=(config.actor_beta, 0.999))
+        actor_params = [*self.actor.parameters(), *(self.actor_head.parameters() if self.actor_head is not None else ())]
+        self.actor_optimizer = adam(actor_params, lr=config.actor_lr, betas=(config.actor_beta, 0.999))
         self.critic_optimizer = adam(self.critic.parameters(), lr=config.critic_lr, betas=(config.critic_beta, 0.999))
         self.alpha_optimizer = adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999))
         # CURL's key encoder is the critic's target encoder: both are EMAs of the same encoder.
@@ -259,6 +272,20 @@ class SACAgent:
     def encode(self, encoder: Encoder, obs: Obs) -> Tensor:
         """Features of `obs` from `encoder` (the critic's or its target), in the configured precision, as fp32."""
         return encode(encoder, obs, self.device, self.config.precision)
+
+    def actor_and_critic_features(self, obs: Obs) -> tuple[Tensor, Tensor]:
+        """(what the actor reads, the critic's features) of `obs`, both without gradients into the
+        critic's encoder; the actor's own head, when it has one, keeps its gradients."""
+        if self.actor_head is None:
+            features = self.encode(self.critic.encoder, obs).detach()
+            return features, features
+        encoder = self.critic.encoder
+        assert isinstance(encoder, SplitEncoder)
+        with torch.no_grad(), autocast(self.device, self.config.precision):
+            trunk = encoder.trunk(obs)
+            critic_features = encoder.head(trunk).float()
+        with autocast(self.device, self.config.precision):
+            return self.actor_head(trunk).float(), critic_features
 
     # ----------------------------------------------------------------- acting
 
@@ -277,7 +304,7 @@ class SACAgent:
         if missing:
             raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(self.views)})")
         batch = {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(self.device).unsqueeze(0) for v in self.views}
-        policy = self.actor(self.encode(self.critic.encoder, self.eval_view(batch)))
+        policy = self.actor(self.actor_and_critic_features(self.eval_view(batch))[0])
         action = policy.mean if eval_mode else policy.action
         return action[0].cpu().numpy()
 
@@ -299,8 +326,11 @@ class SACAgent:
         metrics.update(critic_loss=critic.loss, q1=critic.q1.mean(), q2=critic.q2.mean(), target_q=target_q.mean())
 
         if step % cfg.actor_update_every == 0:
-            # DrQ-v2 style: reuse this crop's features, computed once for the critic, detached.
-            metrics.update(self._update_actor_and_alpha(critic.features.detach(), batch.action, batch.is_demo))
+            if self.actor_head is None:  # DrQ-v2: reuse this crop's features, computed once for the critic
+                actor_features = critic_features = critic.features.detach()
+            else:  # FERM/SVEA: recomputed after the critic step, the actor through its own head
+                actor_features, critic_features = self.actor_and_critic_features(obs)
+            metrics.update(self._update_actor_and_alpha(actor_features, critic_features, batch.action, batch.is_demo))
         if step % cfg.target_update_every == 0:
             self.update_targets()
         if self.curl is not None and self.curl.config.during_rl and step % self.curl.config.update_every == 0:
@@ -312,7 +342,7 @@ class SACAgent:
 
     def _target_q(self, next_obs: Obs, reward: Tensor, discount: Tensor) -> Tensor:
         """`discount` is the batch's bootstrap factor, gamma^m * (1 - d) (`Batch.discount`)."""
-        next_policy = self.actor(self.encode(self.critic.encoder, next_obs))
+        next_policy = self.actor(self.actor_and_critic_features(next_obs)[0])
         next_q1, next_q2 = self.critic_target.q(self.encode(self.critic_target.encoder, next_obs), next_policy.action)
         return critic_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
 
@@ -323,15 +353,18 @@ class SACAgent:
         loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
         return CriticLoss(loss, features, q1, q2)
 
-    def _update_actor_and_alpha(self, features: Tensor, action: Tensor, is_demo: Tensor) -> dict[str, Tensor]:
-        policy = self.actor(features)
+    def _update_actor_and_alpha(
+        self, actor_features: Tensor, critic_features: Tensor, action: Tensor, is_demo: Tensor
+    ) -> dict[str, Tensor]:
+        """Eq. 5 (plus BC when on). `actor_features` feed the policy, `critic_features` the Q heads."""
+        policy = self.actor(actor_features)
         with _frozen(self.critic.q):  # the actor loss trains the actor only
-            q1, q2 = self.critic.q(features, policy.action)
+            q1, q2 = self.critic.q(critic_features, policy.action)
         q = torch.min(q1, q2)
         actor_loss = (self.alpha.detach() * policy.log_prob - q).mean()  # eq. 5, negated
         bc: dict[str, Tensor] = {}
         if self.config.bc_weight > 0:
-            bc_loss, bc["bc_accepted"] = self._bc_loss(features, policy.mean, action, is_demo)
+            bc_loss, bc["bc_accepted"] = self._bc_loss(critic_features, policy.mean, action, is_demo)
             actor_loss = actor_loss + self.config.bc_weight * q.detach().abs().mean() * bc_loss
             bc["bc_loss"] = bc_loss
         self.actor_optimizer.zero_grad(set_to_none=True)
@@ -371,6 +404,7 @@ class SACAgent:
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "critic_target": self.critic_target.state_dict(),
+            "actor_head": self.actor_head.state_dict() if self.actor_head is not None else None,
             "log_alpha": self.log_alpha.detach().clone(),
             "actor_optimizer": self.actor_optimizer.state_dict(),
             "critic_optimizer": self.critic_optimizer.state_dict(),
@@ -382,6 +416,10 @@ class SACAgent:
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         self.critic_target.load_state_dict(state["critic_target"])
+        if (state.get("actor_head") is None) != (self.actor_head is None):
+            raise DcctError("checkpoint and agent disagree on the actor's own head; build the agent with the checkpoint's method")
+        if self.actor_head is not None:
+            self.actor_head.load_state_dict(state["actor_head"])
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
@@ -418,7 +456,8 @@ def make_agent(
     if spec.rl == "svea":
         from dcct.agents.svea import SVEAAgent
 
-        return SVEAAgent(encoder, action_dim, crop_size, device, sac_config, svea_config, curl_config)
+        return SVEAAgent(encoder, action_dim, crop_size, device, sac_config, svea_config, curl_config,
+                         actor_own_head=spec.actor_own_head)
     if curl_config is None and spec.pretrain:
         curl_config = CurlConfig()
-    return SACAgent(encoder, action_dim, crop_size, device, sac_config, curl_config)
+    return SACAgent(encoder, action_dim, crop_size, device, sac_config, curl_config, actor_own_head=spec.actor_own_head)

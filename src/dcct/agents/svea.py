@@ -52,8 +52,9 @@ class SVEAAgent(SACAgent):
         config: SACConfig | None = None,
         svea: SVEAConfig | None = None,
         curl: CurlConfig | None = None,
+        actor_own_head: bool = False,
     ):
-        super().__init__(encoder, action_dim, crop_size, device, config, curl)
+        super().__init__(encoder, action_dim, crop_size, device, config, curl, actor_own_head)
         self.svea = svea if svea is not None else SVEAConfig()
 
     def augment(self, obs: Obs) -> dict[str, Tensor]:

@@ -42,3 +42,18 @@ class Encoder(nn.Module, abc.ABC):
     @abc.abstractmethod
     def forward(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Return features of shape (B, feature_dim)."""
+
+
+class SplitEncoder(Encoder):
+    """An encoder that is a trunk (the conv or Transformer layers) followed by a small `head`
+    (Linear -> LayerNorm [-> Tanh]). FERM's and SVEA's actors keep a head of their own over the
+    critic's trunk, so these encoders expose the split."""
+
+    head: nn.Module
+
+    @abc.abstractmethod
+    def trunk(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """The trunk's output, flattened to (B, D): the input of `head`."""
+
+    def forward(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        return self.head(self.trunk(obs))

@@ -20,7 +20,7 @@ import torch
 from torch import nn
 
 from dcct.errors import DcctError
-from dcct.models.base import Encoder
+from dcct.models.base import SplitEncoder
 from dcct.models.config import EncoderConfig
 from dcct.models.fusion import stack_views, stacked_channels
 from dcct.views import check_views
@@ -55,7 +55,7 @@ def conv_stack(in_channels: int, filters: int, num_layers: int, relu_after_last:
     return nn.Sequential(*layers)
 
 
-class _EarlyFusionCNN(Encoder):
+class _EarlyFusionCNN(SplitEncoder):
     """Shared pieces: channel-stacked views -> conv stack -> flatten -> head."""
 
     def __init__(
@@ -86,9 +86,8 @@ class _EarlyFusionCNN(Encoder):
         self.head = nn.Sequential(*head)
         self.apply(init_rl_weights)
 
-    def forward(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        x = self.convs(stack_views(obs, self.views, self.image_size))
-        return self.head(x.flatten(1))
+    def trunk(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        return self.convs(stack_views(obs, self.views, self.image_size)).flatten(1)
 
 
 class FermCNNEncoder(_EarlyFusionCNN):

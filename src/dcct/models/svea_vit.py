@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from dcct.errors import DcctError
-from dcct.models.base import Encoder
+from dcct.models.base import SplitEncoder
 from dcct.models.cnn import init_rl_weights
 from dcct.models.config import EncoderConfig
 from dcct.models.fusion import stack_views, stacked_channels
@@ -27,7 +27,7 @@ from dcct.models.transformer import TransformerEncoder
 from dcct.views import check_views
 
 
-class SveaViTEncoder(Encoder):
+class SveaViTEncoder(SplitEncoder):
     """One ViT over the channel-stacked views; CLS -> Linear -> LayerNorm -> Tanh."""
 
     def __init__(self, views: Sequence[str], image_size: int, config: EncoderConfig) -> None:
@@ -48,10 +48,10 @@ class SveaViTEncoder(Encoder):
         nn.init.trunc_normal_(self.cls_token, std=0.02)
         nn.init.trunc_normal_(self.pos_embed, std=0.02)
         self.transformer = TransformerEncoder(dim, config.svea_vit_depth, config.svea_vit_heads, config.svea_vit_mlp_ratio)
-        self.projection = nn.Sequential(nn.Linear(dim, config.feature_dim), nn.LayerNorm(config.feature_dim), nn.Tanh())
-        self.projection.apply(init_rl_weights)
+        self.head = nn.Sequential(nn.Linear(dim, config.feature_dim), nn.LayerNorm(config.feature_dim), nn.Tanh())
+        self.head.apply(init_rl_weights)
 
-    def forward(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
+    def trunk(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         x = self.patch_embed(stack_views(obs, self.views, self.image_size)).flatten(2).transpose(1, 2)
         x = torch.cat([self.cls_token.expand(x.shape[0], -1, -1), x], dim=1) + self.pos_embed
-        return self.projection(self.transformer(x)[:, 0])
+        return self.transformer(x)[:, 0]

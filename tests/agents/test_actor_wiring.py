@@ -1,0 +1,94 @@
+"""The two actor wirings: DrQ-v2's (the critic encoder's output) and FERM's/SVEA's (an own head)."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+import torch
+from torch import nn
+
+from dcct.agents import SACAgent, SACConfig
+from dcct.agents.sac import make_agent
+from dcct.errors import DcctError
+from dcct.methods import METHODS
+
+CROP, ACTION_DIM = 8, 4
+SMALL = SACConfig(hidden_dim=32)
+
+
+def params(module: nn.Module) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in module.parameters()]
+
+
+def changed(before: list[torch.Tensor], module: nn.Module) -> bool:
+    return any(not torch.equal(b, p) for b, p in zip(before, module.parameters(), strict=True))
+
+
+def own_head_agent(tiny_split_encoder) -> SACAgent:
+    torch.manual_seed(0)
+    return SACAgent(tiny_split_encoder(), ACTION_DIM, CROP, "cpu", SMALL, actor_own_head=True)
+
+
+def test_the_baselines_wire_the_actor_as_their_code_and_dcct_as_drqv2():
+    assert {m for m, spec in METHODS.items() if spec.actor_own_head} == {"ferm", "svea-cnn", "svea-vit"}
+
+
+def test_own_head_is_a_fresh_copy_trained_by_the_actor_only(tiny_split_encoder, batch_factory):
+    agent = own_head_agent(tiny_split_encoder)
+    head, critic_head = agent.actor_head, agent.critic.encoder.head
+    assert head is not critic_head
+    assert not all(torch.equal(a, b) for a, b in zip(head.parameters(), critic_head.parameters()))
+    assert {id(p) for p in head.parameters()} <= {id(p) for g in agent.actor_optimizer.param_groups for p in g["params"]}
+
+    batch = batch_factory()
+    head_before = params(head)
+    agent.update(batch, step=1)  # critic only
+    assert not changed(head_before, head)
+    trunk_before = params(agent.critic.encoder)
+    grads = []
+    real = agent._update_actor_and_alpha
+
+    def spy(actor_features, critic_features, action, is_demo):
+        grads.append([None if p.grad is None else p.grad.clone() for p in agent.critic.encoder.parameters()])
+        out = real(actor_features, critic_features, action, is_demo)
+        grads.append([None if p.grad is None else p.grad.clone() for p in agent.critic.encoder.parameters()])
+        assert actor_features.requires_grad and not critic_features.requires_grad
+        return out
+
+    agent._update_actor_and_alpha = spy
+    agent.update(batch, step=2)
+    assert changed(head_before, head), "the actor step should train the actor's head"
+    before, after = grads
+    assert all((a is None and b is None) or torch.equal(a, b) for a, b in zip(before, after)), (
+        "the actor loss must not reach the critic's encoder"
+    )
+    assert changed(trunk_before, agent.critic.encoder)  # by the critic step
+
+
+def test_own_head_acts_and_round_trips(tiny_split_encoder, batch_factory):
+    agent = own_head_agent(tiny_split_encoder)
+    agent.update(batch_factory(), step=0)
+    obs = {v: torch.randint(0, 256, (3, 12, 12), dtype=torch.uint8).numpy() for v in agent.views}
+    saved = io.BytesIO()
+    torch.save(agent.state_dict(), saved)
+    saved.seek(0)
+    clone = own_head_agent(tiny_split_encoder)
+    clone.load_state_dict(torch.load(saved))
+    assert (agent.act(obs, eval_mode=True) == clone.act(obs, eval_mode=True)).all()
+    plain = SACAgent(tiny_split_encoder(), ACTION_DIM, CROP, "cpu", SMALL)
+    saved.seek(0)
+    with pytest.raises(DcctError, match="own head"):
+        plain.load_state_dict(torch.load(saved))
+
+
+def test_own_head_needs_a_split_encoder(tiny_encoder):
+    with pytest.raises(DcctError, match="trunk/head"):
+        SACAgent(tiny_encoder(), ACTION_DIM, CROP, "cpu", SMALL, actor_own_head=True)
+
+
+@pytest.mark.parametrize("method", ["ferm", "svea-cnn", "svea-vit"])
+def test_make_agent_gives_the_baselines_their_own_head(method):
+    agent = make_agent(method, obs_image_size=56, crop_size=48, action_dim=ACTION_DIM, sac_config=SMALL)
+    assert agent.actor_head is not None
+    assert make_agent("dcct-2view", 56, 48, ACTION_DIM, sac_config=SMALL).actor_head is None
