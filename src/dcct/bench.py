@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from dcct.errors import DcctError
-from dcct.methods import METHODS, get_method
+from dcct.methods import METHODS, get_method, get_pixel_method
 from dcct.train.config import TrainConfig, preset
 from dcct.train.run_dir import device_name, resolve_device
 
@@ -56,7 +56,8 @@ class BenchConfig:
     """The training preset whose sizes are timed: cpu or paper."""
     task: str = "reach"
     methods: tuple[str, ...] = tuple(METHODS)
-    """Methods to time; `ferm` is always added, as the reference of the ratios."""
+    """Pixel methods to time (`METHODS`; the state oracle renders nothing); `ferm` is always added,
+    as the reference of the ratios."""
     device: str = "auto"
     repeats: int = 20
     """Timed repetitions of each measurement (the median is reported)."""
@@ -67,7 +68,7 @@ class BenchConfig:
 
     def __post_init__(self) -> None:
         for method in self.methods:
-            get_method(method)
+            get_pixel_method(method, "dcct bench")
         if self.repeats < 1 or self.warmup < 0:
             raise DcctError(f"--repeats must be >= 1 and --warmup >= 0, got {self.repeats} and {self.warmup}")
 
@@ -234,10 +235,11 @@ def write_results(results: dict[str, Any], path: Path) -> None:
     os.replace(tmp, path)
 
 
-def parse_methods(text: str | None) -> tuple[str, ...]:
+def parse_methods(text: str | None, tool: str = "dcct bench") -> tuple[str, ...]:
+    """A --methods list of pixel methods (all of `METHODS` when empty); `tool` names the command in errors."""
     if not text:
         return tuple(METHODS)
     methods: Sequence[str] = [m.strip() for m in text.split(",") if m.strip()]
     for m in methods:
-        get_method(m)
+        get_pixel_method(m, tool)
     return tuple(methods)

@@ -87,7 +87,7 @@ def _overrides(extra: list[str]) -> dict[str, object]:
 
 def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
     from dcct.train.config import config_from_dict, describe_fields, load_config_file, preset
-    from dcct.train.loop import Trainer
+    from dcct.train.trainers import make_trainer
     from dcct.train.run_dir import check_resume_overrides, default_run_dir, load_run_config, prepare_new_run
 
     if args.help_config:
@@ -107,7 +107,7 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
         if args.config or args.preset:
             raise DcctError("--config and --preset cannot change a resumed run; give only --resume RUN_DIR")
         config = check_resume_overrides(load_run_config(run_dir), overrides)
-        trainer = Trainer(config, run_dir, quiet=args.quiet)
+        trainer = make_trainer(config, run_dir, quiet=args.quiet)
     else:
         file_values = load_config_file(args.config) if args.config else {}
         name = args.preset or file_values.get("preset", "paper")
@@ -118,7 +118,7 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
             config = config_from_dict({**config.to_dict(), **file_values, "preset": name})
         config = config.with_overrides(overrides)
         run_dir = Path(args.out) if args.out else default_run_dir(config)
-        trainer = Trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
+        trainer = make_trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
         prepare_new_run(run_dir, config, trainer.device)
     summary = trainer.run(resume=bool(args.resume))
     m = summary["metrics"]
@@ -246,7 +246,8 @@ def cmd_floor(args: argparse.Namespace, extra: list[str]) -> None:
         if bench.get("preset") != args.preset:
             raise DcctError(f"--bench {args.bench} was measured at preset {bench.get('preset')!r}, not {args.preset!r}; "
                             "pass a bench file of the same preset")
-    results = run_floor(args.preset, parse_methods(args.methods), args.device, args.task, args.count_batch, overrides)
+    methods = parse_methods(args.methods, "dcct floor")
+    results = run_floor(args.preset, methods, args.device, args.task, args.count_batch, overrides)
     print(format_floor(results, measured))
     if args.out:
         write_results(results, Path(args.out))
@@ -296,7 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
         "(nested: --sac.batch-size 64); --help-config lists them all with their defaults.",
     )
     p.add_argument("--task", choices=TASK_NAMES, default=None, help="default reach")
-    p.add_argument("--method", default=None, help="dcct, dcct-2view, ferm, svea-cnn, svea-vit, patch16, patch8, cnn-only")
+    p.add_argument("--method", default=None, help="dcct, dcct-2view, ferm, svea-cnn, svea-vit, patch16, patch8, "
+                   "cnn-only, or state-sac (the privileged-state oracle)")
     p.add_argument("--preset", choices=("paper", "cpu"), default=None, help="paper (faithful, GPU) or cpu (2-core CPU)")
     p.add_argument("--steps", type=int, default=None, help="online env steps")
     p.add_argument("--pretrain-iters", type=int, default=None, help="CURL pretraining iterations")
@@ -344,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--preset", choices=("paper", "cpu"), default="cpu")
     p.add_argument("--task", choices=TASK_NAMES, default="reach")
-    p.add_argument("--methods", default=None, help="comma-separated (default: all); ferm is always timed")
+    p.add_argument("--methods", default=None, help="comma-separated (default: all pixel methods); ferm is always timed")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
     p.add_argument("--repeats", type=int, default=None, help="timed repetitions per measurement (default 20)")
     p.add_argument("--warmup", type=int, default=None, help="untimed repetitions first (default 5)")
@@ -360,7 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--preset", choices=("paper", "cpu"), default="paper")
     p.add_argument("--task", choices=TASK_NAMES, default="reach")
-    p.add_argument("--methods", default=None, help="comma-separated (default: all); ferm is always counted")
+    p.add_argument("--methods", default=None,
+                   help="comma-separated (default: all pixel methods); ferm is always counted")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
     p.add_argument("--count-batch", type=int, default=8, help="batch the count runs at (the FLOPs are linear in it)")
     p.add_argument("--bench", default=None, help="a `dcct bench --out` JSON of the same preset: adds measured/floor")

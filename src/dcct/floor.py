@@ -25,6 +25,7 @@ from torch.utils.flop_counter import FlopCounterMode, sdpa_backward_flop_count, 
 
 from dcct.bench import filled_trainer
 from dcct.errors import DcctError
+from dcct.methods import get_pixel_method
 from dcct.train.config import TrainConfig, preset
 from dcct.train.run_dir import device_name, resolve_device
 
@@ -115,6 +116,8 @@ def run_floor(
 ) -> dict[str, Any]:
     """Count every method's update FLOPs (ferm always, the reference) and the device's fp32 matmul peak."""
     dev = resolve_device(device)
+    for method in methods:
+        get_pixel_method(method, "dcct floor")
     rows: dict[str, UpdateFlops] = {}
     for method in dict.fromkeys(["ferm", *methods]):
         config = preset(preset_name, task, method).with_overrides({**(overrides or {}), "device": device})

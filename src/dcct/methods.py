@@ -11,7 +11,8 @@ from typing import Literal
 from dcct.errors import DcctError
 from dcct.views import ALL_VIEWS, TWO_VIEWS
 
-EncoderKind = Literal["lite_vit", "patch_vit16", "patch_vit8", "cnn_only", "ferm_cnn", "svea_cnn", "svea_vit"]
+EncoderKind = Literal["lite_vit", "patch_vit16", "patch_vit8", "cnn_only", "ferm_cnn", "svea_cnn", "svea_vit", "state"]
+Observation = Literal["pixels", "state"]
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,8 @@ class MethodSpec:
     """Whether CURL pretraining on the demonstrations runs before RL."""
     rl: Literal["sac", "svea"]
     """`sac`: SAC with random crop. `svea`: SVEA's clean+augmented critic loss."""
+    observation: Observation = "pixels"
+    """`pixels`: rendered views. `state`: Fetch's privileged state vector, nothing rendered (an oracle)."""
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -43,10 +46,26 @@ METHODS: dict[str, MethodSpec] = {
     ]
 }
 
+#: Privileged-state oracles: the same SAC and demos on Fetch's state vector, no pixels. Kept apart
+#: from `METHODS`, which every pixel tool (bench, floor, encoder tests) iterates over.
+ORACLES: dict[str, MethodSpec] = {
+    "state-sac": MethodSpec("state-sac", "state", (), False, "sac", observation="state"),
+}
+ALL_METHODS: dict[str, MethodSpec] = {**METHODS, **ORACLES}
+
 
 def get_method(name: str) -> MethodSpec:
-    """Look a method up by name, with a clear error for an unknown one."""
+    """Look a method (pixel method or oracle) up by name, with a clear error for an unknown one."""
     try:
-        return METHODS[name]
+        return ALL_METHODS[name]
     except KeyError:
-        raise DcctError(f"unknown method {name!r}; choose from " + ", ".join(METHODS)) from None
+        raise DcctError(f"unknown method {name!r}; choose from " + ", ".join(ALL_METHODS)) from None
+
+
+def get_pixel_method(name: str, tool: str) -> MethodSpec:
+    """Like `get_method`, but refuse an oracle: `tool` (e.g. "dcct bench") works on pixels only."""
+    spec = get_method(name)
+    if spec.observation != "pixels":
+        raise DcctError(f"{tool} works on pixel methods only; {name} acts on privileged state and renders "
+                        f"nothing (choose from {', '.join(METHODS)})")
+    return spec

@@ -71,3 +71,11 @@ def test_bad_config_files(tmp_path):
     broken.write_text("{not json")
     with pytest.raises(DcctError, match="is not valid JSON"):
         load_config_file(broken)
+
+
+def test_her_is_off_in_the_paper_preset_and_on_only_for_state_sac_at_cpu():
+    assert preset("paper", "push", "state-sac").her_ratio == 0.0
+    assert preset("cpu", "push", "state-sac").her_ratio == 0.8
+    assert all(preset(p, "push", m).her_ratio == 0.0 for p in ("paper", "cpu") for m in ("dcct", "ferm"))
+    with pytest.raises(DcctError, match="--her-ratio must be in"):
+        preset("cpu", "push", "state-sac").with_overrides({"her_ratio": 1.5})

@@ -412,6 +412,9 @@ def make_agent(
     from dcct.models.factory import make_encoder
 
     spec = get_method(method)
+    if spec.observation != "pixels":
+        raise DcctError(f"{method} acts on Fetch's state vector, not pixels; build it with "
+                        "dcct.agents.state_sac.make_state_agent")
     if not 0 < crop_size <= obs_image_size:
         raise DcctError(f"crop size {crop_size} must be between 1 and the rendered size {obs_image_size}; lower the crop size")
     encoder = make_encoder(method, crop_size, encoder_config)

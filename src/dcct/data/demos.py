@@ -147,6 +147,60 @@ def library_versions() -> dict[str, str]:
     return out
 
 
+def expert_episodes(
+    env: Any, task: str, keys: Sequence[str], episodes: int, first_seed: int, max_attempts: int
+) -> tuple[list[dict[str, Any]], int]:
+    """Run the scripted expert in `env` (pixel or state Fetch env) from seeds `first_seed`, ...;
+    keep the first `episodes` that succeed at their last step. Returns them and the seeds tried.
+
+    Each kept episode: seed, frames (key -> list of T+1 observations), actions, rewards, successes.
+    """
+    from dcct.envs.experts import make_expert
+
+    if episodes < 1:
+        raise DcctError(f"--episodes must be at least 1, got {episodes}")
+    expert = make_expert(task)
+    kept: list[dict[str, Any]] = []
+    seed = first_seed
+    for seed in range(first_seed, first_seed + max_attempts):
+        obs, info = env.reset(seed=seed)
+        expert.reset()
+        frames = {k: [obs[k]] for k in keys}
+        actions, rewards, successes = [], [], []
+        truncated = False
+        while not truncated:
+            action = expert.act(info["robot_state"], info["desired_goal"])
+            obs, reward, _, truncated, info = env.step(action)
+            for k in keys:
+                frames[k].append(obs[k])
+            actions.append(action)
+            rewards.append(reward)
+            successes.append(info["is_success"])
+        if successes[-1]:
+            kept.append(dict(seed=seed, frames=frames, actions=actions, rewards=rewards, successes=successes))
+            if len(kept) == episodes:
+                break
+    if len(kept) < episodes:
+        raise DcctError(
+            f"the {task} expert succeeded in only {len(kept)} of {max_attempts} episodes; "
+            f"ask for fewer --episodes or try another --seed"
+        )
+    return kept, seed - first_seed + 1
+
+
+def _stacked(task: str, keys: tuple[str, ...], image_size: int, kept: list[dict[str, Any]],
+             meta: dict[str, Any]) -> Demos:
+    return Demos(
+        task=task, views=keys, image_size=image_size,
+        obs={k: np.stack([np.stack(e["frames"][k]) for e in kept]) for k in keys},
+        action=np.stack([np.stack(e["actions"]) for e in kept]).astype(np.float32),
+        reward=np.array([e["rewards"] for e in kept], np.float32),
+        success=np.array([e["successes"] for e in kept], bool),
+        seed=np.array([e["seed"] for e in kept], np.int64),
+        meta=meta,
+    )
+
+
 def record_demos(
     task: str,
     episodes: int = 10,
@@ -163,53 +217,36 @@ def record_demos(
     """
     from dcct.envs import make_env
     from dcct.envs.cameras import CameraOptions
-    from dcct.envs.experts import make_expert
     from dcct.views import ALL_VIEWS
 
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
-    max_attempts = max_attempts or 3 * episodes + 10
     env = make_env(task, views=views or ALL_VIEWS, image_size=image_size, **env_options)
-    expert = make_expert(task)
-    kept: list[dict[str, Any]] = []
     started = time.perf_counter()
     try:
-        for seed in range(first_seed, first_seed + max_attempts):
-            obs, info = env.reset(seed=seed)
-            expert.reset()
-            frames = {v: [obs[v]] for v in env.views}
-            actions, rewards, successes = [], [], []
-            truncated = False
-            while not truncated:
-                action = expert.act(info["robot_state"], info["desired_goal"])
-                obs, reward, _, truncated, info = env.step(action)
-                for v in env.views:
-                    frames[v].append(obs[v])
-                actions.append(action)
-                rewards.append(reward)
-                successes.append(info["is_success"])
-            if successes[-1]:
-                kept.append(dict(seed=seed, frames=frames, actions=actions, rewards=rewards, successes=successes))
-                if len(kept) == episodes:
-                    break
+        kept, attempts = expert_episodes(env, task, env.views, episodes, first_seed, max_attempts or 3 * episodes + 10)
     finally:
         env.close()
-    if len(kept) < episodes:
-        raise DcctError(
-            f"the {task} expert succeeded in only {len(kept)} of {max_attempts} episodes; "
-            f"ask for fewer --episodes or try another --seed"
-        )
     cameras = env_options.get("cameras", CameraOptions())
-    return Demos(
-        task=task, views=env.views, image_size=image_size,
-        obs={v: np.stack([np.stack(e["frames"][v]) for e in kept]) for v in env.views},
-        action=np.stack([np.stack(e["actions"]) for e in kept]).astype(np.float32),
-        reward=np.array([e["rewards"] for e in kept], np.float32),
-        success=np.array([e["successes"] for e in kept], bool),
-        seed=np.array([e["seed"] for e in kept], np.int64),
-        meta=dict(
-            saliency=env_options.get("saliency", "spectral_residual"), cameras=asdict(cameras),
-            versions=library_versions(), attempts=seed - first_seed + 1,
-            record_seconds=round(time.perf_counter() - started, 2),
-        ),
-    )
+    return _stacked(task, env.views, image_size, kept, dict(
+        saliency=env_options.get("saliency", "spectral_residual"), cameras=asdict(cameras),
+        versions=library_versions(), attempts=attempts, record_seconds=round(time.perf_counter() - started, 2),
+    ))
+
+
+def record_state_demos(task: str, episodes: int = 10, first_seed: int = 0, max_attempts: int | None = None) -> Demos:
+    """`record_demos` on the state env (`dcct.envs.fetch_state`): the same seeds give the same
+    episodes; observations are the float32 "state" and "achieved_goal" entries, nothing is rendered.
+    For the state-sac oracle's replay buffer; not saved (`save_demos` holds images)."""
+    from dcct.envs.fetch_state import FetchStateEnv, state_shapes
+
+    env = FetchStateEnv(task)
+    keys = tuple(state_shapes(task))
+    started = time.perf_counter()
+    try:
+        kept, attempts = expert_episodes(env, task, keys, episodes, first_seed, max_attempts or 3 * episodes + 10)
+    finally:
+        env.close()
+    return _stacked(task, keys, 0, kept, dict(
+        versions=library_versions(), attempts=attempts, record_seconds=round(time.perf_counter() - started, 2),
+    ))

@@ -16,12 +16,16 @@ fraction of every batch from the demonstrations (`demo_fraction`). With `nstep` 
 transition carries the discounted sum of up to n rewards and the frame n steps later, cut short
 where its episode ends (a truncation still bootstraps, from the last frame). Frames stay uint8 all the way
 to the training device; the agent crops and scales them there.
+
+The same buffer holds float32 state vectors for the `state-sac` oracle (`obs_dtype=np.float32`, one
+entry per observation key, any shape), and then may relabel goals in hindsight (`hindsight`, see
+`dcct.data.her`): the n-step sums use the relabelled rewards.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -29,13 +33,15 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from dcct.data.her import HindsightGoals, future_frames, sparse_reward
 from dcct.errors import DcctError
 from dcct.views import VIEW_CHANNELS, check_views
 
 if TYPE_CHECKING:
     from dcct.data.demos import Demos
 
-ObsShapes = Mapping[str, tuple[int, int, int]]
+ObsShapes = Mapping[str, tuple[int, ...]]
+RewardAt = Callable[[np.ndarray], np.ndarray]
 Storage = Literal["auto", "cpu", "device"]
 
 #: A CPU buffer may take at most this share of the RAM that is available when it is built.
@@ -52,7 +58,8 @@ def observation_shapes(views: Sequence[str], image_size: int) -> dict[str, tuple
 
 @dataclass
 class Batch:
-    """A batch of transitions on the training device. Images are uint8 (B, C, H, W), uncropped."""
+    """A batch of transitions on the training device. Images are uint8 (B, C, H, W), uncropped (state
+    vectors: float32 (B, D))."""
 
     obs: dict[str, Tensor]
     """Observation o, view name -> uint8 (B, C, H, W)."""
@@ -91,13 +98,18 @@ def _gib(n: float) -> str:
 class _FrameStore:
     """Frames in slots, with the transition (action, reward, not_done, valid) that leaves each one."""
 
-    def __init__(self, obs_shapes: ObsShapes, action_dim: int, slots: int, device: torch.device):
-        self.frames = {v: torch.empty((slots, *shape), dtype=torch.uint8, device=device) for v, shape in obs_shapes.items()}
+    def __init__(self, obs_shapes: ObsShapes, action_dim: int, slots: int, device: torch.device,
+                 dtype: torch.dtype = torch.uint8):
+        # Images: uninitialised, so a large ring commits no RAM before it fills. State vectors are small,
+        # and zeroed so that the n-step and hindsight arithmetic on slots not yet written stays finite.
+        alloc = torch.zeros if dtype.is_floating_point else torch.empty
+        self.frames = {v: alloc((slots, *shape), dtype=dtype, device=device) for v, shape in obs_shapes.items()}
         self.action = np.zeros((slots, action_dim), dtype=np.float32)
         self.reward = np.zeros(slots, dtype=np.float32)
         self.not_done = np.zeros(slots, dtype=np.float32)
         self.valid = np.zeros(slots, dtype=bool)
         self._valid_index: np.ndarray | None = None
+        self._invalid_index: np.ndarray | None = None
 
     @property
     def slots(self) -> int:
@@ -114,8 +126,23 @@ class _FrameStore:
             self._valid_index = np.flatnonzero(self.valid)
         return self._valid_index
 
+    def invalid_index(self) -> np.ndarray:
+        """Slots that start no transition (episodes' last frames, the ring's newest, unwritten slots)."""
+        if self._invalid_index is None:
+            self._invalid_index = np.flatnonzero(~self.valid)
+        return self._invalid_index
+
+    def episode_last_frame(self, index: np.ndarray) -> np.ndarray:
+        """The last frame of the episode of each valid slot in `index`: the first slot from it on that
+        starts no transition, unwrapped (so > index, possibly >= `slots` in a ring)."""
+        invalid = self.invalid_index()
+        position = np.searchsorted(invalid, index)
+        wrapped = position >= len(invalid)
+        return np.where(wrapped, invalid[0] + self.slots, invalid[np.where(wrapped, 0, position)])
+
     def changed(self) -> None:
         self._valid_index = None
+        self._invalid_index = None
 
     def next_slot(self, index: np.ndarray) -> np.ndarray:
         return (index + 1) % self.slots
@@ -161,6 +188,9 @@ class ReplayBuffer:
         GPU); "auto" picks "device" on a GPU when the frames take at most half its free memory.
     nstep: rewards summed per sampled transition (1: the one-step transition).
     discount: gamma, used to sum the n rewards and in `Batch.discount`.
+    obs_dtype: dtype of the stored observations: uint8 images, or float32 state vectors.
+    hindsight: relabel that share of each batch's online transitions with future achieved goals
+        (vector goals only; None: off). Demo transitions keep their goals.
     """
 
     def __init__(
@@ -174,6 +204,8 @@ class ReplayBuffer:
         seed: int | np.random.SeedSequence | None = None,
         nstep: int = 1,
         discount: float = 0.99,
+        obs_dtype: np.dtype | type = np.uint8,
+        hindsight: HindsightGoals | None = None,
     ):
         if capacity < 2:
             raise DcctError(f"replay capacity must be at least 2, got {capacity}; raise --replay-capacity")
@@ -185,6 +217,16 @@ class ReplayBuffer:
             raise DcctError(f"n-step must be a positive integer, got {nstep!r}; use 1 for one-step returns")
         self.nstep = nstep
         self.discount = float(discount)
+        self.obs_dtype = np.dtype(obs_dtype)
+        self._torch_dtype = torch.from_numpy(np.empty(0, self.obs_dtype)).dtype
+        if hindsight is not None:
+            missing = [v for v in (hindsight.state_view, hindsight.achieved_view) if v not in obs_shapes]
+            if missing or self.obs_dtype.kind != "f" or not 0.0 <= hindsight.ratio <= 1.0:
+                raise DcctError(
+                    "hindsight relabelling needs float observations holding "
+                    f"{hindsight.state_view!r} and {hindsight.achieved_view!r} and a ratio in [0, 1]"
+                )
+        self.hindsight = hindsight
         self.obs_shapes = {v: tuple(int(d) for d in s) for v, s in obs_shapes.items()}
         self.action_dim = action_dim
         self.capacity = capacity
@@ -192,15 +234,18 @@ class ReplayBuffer:
         self.demo_fraction = demo_fraction
         self._rng = np.random.default_rng(seed)
 
-        frame_bytes = sum(int(np.prod(s)) for s in self.obs_shapes.values())
+        frame_bytes = sum(int(np.prod(s)) for s in self.obs_shapes.values()) * self.obs_dtype.itemsize
         ring_bytes = capacity * (frame_bytes + 4 * action_dim + 4 + 4 + 1)
         storage_device = self._choose_storage(storage, ring_bytes, frame_bytes)
-        self._online = _FrameStore(self.obs_shapes, action_dim, capacity, storage_device)
-        self._demos = _FrameStore(self.obs_shapes, action_dim, 0, storage_device)
+        self._online = self._store(capacity, storage_device)
+        self._demos = self._store(0, storage_device)
         self._head = 0  # next online slot to write
         self._filled = 0  # online slots ever written, at most capacity
         self._episode_open = False  # the last add() left its episode running
         self._last_next: dict[str, np.ndarray] | None = None
+
+    def _store(self, slots: int, device: torch.device) -> _FrameStore:
+        return _FrameStore(self.obs_shapes, self.action_dim, slots, device, self._torch_dtype)
 
     # ----------------------------------------------------------------- memory
 
@@ -258,10 +303,11 @@ class ReplayBuffer:
             if view not in obs:
                 raise DcctError(f"{what} lacks the {view!r} view; the buffer stores {', '.join(self.obs_shapes)}")
             frame = obs[view]
-            if frame.dtype != np.uint8 or tuple(frame.shape) != (*leading, *shape):
+            if frame.dtype != self.obs_dtype or tuple(frame.shape) != (*leading, *shape):
+                layout = "CHW, rendered at the buffer's image size" if self.obs_dtype == np.uint8 else "a state vector"
                 raise DcctError(
-                    f"{what} view {view!r} is {frame.dtype} {tuple(frame.shape)}; the buffer expects uint8 "
-                    f"{(*leading, *shape)} (CHW, rendered at the buffer's image size)"
+                    f"{what} view {view!r} is {frame.dtype} {tuple(frame.shape)}; the buffer expects {self.obs_dtype} "
+                    f"{(*leading, *shape)} ({layout})"
                 )
 
     def _write_online_frame(self, obs: Mapping[str, np.ndarray]) -> int:
@@ -331,7 +377,7 @@ class ReplayBuffer:
             raise DcctError(f"demo episode has {steps} actions and {len(rewards)} rewards; give T >= 1 of each")
         self._check_obs(observations, "demo observations", leading=(steps + 1,))
 
-        old, new = self._demos, _FrameStore(self.obs_shapes, self.action_dim, self._demos.slots + steps + 1, self.storage_device)
+        old, new = self._demos, self._store(self._demos.slots + steps + 1, self.storage_device)
         n = old.slots
         for view, frames in new.frames.items():
             frames[:n].copy_(old.frames[view])
@@ -380,7 +426,7 @@ class ReplayBuffer:
         pin = storage.type == "cpu" and self.device.type == "cuda"
         out: dict[str, Tensor] = {}
         for view, shape in self.obs_shapes.items():
-            gathered = torch.empty((total, *shape), dtype=torch.uint8, device=storage, pin_memory=pin)
+            gathered = torch.empty((total, *shape), dtype=self._torch_dtype, device=storage, pin_memory=pin)
             start = 0
             for store, idx in parts:
                 index = torch.from_numpy(idx).to(storage)
@@ -389,22 +435,29 @@ class ReplayBuffer:
             out[view] = gathered.to(self.device, non_blocking=pin)
         return out
 
-    def _returns(self, store: _FrameStore, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _returns(
+        self, store: _FrameStore, index: np.ndarray, reward_at: RewardAt | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """n-step (reward sum, 1 - d of the last transition, bootstrap factor, slot of the bootstrap
         frame) of the transitions at `index`.
 
         The chain stops at the first frame that starts no transition (an episode's last frame, or
         the ring's newest) and after a terminal transition. Vectorised over the batch; loops over n.
+        reward_at: slots (one per batch row) -> the rewards of the transitions leaving them, for that
+        row; the stored rewards when None (hindsight relabelling passes its own).
         """
+        if reward_at is None:
+            def reward_at(slots: np.ndarray) -> np.ndarray:
+                return store.reward[slots]
         gamma = np.float32(self.discount)
-        reward = store.reward[index].copy()
+        reward = reward_at(index).astype(np.float32)
         last = index.copy()
         factor = np.full(len(index), gamma, dtype=np.float32)
         going = np.ones(len(index), dtype=bool)
         for k in range(1, self.nstep):
             nxt = (index + k) % store.slots
             going &= store.valid[nxt] & (store.not_done[last] > 0)
-            reward += np.where(going, factor * store.reward[nxt], np.float32(0))
+            reward += np.where(going, factor * reward_at(nxt), np.float32(0))
             factor = np.where(going, factor * gamma, factor)
             last = np.where(going, nxt, last)
         not_done = store.not_done[last]
@@ -414,14 +467,24 @@ class ReplayBuffer:
         """A batch of transitions, mixed from demos and online steps as `demo_fraction` says."""
         n_demo, n_online = self._split(batch_size)
         demo_idx, online_idx = self._draw(self._demos, n_demo), self._draw(self._online, n_online)
+        relabel = self._hindsight_goals(online_idx)
         demo_reward, demo_not_done, demo_discount, demo_next = self._returns(self._demos, demo_idx)
-        online_reward, online_not_done, online_discount, online_next = self._returns(self._online, online_idx)
+        online_reward, online_not_done, online_discount, online_next = self._returns(
+            self._online, online_idx, None if relabel is None else relabel[2]
+        )
         # obs and next_obs in one gather per view: [demo obs, online obs, demo next, online next]
         frames = self._gather_frames(
             [(self._demos, demo_idx), (self._online, online_idx), (self._demos, demo_next), (self._online, online_next)]
         )
         obs = {v: f[:batch_size] for v, f in frames.items()}
         next_obs = {v: f[batch_size:] for v, f in frames.items()}
+        if relabel is not None and self.hindsight is not None:
+            rows, goals = relabel[0], relabel[1]
+            rows_t = torch.from_numpy(n_demo + rows).to(self.device)
+            goals_t = torch.from_numpy(goals).to(self.device)
+            g = self.hindsight.goal_dim
+            for half in (obs, next_obs):  # views into one tensor: writes land in the batch
+                half[self.hindsight.state_view][rows_t, -g:] = goals_t
 
         def column(name: str) -> Tensor:
             values = np.concatenate([getattr(self._demos, name)[demo_idx], getattr(self._online, name)[online_idx]])
@@ -441,6 +504,26 @@ class ReplayBuffer:
             is_demo=is_demo.to(self.device),
             discount=joined(demo_discount, online_discount),
         )
+
+    def _hindsight_goals(self, online_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, RewardAt] | None:
+        """For the online rows drawn for relabelling: (their positions among the online rows, their
+        new goals, the `reward_at` that scores every row's transitions against its goal)."""
+        her = self.hindsight
+        if her is None or her.ratio == 0 or len(online_idx) == 0:
+            return None
+        store = self._online
+        rows = np.flatnonzero(self._rng.random(len(online_idx)) < her.ratio)
+        future = future_frames(self._rng, online_idx[rows], store.episode_last_frame(online_idx[rows])) % store.slots
+        achieved = store.frames[her.achieved_view]
+        goals = achieved[torch.from_numpy(future).to(achieved.device)].cpu().numpy()
+
+        def reward_at(slots: np.ndarray) -> np.ndarray:
+            reward = store.reward[slots].copy()
+            reached = achieved[torch.from_numpy(store.next_slot(slots[rows])).to(achieved.device)].cpu().numpy()
+            reward[rows] = sparse_reward(reached, goals, her.threshold)
+            return reward
+
+        return rows, goals, reward_at
 
     def sample_observations(self, batch_size: int, demos_only: bool = True) -> dict[str, Tensor]:
         """Observations only (uint8, uncropped, on the device), e.g. for contrastive pretraining.
@@ -462,6 +545,7 @@ class ReplayBuffer:
         return {
             "version": _STATE_VERSION,
             "obs_shapes": dict(self.obs_shapes),
+            "obs_dtype": str(self.obs_dtype),
             "action_dim": self.action_dim,
             "capacity": self.capacity,
             "online": self._online.arrays(self._filled),
@@ -478,6 +562,10 @@ class ReplayBuffer:
         if state.get("version") != _STATE_VERSION:
             raise DcctError(f"replay state has version {state.get('version')!r}, expected {_STATE_VERSION}; it was saved by another dcct")
         saved = {v: tuple(s) for v, s in state["obs_shapes"].items()}
+        if np.dtype(state.get("obs_dtype", "uint8")) != self.obs_dtype:
+            raise DcctError(
+                f"replay state holds {state['obs_dtype']} observations; this buffer stores {self.obs_dtype}"
+            )
         if saved != self.obs_shapes or state["action_dim"] != self.action_dim or state["capacity"] != self.capacity:
             raise DcctError(
                 f"replay state holds {saved}, action_dim {state['action_dim']}, capacity {state['capacity']}; this "
@@ -488,6 +576,6 @@ class ReplayBuffer:
         self._episode_open = bool(state["episode_open"])
         self._last_next = state["last_next"]
         demos = state["demos"]
-        self._demos = _FrameStore(self.obs_shapes, self.action_dim, len(demos["valid"]), self.storage_device)
+        self._demos = self._store(len(demos["valid"]), self.storage_device)
         self._demos.load_arrays(demos)
         self._rng.bit_generator.state = state["rng"]

@@ -12,7 +12,7 @@ import gymnasium_robotics
 import mujoco
 
 from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
-from dcct.envs.experts import make_expert
+from dcct.envs.fetch_physics import expert_steps_option, fetch_info, physics_snapshot, reset_fetch, restore_physics
 from dcct.envs.perturb import Perturber
 from dcct.envs.saliency import make_saliency
 from dcct.envs.tasks import get_task
@@ -113,14 +113,6 @@ class FetchPixelsEnv(gym.Env):
             self._perturber = Perturber(self.fetch.model, self.fetch.data, [self._renderer])
         self._perturber.set(perturbation or ())
 
-    def _info(self, state: dict[str, np.ndarray], is_success: float) -> dict[str, Any]:
-        return {
-            "is_success": bool(is_success),
-            "robot_state": state["observation"].copy(),
-            "achieved_goal": state["achieved_goal"].copy(),
-            "desired_goal": state["desired_goal"].copy(),
-        }
-
     def _observe(self) -> dict[str, np.ndarray]:
         self._last_obs = self._renderer.render(self.fetch.data)
         return self._last_obs
@@ -129,48 +121,31 @@ class FetchPixelsEnv(gym.Env):
         if seed is None and self._first_seed is not None:
             seed, self._first_seed = self._first_seed, None
         super().reset(seed=seed)
-        state, _ = self.fetch.reset(seed=seed)
-        expert_steps = int((options or {}).get("expert_steps", 0))
-        if expert_steps < 0:
-            raise DcctError(f"expert_steps must be >= 0, got {expert_steps}")
-        if expert_steps:
-            expert = make_expert(self.task.name)
-            for _ in range(expert_steps):
-                state, *_ = self.fetch.step(expert.act(state["observation"], state["desired_goal"]))
-        # The goal marker moves only in _render_callback, which only env.render() calls.
-        self.fetch._render_callback()
+        state = reset_fetch(self.fetch, self.task.name, seed, expert_steps_option(options))
         if self._perturber is not None and self._perturber.names:
             # Drawn from (name, reset seed) only; an unseeded reset takes a seed from this env's RNG.
             self._perturber.apply(seed if seed is not None else int(self.np_random.integers(2**31)))
         self._steps = 0
         is_success = self.fetch._is_success(state["achieved_goal"], state["desired_goal"])
-        return self._observe(), self._info(state, is_success)
+        return self._observe(), fetch_info(state, is_success)
 
     def step(self, action: np.ndarray):
         action = np.asarray(action, dtype=np.float32)
         if action.shape != (4,):
             raise DcctError(f"action must have shape (4,), got {action.shape}")
-        state, reward, terminated, _, fetch_info = self.fetch.step(action)
+        state, reward, terminated, _, step_info = self.fetch.step(action)
         self._steps += 1
         truncated = self._steps >= self.max_episode_steps
-        return self._observe(), float(reward), bool(terminated), truncated, self._info(state, fetch_info["is_success"])
+        return self._observe(), float(reward), bool(terminated), truncated, fetch_info(state, step_info["is_success"])
 
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue this episode exactly: physics, goal, step count, last frames.
 
         Used by checkpoints, so that a run can stop and resume mid-episode.
         """
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        physics = np.empty(mujoco.mj_stateSize(self.fetch.model, spec))
-        mujoco.mj_getState(self.fetch.model, self.fetch.data, physics, spec)
         return {
             "task": self.task.name,
-            "physics": physics,
-            # Derived, but Fetch's next step reads them (mocap_set_action re-anchors the mocap at
-            # the welded body's pose), and after mj_step they are one substep stale.
-            "xpos": self.fetch.data.xpos.copy(),
-            "xquat": self.fetch.data.xquat.copy(),
-            "goal": np.array(self.fetch.goal, copy=True),
+            **physics_snapshot(self.fetch),
             "steps": self._steps,
             "perturbation": None if self._perturber is None else (self._perturber.names, self._perturber.seed),
             "last_obs": None if self._last_obs is None else {k: v.copy() for k, v in self._last_obs.items()},
@@ -180,11 +155,7 @@ class FetchPixelsEnv(gym.Env):
         """Restore a `get_state` snapshot; returns the observation it held."""
         if state["task"] != self.task.name:
             raise DcctError(f"env state is for task {state['task']!r}, this env is {self.task.name!r}")
-        mujoco.mj_setState(self.fetch.model, self.fetch.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION)
-        self.fetch.goal = np.array(state["goal"], copy=True)
-        self.fetch._render_callback()  # moves the goal marker and runs mj_forward
-        self.fetch.data.xpos[:] = state["xpos"]
-        self.fetch.data.xquat[:] = state["xquat"]
+        restore_physics(self.fetch, state)
         names, seed = state.get("perturbation") or ((), None)
         if names:  # the snapshot's scene, drawn again from its seed
             self.set_perturbation(names)

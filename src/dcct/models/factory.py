@@ -56,4 +56,6 @@ def make_encoder(
     method's views; `config` defaults to the `paper` preset.
     """
     spec = get_method(method)
+    if spec.observation != "pixels":
+        raise DcctError(f"{method} acts on Fetch's state vector and has no image encoder")
     return make_encoder_of_kind(spec.encoder, spec.views if views is None else views, image_size, config)

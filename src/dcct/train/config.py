@@ -74,6 +74,10 @@ class TrainConfig:
     """Fraction of `steps` after which no training episode starts from an expert state."""
     expert_reset_max_steps: int = 25
     """Most expert steps taken before such an episode starts (uniform from 1)."""
+    her_ratio: float = 0.0
+    """state-sac only: share of each batch's online transitions relabelled with a goal their episode
+    achieved later (HER's "future" strategy; 0.8 is SB3/Zoo's n_sampled_goal 4), rewards recomputed with
+    Fetch's 0.05 m rule. 0: off (the paper preset). Pixel methods cannot use it: their goal is in pixels."""
 
     threads: int = 1
     """torch intra-op threads of this run (execution only). 1 by default: on the 2-core machine two
@@ -132,6 +136,14 @@ class TrainConfig:
         for name in ("expert_reset_share", "expert_reset_until"):
             if not 0 <= getattr(self, name) <= 1:
                 raise DcctError(f"{_flag(name)} must be in [0, 1], got {getattr(self, name)}")
+        if not 0 <= self.her_ratio <= 1:
+            raise DcctError(f"{_flag('her_ratio')} must be in [0, 1], got {self.her_ratio}")
+        observes_state = get_method(self.method).observation == "state"
+        if self.her_ratio > 0 and not observes_state:
+            raise DcctError(f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
+                            "pixels, so it needs --her-ratio 0 (state-sac may use it)")
+        if observes_state and self.demos is not None:
+            raise DcctError(f"method {self.method} records its own state demos; {_flag('demos')} is for pixel methods")
         if self.demo_episodes == 0 and self.demos is None and get_method(self.method).pretrain:
             raise DcctError(f"method {self.method} pretrains on demos; set {_flag('demo_episodes')} to 1 or more")
 
@@ -175,6 +187,8 @@ def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
             demo_fraction=0.5, nstep=3, expert_reset_share=0.5, expert_reset_until=0.5,
             encoder=CPU, sac=SACConfig(batch_size=64, bc_weight=0.4),
             curl=CurlConfig(iterations=1000, batch_size=64),
+            # The state oracle alone may relabel goals (HER, SB3/Zoo's n_sampled_goal 4): docs/training.md.
+            her_ratio=0.8 if get_method(method).observation == "state" else 0.0,
         )
     raise DcctError(f"unknown preset {name!r}; choose from " + ", ".join(PRESETS))
 

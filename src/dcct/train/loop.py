@@ -99,6 +99,11 @@ class StopRequested:
 
 
 class Trainer:
+    """One run of a pixel method. `dcct.train.trainers.make_trainer` picks the right trainer for a method."""
+
+    #: Whether evaluation episodes can be saved as videos (the state oracle renders nothing).
+    renders = True
+
     def __init__(self, config: TrainConfig, run_dir: Path, quiet: bool = False):
         self.config = config
         self.run_dir = run_dir
@@ -110,14 +115,8 @@ class Trainer:
         torch.set_num_threads(config.threads)  # before any compute
         seed_everything(config.seed)  # before the networks are initialised
 
-        self.agent: SACAgent = make_agent(
-            config.method, config.image_size, config.crop_size, 4, self.device,
-            sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl, svea_config=config.svea,
-        )
-        self.buffer = ReplayBuffer(
-            observation_shapes(self.spec.views, config.image_size), 4, config.replay_capacity, self.device,
-            demo_fraction=config.demo_fraction, seed=config.seed, nstep=config.nstep, discount=config.sac.discount,
-        )
+        self.agent: SACAgent = self._make_agent()
+        self.buffer: ReplayBuffer = self._make_buffer()
         # Counters and timers: all in the checkpoint.
         self.step = 0
         self.episode = 0
@@ -135,6 +134,20 @@ class Trainer:
         self._wall_origin = time.perf_counter()
 
     # ------------------------------------------------------------------ setup
+
+    def _make_agent(self) -> SACAgent:
+        cfg = self.config
+        return make_agent(
+            cfg.method, cfg.image_size, cfg.crop_size, 4, self.device,
+            sac_config=cfg.sac, encoder_config=cfg.encoder, curl_config=cfg.curl, svea_config=cfg.svea,
+        )
+
+    def _make_buffer(self) -> ReplayBuffer:
+        cfg = self.config
+        return ReplayBuffer(
+            observation_shapes(self.spec.views, cfg.image_size), 4, cfg.replay_capacity, self.device,
+            demo_fraction=cfg.demo_fraction, seed=cfg.seed, nstep=cfg.nstep, discount=cfg.sac.discount,
+        )
 
     def _demos(self, progress: RunProgress) -> None:
         cfg = self.config
@@ -229,11 +242,14 @@ class Trainer:
             return ThreadedEnv(lambda: make_env(self.config.task, **self.env_options))
         return make_env(self.config.task, **self.env_options)
 
+    def make_eval_env(self) -> FetchPixelsEnv:
+        """Evaluation renders every view, so videos always show the saliency; the agent reads its own."""
+        return make_env(self.config.task, **{**self.env_options, "views": ALL_VIEWS})
+
     def run(self, resume: bool = False) -> dict[str, Any]:
         cfg = self.config
         env = self.make_train_env()
-        # Evaluation renders every view, so videos always show the saliency; the agent reads its own.
-        eval_env = make_env(cfg.task, **{**self.env_options, "views": ALL_VIEWS})
+        eval_env = self.make_eval_env()
         logger: RunLogger | None = None
         try:
             checkpoint = self.run_dir / CHECKPOINT_FILE
@@ -356,7 +372,9 @@ class Trainer:
         if not due:
             return False
         started = time.perf_counter()
-        video_due = cfg.video_every > 0 and (self.step % cfg.video_every == 0 or self.step == cfg.steps)
+        video_due = self.renders and cfg.video_every > 0 and (
+            self.step % cfg.video_every == 0 or self.step == cfg.steps
+        )
         result = evaluate(self.agent, eval_env, cfg.eval_episodes, record_first=video_due)
         if video_due:
             write_episode_video(self.run_dir / "videos" / f"eval_{self.step:07d}.mp4", result.frames)

@@ -7,8 +7,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from dcct.agents.sac import SACAgent, make_agent
-from dcct.envs import make_env
+from dcct.envs import FetchPixelsEnv, make_env
+from dcct.envs.fetch_state import FetchStateEnv
 from dcct.errors import DcctError
+from dcct.methods import get_method, get_pixel_method
 from dcct.train.checkpoint import load_checkpoint
 from dcct.train.config import TrainConfig, config_from_dict
 from dcct.train.evaluate import EVAL_SEED_BASE, EvalResult, evaluate
@@ -36,9 +38,14 @@ def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, Tra
     if "config" not in state or "agent" not in state:
         raise DcctError(f"checkpoint {path} holds no dcct training state; pass a run directory or its checkpoint.pt")
     config = config_from_dict(state["config"])
-    agent = make_agent(config.method, config.image_size, config.crop_size, 4, torch_device,
-                       sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl,
-                       svea_config=config.svea)
+    if get_method(config.method).observation == "state":
+        from dcct.agents.state_sac import make_state_agent
+
+        agent: SACAgent = make_state_agent(config.task, 4, torch_device, config.sac)
+    else:
+        agent = make_agent(config.method, config.image_size, config.crop_size, 4, torch_device,
+                           sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl,
+                           svea_config=config.svea)
     try:
         agent.load_state_dict(state["agent"])
     except (RuntimeError, KeyError) as exc:
@@ -52,7 +59,7 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
     agent, config, counters = load_policy(target, device)
-    env = make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
+    env = _eval_env(config, video)
     try:
         result = evaluate(agent, env, episodes, record_first=video, seed_base=seed_base)
     finally:
@@ -62,6 +69,15 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
         write_episode_video(path.parent / "videos" / f"eval_cli_step{counters['step']:07d}_seed{seed_base}.mp4",
                             result.frames)
     return result, f"{path} ({config.method} on {config.task}, step {counters['step']})"
+
+
+def _eval_env(config: TrainConfig, video: bool = False) -> FetchPixelsEnv | FetchStateEnv:
+    """The env a saved policy is evaluated in: every view rendered, or the state env for the oracle."""
+    if get_method(config.method).observation == "state":
+        if video:
+            raise DcctError(f"{config.method} renders nothing, so it has no video; run `dcct eval` without --video")
+        return FetchStateEnv(config.task)
+    return make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
 
 
 def _rates(result: EvalResult) -> dict[str, float]:
@@ -89,6 +105,7 @@ def evaluate_robustness(target: str | Path, perturbations: Sequence[str] | str, 
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
     agent, config, counters = load_policy(target, device)
+    get_pixel_method(config.method, "dcct eval --perturb")  # visual perturbations need pixels
     env = make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
     try:
         clean = _rates(evaluate(agent, env, episodes, seed_base=seed_base))

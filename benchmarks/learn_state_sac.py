@@ -1,0 +1,94 @@
+"""The privileged-state oracle on one task and seed: steps and wall-clock to 90% success.
+
+    python benchmarks/learn_state_sac.py --task push [--seed 0] [--threads 1] [--report-only] [FIELD overrides...]
+
+Trains `dcct train --method state-sac --preset cpu` into benchmarks/runs/<task>-state-sac-cpu-s<seed>/
+(a finished run is not redone, an interrupted one is resumed), then writes what it measured to
+docs/results/cpu_<task>/state-sac_s<seed>.json beside a copy of the run's eval.csv
+(state-sac_s<seed>_eval.csv): steps and wall-clock to 90%, convergence, final success, ms/step,
+the command, the machine and the commit. PRIVILEGED: the agent reads Fetch's state vector, not pixels.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _machine import describe_machine  # noqa: E402
+
+from dcct.experiments.metrics import format_steps, summarize  # noqa: E402
+from dcct.train.run_dir import source_commit  # noqa: E402
+from dcct.train.run_logs import read_rows  # noqa: E402
+
+RUNS = Path("benchmarks/runs")
+RESULTS = Path("docs/results")
+
+
+def train_command(out: Path, task: str, seed: int, threads: int, extra: list[str]) -> list[str] | None:
+    """The `dcct train` command that starts or resumes the run; None when it has finished."""
+    summary = out / "summary.json"
+    if summary.exists() and json.loads(summary.read_text()).get("finished"):
+        return None
+    dcct = [sys.executable, "-m", "dcct.cli", "train"]
+    if (out / "config.json").exists():
+        return [*dcct, "--resume", str(out), "--threads", str(threads), "--quiet"]
+    return [*dcct, "--preset", "cpu", "--method", "state-sac", "--task", task, "--seed", str(seed),
+            "--threads", str(threads), "--out", str(out), "--quiet", *extra]
+
+
+def measure(out: Path, command: list[str] | None) -> dict:
+    """What the run's eval.csv and summary.json say, ready for JSON."""
+    rows = read_rows(out / "eval.csv")
+    steps = [int(r["step"]) for r in rows]
+    success = [float(r["success_last"]) for r in rows]
+    wall = [float(r["wall_s"]) for r in rows]
+    metrics = summarize(steps, success, float(rows[-1]["train_s"]), max(steps[-1], 1))
+    at90 = next((i for i, s in enumerate(success) if s >= 0.9 - 1e-9), None)
+    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
+    config = json.loads((out / "config.json").read_text())
+    return {
+        "privileged": "state-sac reads Fetch's state vector (observation + desired goal), not pixels",
+        "task": config["task"], "seed": config["seed"], "her_ratio": config["her_ratio"],
+        "steps_to_90": metrics.steps_to_90, "wall_s_to_90": wall[at90] if at90 is not None else None,
+        "steps_to_convergence": metrics.steps_to_convergence, "final_success": metrics.final_success,
+        "ms_per_step": metrics.ms_per_step, "steps_run": steps[-1], "finished": bool(summary.get("finished")),
+        "wall_s": wall[-1], "command": " ".join(command) if command else "(finished before this call)",
+        "device": config.get("device_name"), "machine": describe_machine(), "commit": source_commit(),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--task", required=True, choices=("reach", "push", "pick_and_place"))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads of the run (1 beside other runs)")
+    parser.add_argument("--report-only", action="store_true", help="report an existing run, train nothing")
+    args, extra = parser.parse_known_args()
+    out = RUNS / f"{args.task}-state-sac-cpu-s{args.seed}"
+    command = None if args.report_only else train_command(out, args.task, args.seed, args.threads, extra)
+    if command is not None:
+        print(" ".join(command), flush=True)
+        RUNS.mkdir(parents=True, exist_ok=True)
+        code = subprocess.call(command)
+        if code != 0:
+            raise SystemExit(f"dcct train exited with {code}; rerun this script to resume")
+    if not (out / "eval.csv").exists():
+        raise SystemExit(f"{out} has no eval.csv; run without --report-only first")
+    result = measure(out, command)
+    results = RESULTS / f"cpu_{args.task}"
+    results.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(out / "eval.csv", results / f"state-sac_s{args.seed}_eval.csv")
+    (results / f"state-sac_s{args.seed}.json").write_text(json.dumps(result, indent=2) + "\n")
+    wall90 = "never" if result["wall_s_to_90"] is None else f"{result['wall_s_to_90'] / 60:.1f} min"
+    print(f"state-sac (PRIVILEGED) on {args.task}, seed {args.seed}: 90% at {format_steps(result['steps_to_90'])} "
+          f"steps ({wall90}), final success {result['final_success']:.2f}, {result['ms_per_step']:.1f} ms/step, "
+          f"{result['steps_run']} steps in {result['wall_s'] / 60:.1f} min -> {results}/state-sac_s{args.seed}.json")
+
+
+if __name__ == "__main__":
+    main()

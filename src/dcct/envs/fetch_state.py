@@ -1,0 +1,111 @@
+"""The Fetch tasks seen through their privileged state vector: the `state-sac` oracle's env.
+
+Nothing is rendered. The physics, resets (including the expert-state curriculum) and snapshots are
+the pixel env's (`dcct.envs.fetch_physics`), so a seed gives the same episode in both envs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import gymnasium_robotics
+import numpy as np
+
+from dcct.envs.fetch_physics import expert_steps_option, fetch_info, physics_snapshot, reset_fetch, restore_physics
+from dcct.envs.tasks import get_task
+from dcct.errors import DcctError
+
+gym.register_envs(gymnasium_robotics)
+
+#: Observation key of the state vector: Fetch's `observation` followed by its `desired_goal`.
+STATE_VIEW = "state"
+#: Observation key of the achieved goal (gripper position in Reach, object position otherwise), for HER.
+ACHIEVED_VIEW = "achieved_goal"
+GOAL_DIM = 3
+#: Success radius of every Fetch task (gymnasium-robotics' `distance_threshold`).
+SUCCESS_THRESHOLD = 0.05
+
+
+def robot_state_dim(task: str) -> int:
+    """Length of Fetch's `observation` vector: gripper pos, vel and fingers (10), plus the object's
+    pos, relative pos, rotation, linear and angular velocity (15) in tasks with one."""
+    return 25 if get_task(task).has_object else 10
+
+
+def state_dim(task: str) -> int:
+    """Length of the `state` observation: the robot state, then the desired goal."""
+    return robot_state_dim(task) + GOAL_DIM
+
+
+def state_shapes(task: str) -> dict[str, tuple[int, ...]]:
+    """Shape of each observation entry, as the replay buffer stores them."""
+    return {STATE_VIEW: (state_dim(task),), ACHIEVED_VIEW: (GOAL_DIM,)}
+
+
+def state_observation(state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Fetch's observation dict -> {"state": observation ++ desired goal, "achieved_goal"}, float32."""
+    return {
+        STATE_VIEW: np.concatenate([state["observation"], state["desired_goal"]]).astype(np.float32),
+        ACHIEVED_VIEW: np.asarray(state["achieved_goal"], dtype=np.float32).copy(),
+    }
+
+
+class FetchStateEnv:
+    """A Fetch task on its state vector, with `FetchPixelsEnv`'s interface (reset options, info,
+    get_state/set_state), so the training loop and the evaluation run it unchanged.
+
+    The Fetch env is Gymnasium-Robotics' own, made with `gym.make`; episodes last its registered
+    `max_episode_steps` (50), counted here because the expert-state reset steps the unwrapped env.
+    """
+
+    def __init__(self, task: str):
+        self.task = get_task(task)
+        made = gym.make(self.task.fetch_id)
+        self.max_episode_steps = int(made.spec.max_episode_steps) if made.spec and made.spec.max_episode_steps else 50
+        self.fetch = made.unwrapped
+        self._steps = 0
+        self._last_obs: dict[str, np.ndarray] | None = None
+
+    @property
+    def distance_threshold(self) -> float:
+        return float(self.fetch.distance_threshold)
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+        """Fetch's own sparse reward, vectorised over leading dimensions."""
+        return self.fetch.compute_reward(achieved_goal, desired_goal, None)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        state = reset_fetch(self.fetch, self.task.name, seed, expert_steps_option(options))
+        self._steps = 0
+        self._last_obs = state_observation(state)
+        return self._last_obs, fetch_info(state, self.fetch._is_success(state["achieved_goal"], state["desired_goal"]))
+
+    def step(self, action: np.ndarray):
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != (4,):
+            raise DcctError(f"action must have shape (4,), got {action.shape}")
+        state, reward, terminated, _, step_info = self.fetch.step(action)
+        self._steps += 1
+        truncated = self._steps >= self.max_episode_steps
+        self._last_obs = state_observation(state)
+        return self._last_obs, float(reward), bool(terminated), truncated, fetch_info(state, step_info["is_success"])
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything needed to continue this episode exactly (checkpoints resume mid-episode)."""
+        return {
+            "task": self.task.name, **physics_snapshot(self.fetch), "steps": self._steps,
+            "last_obs": None if self._last_obs is None else {k: v.copy() for k, v in self._last_obs.items()},
+        }
+
+    def set_state(self, state: dict[str, Any]) -> dict[str, np.ndarray] | None:
+        """Restore a `get_state` snapshot; returns the observation it held."""
+        if state["task"] != self.task.name:
+            raise DcctError(f"env state is for task {state['task']!r}, this env is {self.task.name!r}")
+        restore_physics(self.fetch, state)
+        self._steps = int(state["steps"])
+        self._last_obs = state["last_obs"]
+        return self._last_obs
+
+    def close(self) -> None:
+        self.fetch.close()

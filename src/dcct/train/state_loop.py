@@ -1,0 +1,56 @@
+"""The `state-sac` oracle's run: `Trainer`'s loop, checkpoints, logs and summary, on the state env.
+
+Only what differs from a pixel run is here: the agent (`SACAgent` on an identity state encoder),
+a float32 replay buffer with optional hindsight relabelling, demos recorded on the state env from
+the same seeds and expert, and train/eval envs that render nothing. The schedule, the expert-reset
+curriculum, evaluation seeds, eval.csv/train.csv columns, resume and Ctrl-C are `Trainer`'s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dcct.agents.sac import SACAgent
+from dcct.agents.state_sac import make_state_agent
+from dcct.data.demos import record_state_demos
+from dcct.data.her import HindsightGoals
+from dcct.data.replay import ReplayBuffer
+from dcct.envs.fetch_state import ACHIEVED_VIEW, GOAL_DIM, STATE_VIEW, SUCCESS_THRESHOLD, FetchStateEnv, state_shapes
+from dcct.envs.threaded import ThreadedEnv
+from dcct.train.loop import DEMO_SEED_BASE, Trainer
+from dcct.train.progress import RunProgress
+
+
+class StateTrainer(Trainer):
+    """A privileged-state run (the oracle bounding what the pixel recipe can reach)."""
+
+    renders = False
+
+    def _make_agent(self) -> SACAgent:
+        return make_state_agent(self.config.task, 4, self.device, self.config.sac)
+
+    def _make_buffer(self) -> ReplayBuffer:
+        cfg = self.config
+        hindsight = None
+        if cfg.her_ratio > 0:
+            hindsight = HindsightGoals(cfg.her_ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
+        return ReplayBuffer(
+            state_shapes(cfg.task), 4, cfg.replay_capacity, self.device, demo_fraction=cfg.demo_fraction,
+            seed=cfg.seed, nstep=cfg.nstep, discount=cfg.sac.discount, obs_dtype=np.float32, hindsight=hindsight,
+        )
+
+    def _demos(self, progress: RunProgress) -> None:
+        episodes = self.config.demo_episodes
+        if episodes == 0:
+            return
+        progress.phase("demos", episodes)
+        self.buffer.add_demos(record_state_demos(self.config.task, episodes, first_seed=DEMO_SEED_BASE))
+        progress.advance(episodes)
+
+    def make_train_env(self) -> FetchStateEnv | ThreadedEnv:  # type: ignore[override]
+        if self.config.overlap_env:
+            return ThreadedEnv(lambda: FetchStateEnv(self.config.task))
+        return FetchStateEnv(self.config.task)
+
+    def make_eval_env(self) -> FetchStateEnv:  # type: ignore[override]
+        return FetchStateEnv(self.config.task)
