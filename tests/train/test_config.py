@@ -98,3 +98,9 @@ def test_paper_budgets_cover_table_1_and_the_cpu_recipe_is_the_same_for_every_me
 def test_lever_values_are_checked(overrides, message):
     with pytest.raises(DcctError, match=message):
         preset("cpu").with_overrides(overrides)
+def test_her_is_off_in_the_paper_preset_and_on_only_for_state_sac_at_cpu():
+    assert preset("paper", "push", "state-sac").her_ratio == 0.0
+    assert preset("cpu", "push", "state-sac").her_ratio == 0.8
+    assert all(preset(p, "push", m).her_ratio == 0.0 for p in ("paper", "cpu") for m in ("dcct", "ferm"))
+    with pytest.raises(DcctError, match="--her-ratio must be in"):
+        preset("cpu", "push", "state-sac").with_overrides({"her_ratio": 1.5})
