@@ -18,16 +18,32 @@ from dcct.envs.fetch_state import STATE_VIEW, state_dim
 from dcct.models.base import Encoder
 
 
+#: Floor of the per-dimension std used to normalise states, and the clip of the result.
+MIN_STD, CLIP = 0.01, 5.0
+
+
 class StateEncoder(Encoder):
-    """Identity on the float32 state vector: (B, D) -> (B, D) features."""
+    """The float32 state vector, standardised: (B, D) -> (B, D) features, no trainable weights.
+
+    `offset` and `scale` start as 0 and 1 (the identity) and are buffers, so checkpoints carry them;
+    `fit` sets them from a sample of states (the demos').
+    """
 
     def __init__(self, dim: int):
         super().__init__()
         self.views = (STATE_VIEW,)
         self.feature_dim = dim
+        self.register_buffer("offset", torch.zeros(dim))
+        self.register_buffer("scale", torch.ones(dim))
+
+    @torch.no_grad()
+    def fit(self, states: Tensor) -> None:
+        """Standardise by the mean and std (floored at MIN_STD) of `states`, (N, D)."""
+        self.offset.copy_(states.mean(0))
+        self.scale.copy_(states.std(0).clamp(min=MIN_STD))
 
     def forward(self, obs: Mapping[str, Tensor]) -> Tensor:
-        return obs[STATE_VIEW].float()
+        return ((obs[STATE_VIEW].float() - self.offset) / self.scale).clamp(-CLIP, CLIP)
 
 
 class StateSACAgent(SACAgent):
@@ -38,6 +54,12 @@ class StateSACAgent(SACAgent):
 
     def eval_view(self, obs: Mapping[str, Tensor]) -> dict[str, Tensor]:
         return dict(obs)
+
+    def fit_normalisation(self, states: Tensor) -> None:
+        """Standardise the inputs of every network (the critic's and its target's encoder) by `states`."""
+        for encoder in (self.critic.encoder, self.critic_target.encoder):
+            assert isinstance(encoder, StateEncoder)
+            encoder.fit(states.to(self.device))
 
 
 def make_state_agent(

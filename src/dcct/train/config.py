@@ -79,6 +79,12 @@ class TrainConfig:
     achieved later (HER's "future" strategy; 0.8 is SB3/Zoo's n_sampled_goal 4), rewards recomputed with
     Fetch's 0.05 m rule. 0: off (the paper preset). Pixel methods cannot use it: their goal is in pixels."""
 
+    state_normalize: bool = True
+    """state-sac only: feed the networks (state - mean) / std, with the mean and std of the demos' states
+    (std floored at 0.01, result clipped to +-5), as HER's and Zoo's Fetch recipes normalise
+    observations. Raw Fetch positions sit near (1.3, 0.7, 0.5) m and differ by centimetres, which an
+    MLP barely tells apart: without it, a run's policy was the same action in every state."""
+
     threads: int = 1
     """torch intra-op threads of this run (execution only). 1 by default: on the 2-core machine two
     threads alone are 1.4x faster, but beside one other run they collapse 3-4x, while two one-thread

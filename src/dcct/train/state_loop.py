@@ -9,9 +9,10 @@ curriculum, evaluation seeds, eval.csv/train.csv columns, resume and Ctrl-C are 
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from dcct.agents.sac import SACAgent
-from dcct.agents.state_sac import make_state_agent
+from dcct.agents.state_sac import StateSACAgent, make_state_agent
 from dcct.data.demos import record_state_demos
 from dcct.data.her import HindsightGoals
 from dcct.data.replay import ReplayBuffer
@@ -44,7 +45,12 @@ class StateTrainer(Trainer):
         if episodes == 0:
             return
         progress.phase("demos", episodes)
-        self.buffer.add_demos(record_state_demos(self.config.task, episodes, first_seed=DEMO_SEED_BASE))
+        demos = record_state_demos(self.config.task, episodes, first_seed=DEMO_SEED_BASE)
+        self.buffer.add_demos(demos)
+        if self.config.state_normalize:
+            assert isinstance(self.agent, StateSACAgent)
+            states = demos.obs[STATE_VIEW]
+            self.agent.fit_normalisation(torch.from_numpy(states.reshape(-1, states.shape[-1])))
         progress.advance(episodes)
 
     def make_train_env(self) -> FetchStateEnv | ThreadedEnv:  # type: ignore[override]
