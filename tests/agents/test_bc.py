@@ -62,3 +62,19 @@ def test_bc_pulls_the_policy_towards_the_demo_actions(tiny_encoder, batch_factor
             return float((agent.actor(features).mean - target).pow(2).sum(-1).mean())
 
     assert distance_after(1.0) < 0.5 * distance_after(0.0)
+
+
+def test_bc_pretraining_fits_the_demo_actions_and_leaves_the_critic_alone(tiny_encoder, batch_factory):
+    batch = batch_factory(batch=16)
+    batch.action[:] = torch.tensor([0.7, -0.7, 0.7, -0.7])
+    agent = agent_with(tiny_encoder)
+    critic_before = [p.detach().clone() for p in agent.critic.parameters()]
+    losses = [agent.bc_pretrain_step(batch) for _ in range(40)]
+    assert losses[-1] < 0.2 * losses[0]
+    assert all(torch.equal(a, b) for a, b in zip(critic_before, agent.critic.parameters()))
+
+
+def test_actor_warmup_trains_the_critic_only(tiny_encoder, batch_factory):
+    agent = agent_with(tiny_encoder, actor_warmup_updates=4)
+    assert "actor_loss" not in agent.update(batch_factory(), step=2)
+    assert "actor_loss" in agent.update(batch_factory(), step=4)

@@ -228,3 +228,15 @@ def test_nstep_does_not_run_into_the_open_episode_or_past_a_terminal_step():
 def test_nstep_must_be_positive():
     with pytest.raises(DcctError, match="n-step"):
         ReplayBuffer(SHAPES, ACTION_DIM, capacity=10, nstep=0)
+
+
+def test_demos_only_batches_hold_demo_transitions_only():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=200, seed=0)
+    add_demo(buffer, 0)
+    add_episode(buffer, 1)
+    batch = buffer.sample(64, demos_only=True)
+    assert batch.is_demo.all() and (ids(batch.obs)[0] == DEMO_MARK).all()
+    empty = ReplayBuffer(SHAPES, ACTION_DIM, capacity=200, seed=0)
+    add_episode(empty, 1)
+    with pytest.raises(DcctError, match="no demonstrations"):
+        empty.sample(8, demos_only=True)

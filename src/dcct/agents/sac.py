@@ -70,6 +70,9 @@ class SACConfig:
     """EMA rate of the target encoder."""
     actor_update_every: int = 2
     """Update the actor and alpha every this many calls to `update`."""
+    actor_warmup_updates: int = 0
+    """The first this many updates train the critic only (0: none, as FERM). With a BC-pretrained
+    actor (`bc_pretrain_iterations`), this keeps an untrained critic from pushing it around."""
     target_update_every: int = 2
     """Update the target networks every this many calls to `update`."""
     hidden_dim: int = 1024
@@ -94,6 +97,8 @@ class SACConfig:
     checkpoints keep their names. The first updates pay the compile time (docs/performance.md)."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.actor_warmup_updates, int) or self.actor_warmup_updates < 0:
+            raise DcctError(f"SAC actor_warmup_updates must be a non-negative integer, got {self.actor_warmup_updates!r}")
         for name in ("batch_size", "actor_update_every", "target_update_every", "hidden_dim"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -325,7 +330,7 @@ class SACAgent:
         self.critic_optimizer.step()
         metrics.update(critic_loss=critic.loss, q1=critic.q1.mean(), q2=critic.q2.mean(), target_q=target_q.mean())
 
-        if step % cfg.actor_update_every == 0:
+        if step % cfg.actor_update_every == 0 and step >= cfg.actor_warmup_updates:
             if self.actor_head is None:  # DrQ-v2: reuse this crop's features, computed once for the critic
                 actor_features = critic_features = critic.features.detach()
             else:  # FERM/SVEA: recomputed after the critic step, the actor through its own head
@@ -390,6 +395,16 @@ class SACAgent:
         squared = (policy_action - action).pow(2).sum(-1, keepdim=True)
         demos = is_demo.float().sum().clamp(min=1.0)
         return (mask * squared).sum() / demos, mask.sum() / demos
+
+    def bc_pretrain_step(self, batch: Batch) -> float:
+        """One actor step on ||pi(o) - a||^2 over `batch` (demo transitions), the deterministic action
+        on augmented views. The critic's encoder is not trained (its output is detached)."""
+        actor_features, _ = self.actor_and_critic_features(self.augment({v: batch.obs[v] for v in self.views}))
+        loss = (self.actor(actor_features).mean - batch.action).pow(2).sum(-1).mean()
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_optimizer.step()
+        return float(loss)
 
     def update_targets(self) -> None:
         """EMA of the critic into its target: Q heads at `critic_tau`, encoder at `encoder_tau`."""

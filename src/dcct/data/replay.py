@@ -463,9 +463,12 @@ class ReplayBuffer:
         not_done = store.not_done[last]
         return reward, not_done, factor * not_done, store.next_slot(last)
 
-    def sample(self, batch_size: int) -> Batch:
-        """A batch of transitions, mixed from demos and online steps as `demo_fraction` says."""
-        n_demo, n_online = self._split(batch_size)
+    def sample(self, batch_size: int, demos_only: bool = False) -> Batch:
+        """A batch of transitions, mixed from demos and online steps as `demo_fraction` says, or
+        from the demos alone (`demos_only`, e.g. to pretrain the actor by behaviour cloning)."""
+        if demos_only and self.num_demos == 0:
+            raise DcctError("no demonstrations in the replay buffer; load the demos before pretraining")
+        n_demo, n_online = (batch_size, 0) if demos_only else self._split(batch_size)
         demo_idx, online_idx = self._draw(self._demos, n_demo), self._draw(self._online, n_online)
         relabel = self._hindsight_goals(online_idx)
         demo_reward, demo_not_done, demo_discount, demo_next = self._returns(self._demos, demo_idx)

@@ -64,6 +64,11 @@ class TrainConfig:
     """Fraction of each batch drawn from the demos; None samples uniformly over all transitions."""
     nstep: int = 1
     """Rewards summed per sampled transition before bootstrapping (1: one-step SAC, as FERM; DrQ-v2: 3)."""
+    bc_pretrain_iterations: int = 0
+    """Actor steps of behaviour cloning on the demos alone, after CURL pretraining and before the first
+    env step (MoDem's BC seeding), so that the first episodes come from a policy that imitates the
+    expert. The encoder is not trained by it (features detached). Pair it with a small
+    `init_random_steps`, or the random steps overwrite what it gave. 0: off (the paper)."""
     expert_reset_share: float = 0.0
     """Share of training episodes, at step 0, that start where the scripted expert is after a random
     1 to `expert_reset_max_steps` steps from the episode's own reset (a curriculum of demo-like
@@ -121,7 +126,8 @@ class TrainConfig:
             raise DcctError(f"unknown preset {self.preset!r}; choose from " + ", ".join(PRESETS))
         if self.device not in DEVICES:
             raise DcctError(f"unknown device {self.device!r}; choose from " + ", ".join(DEVICES))
-        non_negative = ("steps", "init_random_steps", "eval_every", "video_every", "demo_episodes")
+        non_negative = ("steps", "init_random_steps", "eval_every", "video_every", "demo_episodes",
+                        "bc_pretrain_iterations")
         positive = ("update_every", "eval_episodes", "log_every", "checkpoint_every", "replay_capacity", "nstep", "threads",
                     "expert_reset_max_steps")
         for name in non_negative + positive:
@@ -150,6 +156,8 @@ class TrainConfig:
                             "pixels, so it needs --her-ratio 0 (state-sac may use it)")
         if observes_state and self.demos is not None:
             raise DcctError(f"method {self.method} records its own state demos; {_flag('demos')} is for pixel methods")
+        if self.bc_pretrain_iterations and self.demo_episodes == 0 and self.demos is None:
+            raise DcctError(f"{_flag('bc_pretrain_iterations')} clones the demos; set {_flag('demo_episodes')} to 1 or more")
         if self.demo_episodes == 0 and self.demos is None and get_method(self.method).pretrain:
             raise DcctError(f"method {self.method} pretrains on demos; set {_flag('demo_episodes')} to 1 or more")
 

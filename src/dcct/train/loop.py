@@ -66,7 +66,7 @@ def clear_logs(run_dir: Path) -> None:
     """Remove the logs of a run that never reached its first checkpoint."""
     import shutil
 
-    for name in ("eval.csv", "train.csv", "pretrain.csv"):
+    for name in ("eval.csv", "train.csv", "pretrain.csv", "bc_pretrain.csv"):
         (run_dir / name).unlink(missing_ok=True)
     for name in ("tb", "videos"):
         shutil.rmtree(run_dir / name, ignore_errors=True)
@@ -187,6 +187,26 @@ class Trainer:
         progress.log(f"pretraining: {iterations} iterations, CURL loss {self.pretrain_losses[0]:.3f} -> "
                      f"{np.mean(self.pretrain_losses[-50:]):.3f}")
 
+    def _bc_pretrain(self, progress: RunProgress) -> None:
+        """MoDem's seeding: behaviour cloning of the demos by the actor alone, before any env step."""
+        cfg = self.config
+        if cfg.bc_pretrain_iterations == 0:
+            return
+        progress.phase("BC pretraining", cfg.bc_pretrain_iterations)
+        started, losses = time.perf_counter(), []
+        while len(losses) < cfg.bc_pretrain_iterations and not self.stop.flag:
+            losses.append(self.agent.bc_pretrain_step(self.buffer.sample(cfg.sac.batch_size, demos_only=True)))
+            if len(losses) % PRETRAIN_CHUNK == 0:
+                progress.advance(len(losses))
+        self.timers["pretrain_s"] += time.perf_counter() - started
+        if self.stop.flag:
+            progress.log(f"stopped during BC pretraining, before the first checkpoint; --resume {self.run_dir} starts it over")
+            raise KeyboardInterrupt
+        with open(self.run_dir / "bc_pretrain.csv", "w") as f:
+            f.write("iteration,bc_loss\n")
+            f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
+        progress.log(f"BC pretraining: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}")
+
     # ------------------------------------------------------------------ checkpoints
 
     def state_dict(self, env: FetchPixelsEnv) -> dict[str, Any]:
@@ -268,6 +288,7 @@ class Trainer:
                     progress.log(f"{cfg.method} on {cfg.task}, preset {cfg.preset}, device {device_name(self.device)}")
                     self._demos(progress)
                     self._pretrain(progress)
+                    self._bc_pretrain(progress)
                     self.phase = "train"
                     self.obs = self._reset_train_env(env)
                     self._maybe_evaluate(eval_env, logger, progress, force=True)

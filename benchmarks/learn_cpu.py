@@ -1,12 +1,14 @@
-"""The privileged-state oracle on one task and seed: steps and wall-clock to 90% success.
+"""One method on one task and seed at the cpu recipe: its curve, steps and wall-clock to 90% success.
 
-    python benchmarks/learn_state_sac.py --task push [--seed 0] [--threads 1] [--report-only] [FIELD overrides...]
+    python benchmarks/learn_cpu.py --task push --method dcct [--seed 0] [--threads 1] [--run-dir DIR]
+                                   [--report-only] [FIELD overrides...]
 
-Trains `dcct train --method state-sac --preset cpu` into benchmarks/runs/<task>-state-sac-cpu-s<seed>/
-(a finished run is not redone, an interrupted one is resumed), then writes what it measured to
-docs/results/cpu_<task>/state-sac_s<seed>.json beside a copy of the run's eval.csv
-(state-sac_s<seed>_eval.csv): steps and wall-clock to 90%, convergence, final success, ms/step,
-the command, the machine and the commit. PRIVILEGED: the agent reads Fetch's state vector, not pixels.
+Trains `dcct train --preset cpu` into benchmarks/runs/<task>-<method>-cpu-s<seed>/ (or --run-dir; a
+finished run is not redone, an interrupted one is resumed), then writes what it measured to
+docs/results/cpu_<task>/<method>_s<seed>.json beside a copy of the run's eval.csv
+(<method>_s<seed>_eval.csv): steps and wall-clock to 90%, convergence, final success, ms/step, the
+command, the machine and the commit. With --report-only it reports a run as it stands, finished or
+not (the JSON says which). `state-sac` is PRIVILEGED: it reads Fetch's state vector, not pixels.
 """
 
 from __future__ import annotations
@@ -22,14 +24,13 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
 
 from dcct.experiments.metrics import format_steps, summarize  # noqa: E402
-from dcct.train.run_dir import source_commit  # noqa: E402
 from dcct.train.run_logs import read_rows  # noqa: E402
 
 RUNS = Path("benchmarks/runs")
 RESULTS = Path("docs/results")
 
 
-def train_command(out: Path, task: str, seed: int, threads: int, extra: list[str]) -> list[str] | None:
+def train_command(out: Path, task: str, method: str, seed: int, threads: int, extra: list[str]) -> list[str] | None:
     """The `dcct train` command that starts or resumes the run; None when it has finished."""
     summary = out / "summary.json"
     if summary.exists() and json.loads(summary.read_text()).get("finished"):
@@ -37,7 +38,7 @@ def train_command(out: Path, task: str, seed: int, threads: int, extra: list[str
     dcct = [sys.executable, "-m", "dcct.cli", "train"]
     if (out / "config.json").exists():
         return [*dcct, "--resume", str(out), "--threads", str(threads), "--quiet"]
-    return [*dcct, "--preset", "cpu", "--method", "state-sac", "--task", task, "--seed", str(seed),
+    return [*dcct, "--preset", "cpu", "--method", method, "--task", task, "--seed", str(seed),
             "--threads", str(threads), "--out", str(out), "--quiet", *extra]
 
 
@@ -51,26 +52,31 @@ def measure(out: Path, command: list[str] | None) -> dict:
     at90 = next((i for i, s in enumerate(success) if s >= 0.9 - 1e-9), None)
     summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
     config = json.loads((out / "config.json").read_text())
+    privileged = config["method"] == "state-sac"
     return {
-        "privileged": "state-sac reads Fetch's state vector (observation + desired goal), not pixels",
-        "task": config["task"], "seed": config["seed"], "her_ratio": config["her_ratio"],
+        "privileged": "state-sac reads Fetch's state vector (observation + desired goal), not pixels" if privileged else None,
+        "task": config["task"], "method": config["method"], "seed": config["seed"],
         "steps_to_90": metrics.steps_to_90, "wall_s_to_90": wall[at90] if at90 is not None else None,
         "steps_to_convergence": metrics.steps_to_convergence, "final_success": metrics.final_success,
         "ms_per_step": metrics.ms_per_step, "steps_run": steps[-1], "finished": bool(summary.get("finished")),
-        "wall_s": wall[-1], "command": " ".join(command) if command else "(finished before this call)",
-        "device": config.get("device_name"), "machine": describe_machine(), "commit": source_commit(),
+        "steps_planned": config["steps"], "wall_s": wall[-1],
+        "command": " ".join(command) if command else "(reported, not run, by this call)",
+        "device": config.get("device_name"), "machine": describe_machine(),
+        "run_commit": summary.get("versions", {}).get("dcct_commit") or config.get("versions", {}).get("dcct_commit"),
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", required=True, choices=("reach", "push", "pick_and_place"))
+    parser.add_argument("--method", required=True, help="dcct, dcct-2view, ferm, ..., or state-sac")
+    parser.add_argument("--run-dir", type=Path, help="the run directory (default benchmarks/runs/<task>-<method>-cpu-s<seed>)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the run (1 beside other runs)")
     parser.add_argument("--report-only", action="store_true", help="report an existing run, train nothing")
     args, extra = parser.parse_known_args()
-    out = RUNS / f"{args.task}-state-sac-cpu-s{args.seed}"
-    command = None if args.report_only else train_command(out, args.task, args.seed, args.threads, extra)
+    out = args.run_dir or RUNS / f"{args.task}-{args.method}-cpu-s{args.seed}"
+    command = None if args.report_only else train_command(out, args.task, args.method, args.seed, args.threads, extra)
     if command is not None:
         print(" ".join(command), flush=True)
         RUNS.mkdir(parents=True, exist_ok=True)
@@ -82,12 +88,15 @@ def main() -> None:
     result = measure(out, command)
     results = RESULTS / f"cpu_{args.task}"
     results.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(out / "eval.csv", results / f"state-sac_s{args.seed}_eval.csv")
-    (results / f"state-sac_s{args.seed}.json").write_text(json.dumps(result, indent=2) + "\n")
+    name = f"{args.method}_s{args.seed}"
+    shutil.copyfile(out / "eval.csv", results / f"{name}_eval.csv")
+    (results / f"{name}.json").write_text(json.dumps(result, indent=2) + "\n")
     wall90 = "never" if result["wall_s_to_90"] is None else f"{result['wall_s_to_90'] / 60:.1f} min"
-    print(f"state-sac (PRIVILEGED) on {args.task}, seed {args.seed}: 90% at {format_steps(result['steps_to_90'])} "
+    label = " (PRIVILEGED)" if result["privileged"] else ""
+    state = "finished" if result["finished"] else f"unfinished, {result['steps_run']} of {result['steps_planned']} steps"
+    print(f"{args.method}{label} on {args.task}, seed {args.seed}: 90% at {format_steps(result['steps_to_90'])} "
           f"steps ({wall90}), final success {result['final_success']:.2f}, {result['ms_per_step']:.1f} ms/step, "
-          f"{result['steps_run']} steps in {result['wall_s'] / 60:.1f} min -> {results}/state-sac_s{args.seed}.json")
+          f"{state}, {result['wall_s'] / 60:.1f} min -> {results}/{name}.json")
 
 
 if __name__ == "__main__":

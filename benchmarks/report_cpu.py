@@ -1,0 +1,79 @@
+"""Tables and curves of the cpu-recipe runs of one task, from what benchmarks/learn_cpu.py wrote.
+
+    python benchmarks/report_cpu.py --task push
+
+Reads docs/results/cpu_<task>/<method>_s<seed>.json and <method>_s<seed>_eval.csv, and writes
+docs/results/cpu_<task>/curves.png and the measured part of results.md between its markers (the
+prose around them is written by hand). Unfinished runs are drawn and listed as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from dcct.experiments.metrics import format_steps  # noqa: E402
+from dcct.train.run_logs import read_rows  # noqa: E402
+
+RESULTS = Path("docs/results")
+BEGIN, END = "<!-- measured: begin (benchmarks/report_cpu.py) -->", "<!-- measured: end -->"
+
+
+def table(records: list[dict]) -> str:
+    lines = [
+        "| run | steps run | steps to 90% | wall-clock to 90% | final success | ms/step | wall-clock | run commit |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in records:
+        name = f"{r['method']} s{r['seed']}" + (" (PRIVILEGED)" if r.get("privileged") else "")
+        steps = f"{r['steps_run']:,}" + ("" if r["finished"] else f" of {r['steps_planned']:,} (unfinished)")
+        wall90 = "–" if r["wall_s_to_90"] is None else f"{r['wall_s_to_90'] / 60:.0f} min"
+        lines.append(f"| {name} | {steps} | {format_steps(r['steps_to_90'])} | {wall90} | {r['final_success']:.2f} | "
+                     f"{r['ms_per_step']:.0f} | {r['wall_s'] / 60:.0f} min | {r.get('run_commit') or '?'} |")
+    return "\n".join(lines)
+
+
+def plot(records: list[dict], folder: Path, task: str) -> Path:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in records:
+        rows = read_rows(folder / f"{r['method']}_s{r['seed']}_eval.csv")
+        style = ":" if r.get("privileged") else "-"
+        ax.plot([int(x["step"]) for x in rows], [float(x["success_last"]) for x in rows], style,
+                label=f"{r['method']} s{r['seed']}" + ("" if r["finished"] else " (unfinished)"))
+    ax.axhline(0.9, color="grey", lw=0.5)
+    ax.set(xlabel="env steps", ylabel="success (last step, 20 episodes)", ylim=(-0.02, 1.02), title=f"{task}, cpu recipe")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = folder / "curves.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--task", required=True, choices=("reach", "push", "pick_and_place"))
+    args = parser.parse_args()
+    folder = RESULTS / f"cpu_{args.task}"
+    records = [json.loads(p.read_text()) for p in sorted(folder.glob("*_s[0-9]*.json"))]
+    if not records:
+        raise SystemExit(f"error: no run results in {folder}; run benchmarks/learn_cpu.py first")
+    plot(records, folder, args.task)
+    measured = f"{BEGIN}\n{table(records)}\n\n![curves](curves.png)\n{END}"
+    page = folder / "results.md"
+    text = page.read_text() if page.exists() else f"# {args.task} at the cpu recipe\n\n{BEGIN}\n{END}\n"
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"error: {page} lacks the markers {BEGIN} ... {END}; put them back where the table goes")
+    head, rest = text.split(BEGIN, 1)
+    page.write_text(head + measured + rest.split(END, 1)[1])
+    print(f"wrote {page} and {folder / 'curves.png'} ({len(records)} runs)")
+
+
+if __name__ == "__main__":
+    main()
