@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import time
 from collections.abc import Sequence
+from typing import NoReturn
 from pathlib import Path
 
 from dcct import __version__
@@ -88,7 +90,11 @@ def _overrides(extra: list[str]) -> dict[str, object]:
 def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
     from dcct.train.config import config_from_dict, describe_fields, load_config_file, preset
     from dcct.train.loop import Trainer
-    from dcct.train.run_dir import check_resume_overrides, default_run_dir, load_run_config, prepare_new_run
+    from dcct.train.run_dir import (
+        check_new_run_dir, check_resume_overrides, default_run_dir, load_run_config, prepare_new_run,
+    )
+    from dcct.train.run_lock import run_lock
+    from dcct.train.storage import make_run_dir
 
     if args.help_config:
         print(describe_fields())
@@ -108,6 +114,9 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
             raise DcctError("--config and --preset cannot change a resumed run; give only --resume RUN_DIR")
         config = check_resume_overrides(load_run_config(run_dir), overrides)
         trainer = Trainer(config, run_dir, quiet=args.quiet)
+        with run_lock(run_dir):
+            trainer.check_storage()
+            summary = trainer.run(resume=True)
     else:
         file_values = load_config_file(args.config) if args.config else {}
         name = args.preset or file_values.get("preset", "paper")
@@ -119,8 +128,18 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
         config = config.with_overrides(overrides)
         run_dir = Path(args.out) if args.out else default_run_dir(config)
         trainer = Trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
-        prepare_new_run(run_dir, config, trainer.device)
-    summary = trainer.run(resume=bool(args.resume))
+        check_new_run_dir(run_dir)
+        created = not run_dir.exists()
+        make_run_dir(run_dir)
+        with run_lock(run_dir):
+            try:
+                trainer.check_storage()
+                prepare_new_run(run_dir, config, trainer.device)  # checks again, now under the lock
+            except DcctError:
+                if created:  # leave nothing behind for input that was refused
+                    shutil.rmtree(run_dir, ignore_errors=True)
+                raise
+            summary = trainer.run()
     m = summary["metrics"]
     print(f"{run_dir}: {summary['steps']} steps, final success {m.get('final_success', float('nan')):.2f} "
           f"(last-step rate, mean of the last 3 evaluations), {m.get('ms_per_step', float('nan')):.1f} ms/step on "
@@ -142,6 +161,18 @@ def cmd_eval(args: argparse.Namespace) -> None:
           f"mean return {result.mean_return:.1f}, over {result.episodes} episodes")
 
 
+def cmd_export(args: argparse.Namespace) -> None:
+    from dcct.policy_file import export_policy
+
+    target = Path(args.run_dir)
+    out = Path(args.out) if args.out else (target if target.is_dir() else target.parent) / "policy.safetensors"
+    started = time.perf_counter()
+    meta = export_policy(target, out)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB in {time.perf_counter() - started:.1f}s): {meta['method']} "
+          f"on {meta['task']}, step {meta['step']}, views {', '.join(meta['views'])}, {meta['image_size']} px "
+          f"cropped to {meta['crop_size']}; load it with dcct.load_policy({str(out)!r}) or `dcct eval {out}`")
+
+
 def _eval_robustness(args: argparse.Namespace) -> None:
     from dcct.envs.perturb import parse_perturbations
     from dcct.train.evaluate import EVAL_SEED_BASE
@@ -149,6 +180,8 @@ def _eval_robustness(args: argparse.Namespace) -> None:
 
     if args.video:
         raise DcctError("--video and --perturb cannot be combined; run `dcct eval --video` without --perturb")
+    if Path(args.target).suffix in (".safetensors", ".onnx"):
+        raise DcctError("--perturb evaluates a checkpoint; pass the run directory instead of an exported policy")
     names = parse_perturbations(args.perturb)  # a bad name fails before the checkpoint is loaded
     report = evaluate_robustness(args.target, names, episodes=args.episodes,
                                  seed_base=EVAL_SEED_BASE if args.seed is None else args.seed, device=args.device)
@@ -253,8 +286,15 @@ def cmd_floor(args: argparse.Namespace, extra: list[str]) -> None:
         print(f"wrote {args.out}")
 
 
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments give one line, ``error: ...``, and exit status 2, like every other bad input."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="dcct",
         description="Robust RL for robotic manipulation from pixels: lite ViT encoders, saliency maps, "
         "SAC, CURL and SVEA on the Fetch tasks.",
@@ -368,8 +408,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="also write the results as JSON to this file")
     p.set_defaults(func=cmd_floor, takes_extra=True)
 
-    p = sub.add_parser("eval", help="evaluate a saved policy (a run directory or a checkpoint file)")
-    p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT")
+    p = sub.add_parser(
+        "export", help="write a run's deployable policy (encoder, actor, views, sizes, action bounds) to one file",
+        description="Write the policy of a run directory or checkpoint as .safetensors (default: weights and JSON "
+        "metadata, nothing executable) or .onnx (needs the onnx extra). Load it with dcct.load_policy(FILE) or "
+        "evaluate it with `dcct eval FILE`.",
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR_OR_CHECKPOINT")
+    p.add_argument("--out", default=None, help="output .safetensors or .onnx file (default RUN_DIR/policy.safetensors)")
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("eval", help="evaluate a saved policy (a run directory, a checkpoint or an exported policy)")
+    p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT_OR_POLICY")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=None, help="first evaluation seed (default: the training-time eval seeds)")
     p.add_argument("--video", action="store_true", help="also write an MP4 of the first episode next to the checkpoint")
@@ -394,7 +444,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.func(args)
     except DcctError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_status
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -7,3 +7,6 @@ A `DcctError` carries one line that names the problem and the fix. The CLI print
 
 class DcctError(ValueError):
     """Bad input or a broken file: the message says what is wrong and how to fix it."""
+
+    exit_status = 2
+    """What the CLI exits with."""

@@ -88,6 +88,8 @@ class Curl:
         self.device, self.precision = torch.device(device), precision
         self.query_encoder, self.key_encoder = query_encoder, key_encoder
         self.crop_size = crop_size
+        self.generator: torch.Generator | None = None
+        """The random stream of the contrastive crops (None: torch's global one)."""
         dim = query_encoder.feature_dim
         self.W = nn.Parameter(torch.rand(dim, dim, device=device))  # CURL's init
         # One optimizer over encoder and W: one step per contrastive loss (the old code took two).
@@ -95,9 +97,10 @@ class Curl:
 
     def loss(self, obs: Mapping[str, Tensor]) -> Tensor:
         """InfoNCE of two independent random crops of each uint8 observation at the rendered size."""
-        z_anchor = encode(self.query_encoder, random_crop(obs, self.crop_size), self.device, self.precision)
+        anchor, positive = (random_crop(obs, self.crop_size, self.generator) for _ in range(2))
+        z_anchor = encode(self.query_encoder, anchor, self.device, self.precision)
         with torch.no_grad():
-            z_positive = encode(self.key_encoder, random_crop(obs, self.crop_size), self.device, self.precision)
+            z_positive = encode(self.key_encoder, positive, self.device, self.precision)
         return info_nce(z_anchor, z_positive, self.W)
 
     def update(self, obs: Mapping[str, Tensor], ema: bool) -> Tensor:

@@ -230,6 +230,8 @@ class SACAgent:
         self.action_dim = action_dim
         self.crop_size = crop_size
         self.views = tuple(encoder.views)
+        self.augment_generator: torch.Generator | None = None
+        """The random stream of the training augmentation (None: torch's global one)."""
 
         self.critic = Critic(encoder, action_dim, config.hidden_dim).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
@@ -264,7 +266,7 @@ class SACAgent:
 
     def augment(self, obs: Obs) -> dict[str, Tensor]:
         """Training augmentation of a uint8 batch at the rendered size: random crop to `crop_size`."""
-        return random_crop(obs, self.crop_size)
+        return random_crop(obs, self.crop_size, self.augment_generator)
 
     def eval_view(self, obs: Obs) -> dict[str, Tensor]:
         """What the policy sees when acting: the centre crop."""

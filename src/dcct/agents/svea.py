@@ -58,11 +58,11 @@ class SVEAAgent(SACAgent):
 
     def augment(self, obs: Obs) -> dict[str, Tensor]:
         """Weak augmentation: centre crop, then random shift; uint8 stays uint8."""
-        return random_shift(center_crop(obs, self.crop_size), self.svea.shift_pad)
+        return random_shift(center_crop(obs, self.crop_size), self.svea.shift_pad, self.augment_generator)
 
     def _critic_loss(self, obs: Obs, action: Tensor, target_q: Tensor) -> CriticLoss:
         batch = action.shape[0]
-        strong = random_conv(obs)
+        strong = random_conv(obs, self.augment_generator)
         # One encoder pass over [clean; augmented]: the encoders are per-sample (no batch norm).
         both = {v: torch.cat([to_unit_float(obs[v]), strong[v]]) for v in obs}
         features = self.encode(self.critic.encoder, both)

@@ -1,27 +1,55 @@
-"""Training checkpoints: atomic save, checked load, and the RNG state that makes a resume exact.
+"""Training checkpoints: atomic save, safe load, the previous checkpoint, and the RNG state of a resume.
 
 A checkpoint is one ``torch.save`` file holding the caller's state dict plus a marker under
-``"_meta"`` (``{"format": "dcct-checkpoint", "version": 1}``). `save_checkpoint` writes it to
-``<path>.tmp``, fsyncs it, renames it onto `path` and fsyncs the directory, so a kill at any
-moment leaves either the previous checkpoint or the new one under `path`, never a half file.
-`load_checkpoint` refuses files without the marker and returns the state without it.
+``"_meta"`` (``{"format": "dcct-checkpoint", "version": 2, "dcct": VERSION}``). It holds tensors,
+numbers, strings, None and plain containers only, so it loads with ``torch.load(weights_only=True)``,
+which never runs code from the file. NumPy arrays are stored as tensors under a one-key dict
+``{"__ndarray__": tensor}`` and come back as arrays; NumPy scalars are stored as Python numbers.
+
+`save_checkpoint` writes ``<path>.tmp``, fsyncs it, moves the current ``<path>`` to the previous
+slot (``checkpoint.prev.pt`` beside ``checkpoint.pt``), renames the new file onto `path` and fsyncs
+the directory. A kill or a failed write at any moment leaves a whole checkpoint behind.
+`load_checkpoint` reads one file; `load_latest` falls back to the previous one when the latest is
+damaged, with a warning that names both.
 """
 
 from __future__ import annotations
 
 import os
+import pickletools
 import random
+import re
+import sys
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from dcct import __version__
 from dcct.errors import DcctError
 
 FORMAT_NAME = "dcct-checkpoint"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 META_KEY = "_meta"
+NDARRAY_KEY = "__ndarray__"
+#: Format 1 (dcct 0.1.0 up to commit 2e0653b) pickled NumPy objects, which safe loading refuses.
+LAST_UNSAFE_FORMAT = 1
+
+
+class UnsafeCheckpointError(DcctError):
+    """The file holds objects beyond tensors, numbers, strings and containers; it is refused unread."""
+
+
+class CheckpointWriteError(DcctError):
+    """A checkpoint could not be written; the previous one is untouched."""
+
+
+def previous_path(path: str | os.PathLike) -> Path:
+    """Where the checkpoint before `path` is kept: ``checkpoint.pt`` -> ``checkpoint.prev.pt``."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.prev{path.suffix}")
 
 
 def _fsync_dir(directory: Path) -> None:
@@ -38,56 +66,151 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-def save_checkpoint(path: str | os.PathLike, state: dict[str, Any]) -> Path:
+def to_safe(value: Any, where: str = "state") -> Any:
+    """`value` with NumPy arrays and scalars turned into tensors and Python numbers, for weights_only."""
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "biufc":
+            raise DcctError(f"{where}: an array of dtype {value.dtype} cannot be saved safely; store numbers only")
+        array = value if value.flags.writeable and value.flags.c_contiguous else np.ascontiguousarray(value).copy()
+        return {NDARRAY_KEY: torch.from_numpy(array)}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, torch.Tensor | str | bytes | int | float | bool) or value is None:
+        return value
+    if isinstance(value, dict):
+        return {k: to_safe(v, f"{where}[{k!r}]") for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        out = [to_safe(v, f"{where}[{i}]") for i, v in enumerate(value)]
+        return out if isinstance(value, list) else tuple(out)
+    raise DcctError(f"{where}: a {type(value).__name__} cannot be saved safely; store tensors, numbers, strings, "
+                    "lists and dicts")
+
+
+def from_safe(value: Any) -> Any:
+    """Undo `to_safe`: ``{"__ndarray__": tensor}`` becomes a NumPy array again."""
+    if isinstance(value, dict):
+        if len(value) == 1 and NDARRAY_KEY in value:
+            return value[NDARRAY_KEY].cpu().numpy()
+        return {k: from_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [from_safe(v) for v in value]
+    if isinstance(value, tuple):
+        return tuple(from_safe(v) for v in value)
+    return value
+
+
+def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previous: bool = True) -> Path:
     """Write `state` (plus the format marker) to `path` atomically and durably; return the path.
 
-    `state` may hold tensors, numpy arrays and picklable Python objects. The key ``"_meta"`` is
-    reserved for the marker.
+    `state` may hold tensors, NumPy arrays, numbers, strings, None, lists, tuples and dicts. The key
+    ``"_meta"`` is reserved for the marker. With `keep_previous` the checkpoint that was at `path`
+    becomes `previous_path(path)`; without it (the one at `path` is known to be damaged) it is replaced.
+    A failed write raises `CheckpointWriteError` and leaves both files as they were.
     """
     path = Path(path)
     if not isinstance(state, dict):
         raise DcctError(f"checkpoint {path}: state must be a dict, got {type(state).__name__}; pass a dict of named parts")
     if META_KEY in state:
         raise DcctError(f"checkpoint {path}: the key {META_KEY!r} is reserved for dcct's marker; rename that entry")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = dict(state)
-    payload[META_KEY] = {"format": FORMAT_NAME, "version": FORMAT_VERSION}
+    payload = to_safe(dict(state), "checkpoint")
+    payload[META_KEY] = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "dcct": __version__}
     tmp = path.with_name(path.name + ".tmp")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         with open(tmp, "wb") as f:
             torch.save(payload, f)
             f.flush()
             os.fsync(f.fileno())
+        if keep_previous and path.exists():
+            os.replace(path, previous_path(path))
         os.replace(tmp, path)
+    except (OSError, RuntimeError) as exc:  # torch.save reports a failed write as a RuntimeError
+        tmp.unlink(missing_ok=True)
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).splitlines()[0]
+        kept = [str(p) for p in (path, previous_path(path)) if p.is_file()]
+        raise CheckpointWriteError(
+            f"could not write checkpoint {path} ({reason}); "
+            + (f"{' and '.join(kept)} are untouched" if kept else "no earlier checkpoint exists")
+            + "; free space or fix permissions, then resume with `dcct train --resume`"
+        ) from None
     except BaseException:
-        # Leave nothing half-written behind; the previous checkpoint at `path` is untouched.
+        # A kill or Ctrl-C mid-write: leave nothing half-written; the checkpoint at `path` is untouched.
         tmp.unlink(missing_ok=True)
         raise
     _fsync_dir(path.parent)
     return path
 
 
+def _pickle_bytes(path: Path) -> bytes | None:
+    """The pickle stream of a torch zip file, or of a legacy plain-pickle file; read, never run."""
+    try:
+        if zipfile.is_zipfile(path):
+            with zipfile.ZipFile(path) as archive:
+                name = next((n for n in archive.namelist() if n.endswith("data.pkl")), None)
+                return archive.read(name) if name else None
+        return path.read_bytes()
+    except (OSError, zipfile.BadZipFile, KeyError):
+        return None
+
+
+def _unsafe_format_version(path: Path) -> int | None:
+    """The format version of an old dcct checkpoint at `path`, found by reading its pickle's opcodes
+    (pickletools only parses; nothing is unpickled); None when the file is not one."""
+    data = _pickle_bytes(path)
+    if data is None:
+        return None
+    previous: list[Any] = []
+    try:
+        for opcode, arg, _ in pickletools.genops(data):
+            if "UNICODE" in opcode.name or "INT" in opcode.name or opcode.name.startswith("LONG1"):
+                previous.append(arg)
+                # the marker pickles as ... "format", "dcct-checkpoint", "version", N
+                if len(previous) >= 4 and previous[-4:-1] == ["format", FORMAT_NAME, "version"]:
+                    return previous[-1] if isinstance(previous[-1], int) else None
+    except Exception:  # a damaged stream; what was read so far had no marker
+        return None
+    return None
+
+
+def _reason(text: str) -> str:
+    """The informative line of a load error (torch's weights-only errors open with a generic banner)."""
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    banner = ("Weights only load failed", "Please file an issue", "Check the documentation")
+    useful = [line for line in lines if not line.startswith(banner)]
+    return (useful or lines or [""])[0]
+
+
 def load_checkpoint(path: str | os.PathLike, map_location: Any = "cpu") -> dict[str, Any]:
     """Load a checkpoint written by `save_checkpoint`; return its state without the ``"_meta"`` marker.
 
-    This uses ``torch.load(weights_only=False)``: a trainer's state holds numpy arrays (replay
-    buffer, RNG states) and plain Python objects (configs), which the restricted ``weights_only``
-    unpickler refuses. Full unpickling can run code from the file, so load only checkpoints you
-    wrote yourself.
+    ``torch.load(weights_only=True)``: a file that holds anything beyond tensors, numbers, strings
+    and containers is refused (`UnsafeCheckpointError`) without running any of it.
     """
     path = Path(path)
 
-    def fail(problem: str) -> DcctError:
-        return DcctError(f"checkpoint {path}: {problem}")
+    def fail(problem: str, kind: type[DcctError] = DcctError) -> DcctError:
+        return kind(f"checkpoint {path}: {problem}")
 
-    if not path.is_file():
+    if not path.exists():
         raise fail("not found; check the path, or start a new run instead of resuming")
+    if not path.is_file():
+        raise fail("is not a file; point to a checkpoint file or its run directory")
     try:
-        payload = torch.load(path, map_location=map_location, weights_only=False)
+        payload = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # a damaged pickle or zip can raise almost any exception type
-        detail = str(exc).splitlines()[0] if str(exc) else ""
+        text = str(exc)
+        found = re.search(r"unsupported global:? (?:GLOBAL )?([\w.]+)", text, re.IGNORECASE)
+        if found:  # the file names a Python callable: what a code payload needs
+            version = _unsafe_format_version(path)
+            if version is not None and version <= LAST_UNSAFE_FORMAT:
+                raise fail(f"was written by dcct 0.1.0 in checkpoint format {version} (commit 2e0653b or earlier), "
+                           "which safe loading cannot read; resume or evaluate it with that dcct, or start a new run",
+                           UnsafeCheckpointError) from None
+            raise fail(f"refused: it holds more than tensors, numbers, strings and containers "
+                       f"(it calls {found.group(1)}), so loading it could run code; "
+                       "load only checkpoints written by dcct", UnsafeCheckpointError) from None
         raise fail(
-            f"unreadable, truncated or corrupted ({type(exc).__name__}: {detail}); "
+            f"unreadable, truncated or corrupted ({type(exc).__name__}: {_reason(text)}); "
             "delete it to start over, or resume from an older run"
         ) from None
     meta = payload.get(META_KEY) if isinstance(payload, dict) else None
@@ -98,7 +221,29 @@ def load_checkpoint(path: str | os.PathLike, map_location: Any = "cpu") -> dict[
             f"format version {meta.get('version')} is not supported (this dcct reads {FORMAT_VERSION}); "
             "resume it with the dcct that wrote it, or start a new run"
         )
-    return {k: v for k, v in payload.items() if k != META_KEY}
+    return from_safe({k: v for k, v in payload.items() if k != META_KEY})
+
+
+def load_latest(path: str | os.PathLike, map_location: Any = "cpu") -> tuple[dict[str, Any], Path]:
+    """Load the checkpoint at `path`, or, when that one is missing or damaged, the previous one.
+
+    Returns the state and the file it came from. Falling back prints a warning naming both files.
+    A refused unsafe file is not a damaged one: that error is raised, not fallen back from.
+    """
+    path = Path(path)
+    previous = previous_path(path)
+    try:
+        return load_checkpoint(path, map_location), path
+    except UnsafeCheckpointError:
+        raise
+    except DcctError as exc:
+        if not previous.is_file():
+            raise
+        reason = str(exc).removeprefix(f"checkpoint {path}: ")
+        state = load_checkpoint(previous, map_location)
+        print(f"warning: {path} {reason.split(';')[0]}; using the previous checkpoint {previous} instead",
+              file=sys.stderr)
+        return state, previous
 
 
 def capture_rng_state() -> dict[str, Any]:
@@ -112,7 +257,8 @@ def capture_rng_state() -> dict[str, Any]:
 
 
 def restore_rng_state(state: dict[str, Any]) -> None:
-    """Put back what `capture_rng_state` returned.
+    """Put back what `capture_rng_state` returned (possibly through a checkpoint, which keeps
+    tuples, arrays and tensors as they were).
 
     CUDA states are restored for the devices both the checkpoint and this machine have; a state
     saved without CUDA leaves the CUDA generators alone, and one saved with CUDA is skipped on a
@@ -121,8 +267,9 @@ def restore_rng_state(state: dict[str, Any]) -> None:
     missing = [k for k in ("python", "numpy", "torch") if k not in state]
     if missing:
         raise DcctError(f"RNG state lacks {missing[0]!r}; pass what capture_rng_state() returned")
-    random.setstate(state["python"])
-    np.random.set_state(state["numpy"])
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))
+    np.random.set_state(tuple(state["numpy"]))
     # torch wants a CPU ByteTensor; a checkpoint loaded with map_location="cuda" would move it.
     torch.set_rng_state(state["torch"].cpu())
     cuda_states = state.get("cuda")

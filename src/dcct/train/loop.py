@@ -28,20 +28,22 @@ from dcct.agents.sac import SACAgent, make_agent
 from dcct.data.demos import load_demos, record_demos, save_demos
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.envs import make_env
-from dcct.envs.fetch_pixels import FetchPixelsEnv
+from dcct.envs.fetch_pixels import EPISODE_STEPS, FetchPixelsEnv
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
 from dcct.experiments.metrics import summarize
 from dcct.methods import get_method
-from dcct.train.checkpoint import capture_rng_state, load_checkpoint, restore_rng_state, save_checkpoint
+from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
 from dcct.train.config import TrainConfig
 from dcct.train.evaluate import evaluate
+from dcct.train.guard import DivergenceGuard, TrainingDiverged, float_tensors
 from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
     CHECKPOINT_FILE, EVAL_FIELDS, SUMMARY_FILE, TRAIN_FIELDS, checkpoint_config_differences, device_name, resolve_device,
     versions,
 )
 from dcct.train.run_logs import RunLogger, read_rows
+from dcct.train.storage import check_free_space, check_writable
 from dcct.train.video import write_episode_video
 from dcct.views import ALL_VIEWS
 
@@ -114,10 +116,17 @@ class Trainer:
             config.method, config.image_size, config.crop_size, 4, self.device,
             sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl, svea_config=config.svea,
         )
+        # Independent streams: exploration, the curriculum (index 1, as before), replay sampling, augmentation.
+        streams = np.random.SeedSequence(config.seed).spawn(4)
         self.buffer = ReplayBuffer(
             observation_shapes(self.spec.views, config.image_size), 4, config.replay_capacity, self.device,
-            demo_fraction=config.demo_fraction, seed=config.seed, nstep=config.nstep, discount=config.sac.discount,
+            demo_fraction=config.demo_fraction, seed=streams[2], nstep=config.nstep, discount=config.sac.discount,
         )
+        self.augment_rng = torch.Generator(device=self.device).manual_seed(int(streams[3].generate_state(1)[0]))
+        self.agent.augment_generator = self.augment_rng
+        if self.agent.curl is not None:
+            self.agent.curl.generator = self.augment_rng
+        self.guard = DivergenceGuard(self.agent)
         # Counters and timers: all in the checkpoint.
         self.step = 0
         self.episode = 0
@@ -128,9 +137,12 @@ class Trainer:
         self.window: dict[str, list[float]] = defaultdict(list)
         self.last_episode = {"episode_return": float("nan"), "episode_success": float("nan")}
         self.episode_return = 0.0
-        self.explore_rng = np.random.default_rng(config.seed)
-        # Its own stream, so that turning the curriculum on leaves exploration's draws unchanged.
-        self.curriculum_rng = np.random.default_rng(np.random.SeedSequence(config.seed).spawn(2)[1])
+        self.explore_rng = np.random.default_rng(streams[0])
+        self.curriculum_rng = np.random.default_rng(streams[1])
+        # The step of the last checkpoint written (None: none yet), and whether the file at
+        # checkpoint.pt is whole (False after a resume fell back to checkpoint.prev.pt).
+        self.saved_step: int | None = None
+        self.latest_whole = True
         self.obs: dict[str, np.ndarray] | None = None
         self._wall_origin = time.perf_counter()
 
@@ -162,7 +174,13 @@ class Trainer:
         started = time.perf_counter()
         while len(self.pretrain_losses) < iterations and not self.stop.flag:
             chunk = min(PRETRAIN_CHUNK, iterations - len(self.pretrain_losses))
-            self.pretrain_losses += pretrain(self.agent, self.buffer, iterations=chunk)
+            losses = pretrain(self.agent, self.buffer, iterations=chunk)
+            bad = next((i for i, loss in enumerate(losses) if not np.isfinite(loss)), None)
+            if bad is not None:
+                raise self._diverged(TrainingDiverged(
+                    f"training diverged in pretraining iteration {len(self.pretrain_losses) + bad + 1}: "
+                    f"curl_loss is {losses[bad]}"))
+            self.pretrain_losses += losses
             progress.advance(len(self.pretrain_losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
         if self.stop.flag:  # no checkpoint inside pretraining: a resume redoes it
@@ -178,7 +196,7 @@ class Trainer:
 
     def state_dict(self, env: FetchPixelsEnv) -> dict[str, Any]:
         return {
-            "config": self.config.to_dict(),
+            "config": json.dumps(self.config.to_dict()),
             "counters": {"step": self.step, "episode": self.episode, "updates": self.updates,
                          "episode_return": self.episode_return},
             "phase": self.phase,
@@ -192,13 +210,15 @@ class Trainer:
             "rng": capture_rng_state(),
             "explore_rng": self.explore_rng.bit_generator.state,
             "curriculum_rng": self.curriculum_rng.bit_generator.state,
+            "augment_rng": self.augment_rng.get_state(),
         }
 
-    def load_state_dict(self, state: dict[str, Any], env: FetchPixelsEnv) -> None:
-        diff = checkpoint_config_differences(state["config"], self.config)
+    def load_state_dict(self, state: dict[str, Any], env: FetchPixelsEnv, path: Path | None = None) -> None:
+        path = path or self.run_dir / CHECKPOINT_FILE
+        diff = checkpoint_config_differences(json.loads(state["config"]), self.config)
         if diff:
             raise DcctError(
-                f"checkpoint {self.run_dir / CHECKPOINT_FILE} was made with another config (differs in {', '.join(diff)}); "
+                f"checkpoint {path} was made with another config (differs in {', '.join(diff)}); "
                 "resume it with its own config.json, or start a new run"
             )
         c = state["counters"]
@@ -214,12 +234,47 @@ class Trainer:
         self.obs = env.set_state(state["env"])
         restore_rng_state(state["rng"])
         self.explore_rng.bit_generator.state = state["explore_rng"]
-        if "curriculum_rng" in state:  # absent in checkpoints from before the curriculum existed
-            self.curriculum_rng.bit_generator.state = state["curriculum_rng"]
+        self.curriculum_rng.bit_generator.state = state["curriculum_rng"]
+        self.augment_rng.set_state(state["augment_rng"].cpu())
 
     def save(self, env: FetchPixelsEnv) -> None:
+        """Write a checkpoint, after checking that the state is finite: a poisoned state is never saved."""
+        self._check_state()
         self.timers["wall_s"] = self._wall()
-        save_checkpoint(self.run_dir / CHECKPOINT_FILE, self.state_dict(env))
+        save_checkpoint(self.run_dir / CHECKPOINT_FILE, self.state_dict(env), keep_previous=self.latest_whole)
+        self.saved_step, self.latest_whole = self.step, True
+
+    def _diverged(self, exc: TrainingDiverged) -> TrainingDiverged:
+        """`exc` with where the run can go on from."""
+        if self.saved_step is None:
+            return TrainingDiverged(f"{exc}; no checkpoint was written yet, so `dcct train --resume {self.run_dir}` "
+                                    "starts the run over")
+        return TrainingDiverged(
+            f"{exc}; the last good checkpoint is {self.run_dir / CHECKPOINT_FILE} (step {self.saved_step}), "
+            f"`dcct train --resume {self.run_dir}` continues from it"
+        )
+
+    def _check_state(self) -> None:
+        try:
+            self.guard.check_state(f"by step {self.step} (update {self.updates})")
+        except TrainingDiverged as exc:
+            raise self._diverged(exc) from None
+
+    def checkpoint_bytes_estimate(self) -> int:
+        """About how big this run's last checkpoint will be: the replay frames it will hold, plus the
+        networks with their targets and Adam moments (three times the weights)."""
+        cfg = self.config
+        per_slot = sum(int(np.prod(s)) for s in self.buffer.obs_shapes.values()) + 4 * 4 + 4 + 4 + 1
+        online = min(cfg.replay_capacity, cfg.steps + cfg.steps // EPISODE_STEPS + 1)
+        demos = cfg.demo_episodes * (EPISODE_STEPS + 1)
+        weights = sum(t.numel() * t.element_size() for t in float_tensors(self.agent.state_dict()))
+        return (online + demos) * per_slot + 3 * weights
+
+    def check_storage(self) -> None:
+        """Fail before training when the run directory is read-only, full, or too small for the checkpoints."""
+        check_writable(self.run_dir)
+        checkpoint = self.run_dir / CHECKPOINT_FILE
+        check_free_space(self.run_dir, self.checkpoint_bytes_estimate(), [checkpoint, previous_path(checkpoint)])
 
     # ------------------------------------------------------------------ the run
 
@@ -238,9 +293,11 @@ class Trainer:
         try:
             checkpoint = self.run_dir / CHECKPOINT_FILE
             resume_step = None
-            if resume and checkpoint.exists():
-                self.load_state_dict(load_checkpoint(checkpoint, map_location=self.device), env)
-                resume_step = self.step
+            if resume and (checkpoint.exists() or previous_path(checkpoint).exists()):
+                state, source = load_latest(checkpoint)
+                self.load_state_dict(state, env, source)
+                resume_step = self.saved_step = self.step
+                self.latest_whole = source == checkpoint
             elif resume:  # stopped before its first checkpoint: nothing to resume, start over
                 clear_logs(self.run_dir)
             self._wall_origin = time.perf_counter() - self.timers["wall_s"]
@@ -279,6 +336,7 @@ class Trainer:
             window_steps += 1
 
             if self.step % cfg.log_every == 0:
+                self._check_state()
                 elapsed = time.perf_counter() - window_started
                 sps = window_steps / elapsed if elapsed > 0 else 0.0
                 self._log_train(logger, sps)
@@ -339,6 +397,10 @@ class Trainer:
     def _update(self) -> None:
         metrics = self.agent.update(self.buffer.sample(self.config.sac.batch_size), self.updates)
         self.updates += 1
+        try:
+            self.guard.check_metrics(metrics, f"at step {self.step + 1} (update {self.updates})")
+        except TrainingDiverged as exc:
+            raise self._diverged(exc) from None
         for name, value in metrics.items():
             self.window[name].append(value)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from dcct.agents.sac import SACAgent, make_agent
 from dcct.envs import make_env
 from dcct.errors import DcctError
-from dcct.train.checkpoint import load_checkpoint
+from dcct.train.checkpoint import load_latest, previous_path
 from dcct.train.config import TrainConfig, config_from_dict
 from dcct.train.evaluate import EVAL_SEED_BASE, EvalResult, evaluate
 from dcct.train.run_dir import CHECKPOINT_FILE, resolve_device
@@ -23,19 +23,26 @@ ROBUSTNESS_FILE = "robustness.json"
 def checkpoint_path(target: str | Path) -> Path:
     target = Path(target)
     path = target / CHECKPOINT_FILE if target.is_dir() else target
-    if not path.is_file():
-        raise DcctError(f"{target}: no checkpoint found (expected a run directory with {CHECKPOINT_FILE}, or a .pt file)")
+    if not (path.is_file() or previous_path(path).is_file()):
+        raise DcctError(f"{target}: no checkpoint found (expected a run directory with {CHECKPOINT_FILE}, a .pt file, "
+                        "or a policy file from `dcct export`)")
     return path
+
+
+def is_policy_file(target: str | Path) -> bool:
+    from dcct.policy_file import SUFFIXES
+
+    return Path(target).suffix in SUFFIXES
 
 
 def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, TrainConfig, dict]:
     """The agent saved at `target`, its config, and the checkpoint's counters."""
     path = checkpoint_path(target)
     torch_device = resolve_device(device)
-    state = load_checkpoint(path, map_location=torch_device)
-    if "config" not in state or "agent" not in state:
+    state, path = load_latest(path)
+    if not isinstance(state.get("config"), str) or "agent" not in state:
         raise DcctError(f"checkpoint {path} holds no dcct training state; pass a run directory or its checkpoint.pt")
-    config = config_from_dict(state["config"])
+    config = config_from_dict(json.loads(state["config"]))
     agent = make_agent(config.method, config.image_size, config.crop_size, 4, torch_device,
                        sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl,
                        svea_config=config.svea)
@@ -51,6 +58,8 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
                           video: bool = False, device: str = "auto") -> tuple[EvalResult, str]:
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
+    if is_policy_file(target):
+        return _evaluate_policy_file(Path(target), episodes, seed_base, video, device)
     agent, config, counters = load_policy(target, device)
     env = make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
     try:
@@ -62,6 +71,23 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
         write_episode_video(path.parent / "videos" / f"eval_cli_step{counters['step']:07d}_seed{seed_base}.mp4",
                             result.frames)
     return result, f"{path} ({config.method} on {config.task}, step {counters['step']})"
+
+
+def _evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool,
+                          device: str) -> tuple[EvalResult, str]:
+    """`dcct eval FILE` for a `dcct export` file: the same episodes as a checkpoint's evaluation."""
+    from dcct.policy_file import load_policy as load_policy_file
+
+    policy = load_policy_file(path, device="cpu" if path.suffix == ".onnx" else device)
+    meta = policy.meta
+    env = make_env(meta["task"], views=ALL_VIEWS, image_size=meta["image_size"], saliency=meta["saliency"])
+    try:
+        result = evaluate(policy, env, episodes, record_first=video, seed_base=seed_base)
+    finally:
+        env.close()
+    if video:
+        write_episode_video(path.parent / "videos" / f"eval_cli_{path.stem}_seed{seed_base}.mp4", result.frames)
+    return result, f"{path} ({meta['method']} on {meta['task']}, step {meta['step']}, exported)"
 
 
 def _rates(result: EvalResult) -> dict[str, float]:

@@ -10,9 +10,11 @@ import torch
 
 from dcct.errors import DcctError
 from dcct.train.config import TrainConfig, config_from_dict, save_config
+from dcct.train.run_lock import LOCK_FILE
 
 CONFIG_FILE = "config.json"
 CHECKPOINT_FILE = "checkpoint.pt"
+PREVIOUS_CHECKPOINT_FILE = "checkpoint.prev.pt"
 SUMMARY_FILE = "summary.json"
 EVAL_FIELDS = ("step", "success_last", "success_any", "mean_return", "train_s", "wall_s")
 TRAIN_FIELDS = (
@@ -76,13 +78,19 @@ def versions() -> dict[str, str]:
     return out
 
 
-def prepare_new_run(run_dir: Path, config: TrainConfig, device: torch.device) -> None:
-    """Create the run directory and write the resolved config with versions and device."""
+def check_new_run_dir(run_dir: Path) -> None:
+    """Refuse a directory that holds a run, or anything else (a lock file left by a failed start aside)."""
+    if run_dir.exists() and not run_dir.is_dir():
+        raise DcctError(f"--out {run_dir} is a file, not a directory; choose another --out")
     if (run_dir / CONFIG_FILE).exists() or (run_dir / CHECKPOINT_FILE).exists():
         raise DcctError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it, or choose another --out")
-    if run_dir.exists() and any(run_dir.iterdir()):
+    if run_dir.exists() and any(p.name != LOCK_FILE for p in run_dir.iterdir()):
         raise DcctError(f"{run_dir} exists and is not empty; choose another --out")
-    run_dir.mkdir(parents=True, exist_ok=True)
+
+
+def prepare_new_run(run_dir: Path, config: TrainConfig, device: torch.device) -> None:
+    """Write the resolved config with versions and device into the (locked, checked) run directory."""
+    check_new_run_dir(run_dir)
     save_config(config, run_dir / CONFIG_FILE, extra={"versions": versions(), "device_name": device_name(device)})
 
 
@@ -92,8 +100,12 @@ def load_run_config(run_dir: Path) -> TrainConfig:
         raise DcctError(f"{run_dir} is not a dcct run directory (no {CONFIG_FILE}); check the path")
     try:
         data: dict[str, Any] = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DcctError(f"{path} is corrupted ({exc}); the run cannot be resumed") from None
+    except OSError as exc:
+        raise DcctError(f"{path} cannot be read ({exc.strerror}); check its permissions") from None
+    if not isinstance(data, dict):
+        raise DcctError(f"{path} holds a JSON {type(data).__name__}, not a config object; the run cannot be resumed")
     data.pop("versions", None)
     data.pop("device_name", None)
     return config_from_dict(data)

@@ -1,0 +1,203 @@
+"""Deployable policies: `export_policy` writes one, `load_policy` reads one back as a callable.
+
+A policy file holds what acting needs and nothing else: the critic's encoder and the actor's
+weights, and JSON metadata with the views, rendered image size, centre-crop size, action bounds,
+the saliency method, the dcct version and the training config the networks are built from.
+
+- ``.safetensors`` (the default): the weights as safetensors, the metadata under the key
+  ``"dcct_policy"``. safetensors has no code path at all, so loading one is safe.
+- ``.onnx``: encoder and actor as one graph (uint8 views in, actions out), the same metadata in
+  the model's ``metadata_props``. Optional: needs the ``onnx`` extra (`dcct.policy_onnx`).
+
+The policy acts as `dcct eval` scores it: the mean action (tanh of the Gaussian's mean) on the
+centre crop. It needs torch and dcct's model code, not the env, MuJoCo or the replay buffer.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dcct import __version__
+from dcct.errors import DcctError
+
+FORMAT_NAME = "dcct-policy"
+FORMAT_VERSION = 1
+METADATA_KEY = "dcct_policy"
+SUFFIXES = (".safetensors", ".onnx")
+
+
+def policy_metadata(config: Any, step: int) -> dict[str, Any]:
+    """What a policy file says about its policy (JSON-able)."""
+    from dcct.methods import get_method
+
+    return {
+        "format": FORMAT_NAME, "version": FORMAT_VERSION, "dcct": __version__,
+        "method": config.method, "task": config.task, "step": int(step),
+        "views": list(get_method(config.method).views), "image_size": config.image_size,
+        "crop_size": config.crop_size, "action_dim": 4, "action_low": [-1.0] * 4, "action_high": [1.0] * 4,
+        "saliency": config.saliency, "observation": "dict of uint8 (C, H, W) images at image_size, one per view",
+        "config": config.to_dict(),
+    }
+
+
+def _atomic_target(out: Path) -> Path:
+    if out.is_dir():
+        raise DcctError(f"--out {out} is a directory; name a file such as {out / 'policy.safetensors'}")
+    if out.suffix not in SUFFIXES:
+        raise DcctError(f"--out {out}: unknown policy format {out.suffix or '(no suffix)'!r}; "
+                        "use .safetensors (default) or .onnx")
+    if not out.parent.is_dir():
+        raise DcctError(f"--out {out}: folder {out.parent} does not exist; create it first")
+    return out.with_name(out.name + ".tmp")
+
+
+def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str, Any]:
+    """Write the policy of a run directory or checkpoint to `out` (.safetensors or .onnx), atomically."""
+    from dcct.train.policy import load_policy as load_checkpoint_policy
+
+    out = Path(out)
+    tmp = _atomic_target(out)
+    agent, config, counters = load_checkpoint_policy(target, device="cpu")
+    meta = policy_metadata(config, counters["step"])
+    try:
+        if out.suffix == ".onnx":
+            from dcct.policy_onnx import write_onnx
+
+            write_onnx(agent, meta, tmp)
+        else:
+            from safetensors.torch import save_file
+
+            tensors = {f"encoder.{k}": v for k, v in agent.critic.encoder.state_dict().items()}
+            tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
+            save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(tmp),
+                      metadata={METADATA_KEY: json.dumps(meta)})
+        os.chmod(tmp, 0o644)  # safetensors writes 0600; a policy file is meant to be shared
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, out)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise DcctError(f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has space") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return meta
+
+
+def check_metadata(meta: Any, path: Path) -> dict[str, Any]:
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`")
+    if meta.get("version") != FORMAT_VERSION:
+        raise DcctError(f"{path}: dcct policy format {meta.get('version')} is not supported (this dcct reads "
+                        f"{FORMAT_VERSION}); export it again with this dcct")
+    return meta
+
+
+class Policy:
+    """A deployed policy: ``policy(obs) -> action``.
+
+    `obs` maps each of `views` to a uint8 image, (C, H, W) for one observation or (B, C, H, W) for a
+    batch, at `image_size`; the policy takes the centre `crop_size` crop itself. The action is
+    float32, (4,) or (B, 4), within `action_low`..`action_high`.
+    """
+
+    def __init__(self, encoder: torch.nn.Module, actor_trunk: torch.nn.Module, meta: dict[str, Any],
+                 device: torch.device):
+        self.encoder, self.actor_trunk, self.meta, self.device = encoder.eval(), actor_trunk.eval(), meta, device
+        self.views: tuple[str, ...] = tuple(meta["views"])
+        self.image_size: int = int(meta["image_size"])
+        self.crop_size: int = int(meta["crop_size"])
+        self.action_low = np.asarray(meta["action_low"], np.float32)
+        self.action_high = np.asarray(meta["action_high"], np.float32)
+        self.precision: str = meta["config"]["sac"]["precision"]
+
+    def _batch(self, obs: Mapping[str, Any]) -> tuple[dict[str, torch.Tensor], bool]:
+        from dcct.data.augment import center_crop
+
+        missing = [v for v in self.views if v not in obs]
+        if missing:
+            raise DcctError(f"observation lacks the {missing[0]!r} view this policy needs ({', '.join(self.views)})")
+        arrays = {v: np.asarray(obs[v]) for v in self.views}
+        single = arrays[self.views[0]].ndim == 3
+        for v, a in arrays.items():
+            if a.dtype != np.uint8 or a.ndim != (3 if single else 4) or a.shape[-2:] != (self.image_size,) * 2:
+                raise DcctError(f"view {v!r} is {a.dtype} {a.shape}; this policy takes uint8 (C, {self.image_size}, "
+                                f"{self.image_size}) images, or a batch of them")
+        batch = {v: torch.from_numpy(np.ascontiguousarray(a)).to(self.device) for v, a in arrays.items()}
+        if single:
+            batch = {v: t.unsqueeze(0) for v, t in batch.items()}
+        return center_crop(batch, self.crop_size), single
+
+    @torch.no_grad()
+    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        from dcct.agents.precision import encode
+
+        batch, single = self._batch(obs)
+        mu, _ = self.actor_trunk(encode(self.encoder, batch, self.device, self.precision)).chunk(2, dim=-1)
+        action = torch.tanh(mu).cpu().numpy()
+        return action[0] if single else action
+
+    def act(self, obs: Mapping[str, Any], eval_mode: bool = True) -> np.ndarray:
+        """The agent interface `dcct.train.evaluate.evaluate` calls; a deployed policy is always deterministic."""
+        return self(obs)
+
+
+def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file, safe_open
+
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            raw = (f.metadata() or {}).get(METADATA_KEY)
+        tensors = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DcctError(f"{path} is unreadable, truncated or not a safetensors file ({first}); export it again") from None
+    if raw is None:
+        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`")
+    try:
+        meta = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise DcctError(f"{path}: its {METADATA_KEY!r} metadata is not JSON ({exc}); export it again") from None
+    return tensors, check_metadata(meta, path)
+
+
+def load_policy(path: str | os.PathLike, device: str = "cpu") -> Any:
+    """The policy in a `dcct export` file, as a callable from an observation dict to an action.
+
+    ``.safetensors`` gives a `Policy` (torch); ``.onnx`` an `dcct.policy_onnx.OnnxPolicy` (onnxruntime).
+    """
+    from dcct.agents.sac import Actor
+    from dcct.models.factory import make_encoder
+    from dcct.train.config import config_from_dict
+    from dcct.train.run_dir import resolve_device
+
+    path = Path(path)
+    if not path.is_file():
+        raise DcctError(f"{path}: no policy file found (expected a .safetensors or .onnx file from `dcct export`)")
+    if path.suffix == ".onnx":
+        from dcct.policy_onnx import load_onnx
+
+        return load_onnx(path)
+    if path.suffix != ".safetensors":
+        raise DcctError(f"{path}: unknown policy format {path.suffix!r}; pass a .safetensors or .onnx file")
+    tensors, meta = _read_safetensors(path)
+    torch_device = resolve_device(device)
+    config = config_from_dict(meta["config"])
+    encoder = make_encoder(config.method, config.crop_size, config.encoder)
+    sac = config.sac
+    actor = Actor(encoder.feature_dim, int(meta["action_dim"]), sac.hidden_dim, sac.log_std_min, sac.log_std_max)
+    try:
+        encoder.load_state_dict({k[len("encoder."):]: v for k, v in tensors.items() if k.startswith("encoder.")})
+        actor.load_state_dict({k[len("actor."):]: v for k, v in tensors.items() if k.startswith("actor.")})
+    except RuntimeError as exc:
+        first = str(exc).strip().splitlines()[0]
+        raise DcctError(f"{path}: its weights do not fit method {config.method} ({first}); export it again") from None
+    return Policy(encoder.to(torch_device), actor.trunk.to(torch_device), meta, torch_device)

@@ -1,0 +1,113 @@
+"""The ONNX form of a deployable policy (optional: `pip install 'dcct[onnx]'`).
+
+One graph takes each view as a uint8 (B, C, H, W) input named after the view and returns
+``action``, float32 (B, 4): the centre crop, the encoder and the actor's mean action, in fp32.
+The policy metadata (`dcct.policy_file.policy_metadata`) is stored as JSON in ``metadata_props``.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from dcct.errors import DcctError
+from dcct.policy_file import METADATA_KEY, check_metadata
+
+OPSET = 18
+
+
+def _need(module: str) -> Any:
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise DcctError(f"ONNX policies need {module}; pip install 'dcct[onnx]', or use a .safetensors file") from None
+
+
+class _ActingGraph(nn.Module):
+    def __init__(self, encoder: nn.Module, trunk: nn.Module, views: tuple[str, ...], image_size: int, crop: int):
+        super().__init__()
+        self.encoder, self.trunk, self.views = encoder, trunk, views
+        self.top = (image_size - crop) // 2
+        self.crop = crop
+
+    def forward(self, *images: Tensor) -> Tensor:
+        t, c = self.top, self.crop
+        obs = {v: x[:, :, t : t + c, t : t + c] for v, x in zip(self.views, images, strict=True)}
+        mu, _ = self.trunk(self.encoder(obs)).chunk(2, dim=-1)
+        return torch.tanh(mu)
+
+
+def write_onnx(agent: Any, meta: dict[str, Any], path: Path) -> None:
+    onnx = _need("onnx")
+    _need("onnxscript")
+    views = tuple(meta["views"])
+    graph = _ActingGraph(agent.critic.encoder, agent.actor.trunk, views, meta["image_size"], meta["crop_size"]).eval()
+    size = meta["image_size"]
+    from dcct.views import VIEW_CHANNELS
+
+    example = tuple(torch.zeros(1, VIEW_CHANNELS[v], size, size, dtype=torch.uint8) for v in views)
+    batch = torch.export.Dim("batch", min=1, max=4096)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the exporter's notes on axis names are not the user's business
+            program = torch.onnx.export(graph, example, input_names=list(views), output_names=["action"],
+                                        opset_version=OPSET, dynamic_shapes=(tuple({0: batch} for _ in views),),
+                                        dynamo=True, verbose=False)
+    except Exception as exc:  # the exporter raises many types; the method's graph did not convert
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DcctError(f"ONNX export of method {meta['method']} failed ({first}); export .safetensors instead") from None
+    model = program.model_proto
+    entry = model.metadata_props.add()
+    entry.key, entry.value = METADATA_KEY, json.dumps(meta)
+    onnx.save(model, str(path))
+
+
+class OnnxPolicy:
+    """`policy(obs) -> action` through onnxruntime; the same interface as `dcct.policy_file.Policy`."""
+
+    def __init__(self, session: Any, meta: dict[str, Any]):
+        self.session, self.meta = session, meta
+        self.views: tuple[str, ...] = tuple(meta["views"])
+        self.image_size: int = int(meta["image_size"])
+        self.crop_size: int = int(meta["crop_size"])
+        self.action_low = np.asarray(meta["action_low"], np.float32)
+        self.action_high = np.asarray(meta["action_high"], np.float32)
+
+    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        missing = [v for v in self.views if v not in obs]
+        if missing:
+            raise DcctError(f"observation lacks the {missing[0]!r} view this policy needs ({', '.join(self.views)})")
+        arrays = {v: np.ascontiguousarray(obs[v], dtype=np.uint8) for v in self.views}
+        single = arrays[self.views[0]].ndim == 3
+        feed = {v: a[None] if single else a for v, a in arrays.items()}
+        (action,) = self.session.run(["action"], feed)
+        return action[0] if single else action
+
+    def act(self, obs: Mapping[str, Any], eval_mode: bool = True) -> np.ndarray:
+        return self(obs)
+
+
+def load_onnx(path: Path) -> OnnxPolicy:
+    onnx = _need("onnx")
+    ort = _need("onnxruntime")
+    try:
+        model = onnx.load(str(path))
+        session = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
+    except Exception as exc:  # onnx and onnxruntime raise their own types for damaged files
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DcctError(f"{path} is unreadable, truncated or not an ONNX model ({first}); export it again") from None
+    raw = {p.key: p.value for p in model.metadata_props}.get(METADATA_KEY)
+    try:
+        meta = json.loads(raw) if raw is not None else None
+    except json.JSONDecodeError:
+        meta = None
+    return OnnxPolicy(session, check_metadata(meta, path))
