@@ -29,6 +29,8 @@ def cmd_demos(args: argparse.Namespace) -> None:
     from dcct.data.demos import record_demos, save_demos
 
     out = Path(args.out)
+    if out.is_dir():
+        raise DcctError(f"--out {out} is a directory; name a file such as {out / 'demos.npz'}")
     if out.exists() and not args.force:
         raise DcctError(f"{out} exists; pass --force to overwrite it or choose another --out")
     started = time.perf_counter()
@@ -42,6 +44,9 @@ def cmd_demos(args: argparse.Namespace) -> None:
 def cmd_render(args: argparse.Namespace) -> None:
     from dcct.envs.view_figure import render_perturbations_figure, render_views_figure
 
+    if Path(args.out).is_dir():
+        raise DcctError(f"--out {args.out} is a directory; name a file such as {Path(args.out) / 'views.png'}")
+
     if args.perturb is not None:
         out = render_perturbations_figure(args.task, args.out, args.perturb, seed=args.seed, image_size=args.image_size)
     else:
@@ -52,6 +57,8 @@ def cmd_render(args: argparse.Namespace) -> None:
 def cmd_experts(args: argparse.Namespace) -> None:
     from dcct.envs.experts import evaluate_expert
 
+    if args.episodes < 1:
+        raise DcctError(f"--episodes must be at least 1, got {args.episodes}")
     tasks = TASK_NAMES if args.task == "all" else (args.task,)
     for task in tasks:
         started = time.perf_counter()
@@ -128,6 +135,7 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
         config = config.with_overrides(overrides)
         run_dir = Path(args.out) if args.out else default_run_dir(config)
         trainer = Trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
+        trainer.load_demo_file()
         check_new_run_dir(run_dir)
         created = not run_dir.exists()
         make_run_dir(run_dir)

@@ -154,12 +154,13 @@ def test_existing_run_and_bad_checkpoints_are_refused_without_loss(demo_file, tm
     assert mismatch.returncode == 2 and "was made with another config" in mismatch.stderr
     (out / "config.json").write_bytes(before["config.json"])
 
+    (out / "checkpoint.prev.pt").unlink()  # with no previous checkpoint to fall back to
     (out / "checkpoint.pt").write_bytes(before["checkpoint.pt"][:1000])
     corrupted = cli("train", "--resume", str(out), "--steps", "200")
     assert corrupted.returncode == 2 and "checkpoint" in corrupted.stderr and "Traceback" not in corrupted.stderr
     assert len(corrupted.stderr.strip().splitlines()) == 1
     for name, data in before.items():
-        if name != "checkpoint.pt":
+        if name not in ("checkpoint.pt", "checkpoint.prev.pt", ".lock"):  # .lock holds the last pid
             assert (out / name).read_bytes() == data, f"{name} changed"
 
 

@@ -9,6 +9,7 @@ Views (see ``dcct.views``):
 
 from __future__ import annotations
 
+import atexit
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -51,8 +52,34 @@ def configure_cameras(model: mujoco.MjModel, options: CameraOptions) -> None:
 def _close_quietly(renderer: mujoco.Renderer) -> None:
     try:
         renderer.close()
-    except Exception:  # at interpreter exit EGL may already be terminated; nothing is left to free
-        pass
+    except Exception:  # EGL already terminated: nothing is left to free
+        # Drop the dead context, or mujoco's __del__ methods try again at teardown and print tracebacks.
+        gl = getattr(renderer, "_gl_context", None)
+        if gl is not None and hasattr(gl, "_context"):
+            gl._context = None
+        renderer._gl_context = None
+
+
+_LIVE: weakref.WeakSet[MultiViewRenderer] = weakref.WeakSet()
+_exit_hook_registered = False
+
+
+def _close_live_renderers() -> None:
+    for renderer in list(_LIVE):
+        renderer.close()
+
+
+def _register_exit_hook() -> None:
+    """Close every renderer the user never closed at exit, before EGL terminates.
+
+    mujoco registers ``eglTerminate`` with atexit when it makes its first GL context; atexit runs
+    last-registered first, so a hook registered after that context exists runs before it.
+    (A `weakref.finalize` is not enough: its own atexit hook may predate EGL's and run after it.)
+    """
+    global _exit_hook_registered
+    if not _exit_hook_registered:
+        atexit.register(_close_live_renderers)
+        _exit_hook_registered = True
 
 
 class MultiViewRenderer:
@@ -70,6 +97,8 @@ class MultiViewRenderer:
         # Free the GL context at interpreter exit too, while EGL is still loaded; otherwise
         # mujoco's __del__ runs after EGL teardown and prints a spurious EGLError.
         self._finalizer = weakref.finalize(self, _close_quietly, self._renderer)
+        _LIVE.add(self)
+        _register_exit_hook()
 
     def _rgb(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         self._renderer.update_scene(data, camera=camera)

@@ -31,8 +31,12 @@ def _grey(rgb: np.ndarray) -> np.ndarray:
 def spectral_residual_numpy(rgb: np.ndarray) -> np.ndarray:
     """Spectral residual saliency, step for step as OpenCV contrib computes it."""
     grey = cv2.resize(_grey(rgb), (_SR_SIZE, _SR_SIZE), interpolation=cv2.INTER_LINEAR_EXACT)
+    h, w = rgb.shape[:2]
+    if grey.min() == grey.max():  # a flat frame has no spectral residual: nothing stands out
+        return np.zeros((h, w), np.float32)
     spectrum = np.fft.fft2(grey.astype(np.float64))
-    log_amplitude = np.log(np.abs(spectrum))
+    # Exactly-zero frequencies would give log(0) = -inf and NaNs further on; floor them at a tiny amplitude.
+    log_amplitude = np.log(np.maximum(np.abs(spectrum), 1e-8))
     residual = log_amplitude - cv2.blur(log_amplitude, (3, 3))
     back = np.fft.ifft2(np.exp(residual) * np.exp(1j * np.angle(spectrum)))
     # OpenCV's inverse DFT is unscaled; the max-normalisation below removes the scale anyway.
@@ -40,7 +44,6 @@ def spectral_residual_numpy(rgb: np.ndarray) -> np.ndarray:
     magnitude = magnitude * magnitude
     peak = magnitude.max()
     magnitude = magnitude / peak if peak > 0 else magnitude
-    h, w = rgb.shape[:2]
     return cv2.resize(magnitude.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
 
 
@@ -90,5 +93,7 @@ def make_saliency(method: str = "spectral_residual") -> SaliencyFn:
 
 
 def to_uint8_map(sal: np.ndarray) -> np.ndarray:
-    """float map in [0, 1] (HxW) -> 1xHxW uint8."""
+    """float map in [0, 1] (HxW) -> 1xHxW uint8. A map with NaNs is a bug upstream, not a zero."""
+    if not np.isfinite(sal).all():
+        raise DcctError("the saliency map holds NaN or infinite values; the saliency function is broken on this frame")
     return np.clip(sal * 255.0 + 0.5, 0, 255).astype(np.uint8)[None]

@@ -6,7 +6,8 @@ increasing) and its success rate in [0, 1]. Definitions, from design.md:
 - steps to 90%: the first evaluation step whose success rate is >= 0.9;
 - final success: the mean of the last 3 evaluations (all of them when there are fewer);
 - steps to convergence: the first evaluation step from which every later evaluation, itself
-  included, stays within 0.05 of the final success;
+  included, stays within 0.05 of the final success; undefined (None) when the final success is
+  itself within 0.05 of 0;
 - ms per step: training wall time (evaluation excluded) / env steps, in milliseconds.
 
 Comparisons allow `EPS` of float rounding, so a success of exactly 0.9 counts as reaching 90%
@@ -79,12 +80,16 @@ def steps_to_convergence(
 
     None when even the last evaluation is farther than `tolerance` from the final success (the mean
     of the last `last` evaluations, which the last one need not be close to): then no suffix of
-    the curve has settled, and the run has not converged.
+    the curve has settled, and the run has not converged. Also None when the final success is within
+    `tolerance` of 0: a run that never learns (or unlearned everything) has not converged to a policy,
+    and "converged at step 0" would rank it first.
     """
     steps, success = _check_curve(steps, success)
     if tolerance < 0:
         raise DcctError(f"tolerance must be >= 0, got {tolerance}")
     final = final_success(success, last)
+    if final <= tolerance + EPS:
+        return None
     first: int | None = None
     # Walk back from the end: the answer is the start of the longest suffix that stays in the band.
     for step, s in zip(reversed(steps), reversed(success)):

@@ -267,6 +267,8 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
         data = json.loads(path.read_text())
     except FileNotFoundError:
         raise DcctError(f"config file {path} not found") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise DcctError(f"config file {path} cannot be read ({exc}); pass a JSON file") from None
     except json.JSONDecodeError as exc:
         raise DcctError(f"config file {path} is not valid JSON ({exc})") from None
     if not isinstance(data, dict):

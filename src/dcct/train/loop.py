@@ -25,7 +25,7 @@ import torch
 
 from dcct.agents.curl import pretrain
 from dcct.agents.sac import SACAgent, make_agent
-from dcct.data.demos import load_demos, record_demos, save_demos
+from dcct.data.demos import Demos, load_demos, record_demos, save_demos
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.envs import make_env
 from dcct.envs.fetch_pixels import EPISODE_STEPS, FetchPixelsEnv
@@ -144,16 +144,23 @@ class Trainer:
         self.saved_step: int | None = None
         self.latest_whole = True
         self.obs: dict[str, np.ndarray] | None = None
+        self._demo_file: Demos | None = None
         self._wall_origin = time.perf_counter()
 
     # ------------------------------------------------------------------ setup
+
+    def load_demo_file(self) -> None:
+        """Load and check `--demos` now, so that a bad file fails before anything is written."""
+        if self.config.demos is not None and self._demo_file is None:
+            self._demo_file = load_demos(self.config.demos, task=self.config.task, image_size=self.config.image_size)
 
     def _demos(self, progress: RunProgress) -> None:
         cfg = self.config
         if cfg.demo_episodes == 0 and cfg.demos is None:
             return
         if cfg.demos is not None:
-            demos = load_demos(cfg.demos, task=cfg.task, image_size=cfg.image_size)
+            self.load_demo_file()
+            demos, self._demo_file = self._demo_file, None
         else:
             path = self.run_dir / "demos.npz"
             if path.exists():
