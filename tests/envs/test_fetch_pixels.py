@@ -174,3 +174,26 @@ def test_state_snapshot_continues_the_episode_exactly(task):
         assert (reward, truncated) == (reward2, truncated2)
     env.close()
     other.close()
+
+
+def test_an_env_never_closed_exits_without_a_traceback(tmp_path):
+    """A library that made a weakref.finalize before EGL existed (Stable-Baselines3 does) runs its exit
+    hooks after EGL's terminate; the renderer must be closed before that, by its own exit hook."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "never_closed.py"
+    script.write_text(
+        "import weakref\n"
+        "class Early: pass\n"
+        "early = Early()\n"
+        "weakref.finalize(early, lambda: None)\n"
+        "import dcct.envs, gymnasium as gym\n"
+        "env = gym.make('dcct/FetchReachPixels-v0', image_size=48)\n"
+        "env.reset(seed=0)\n"
+        "env.step(env.action_space.sample())\n"
+        "print('stepped')\n"
+    )
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and done.stdout.strip() == "stepped", done.stderr
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr

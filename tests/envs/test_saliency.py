@@ -57,3 +57,27 @@ def test_without_opencv_contrib_the_numpy_port_is_used(monkeypatch, frames):
     assert saliency.make_saliency("spectral_residual") is spectral_residual_numpy
     with pytest.raises(DcctError, match="'fine_grained' needs OpenCV contrib"):
         saliency.make_saliency("fine_grained")
+
+
+@pytest.mark.parametrize("level", [0, 97, 255])
+def test_the_numpy_fallback_gives_zeros_on_a_flat_frame(level):
+    import warnings
+
+    from dcct.envs.saliency import spectral_residual_numpy
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no log(0) or invalid-value warnings either
+        sal = spectral_residual_numpy(np.full((64, 64, 3), level, np.uint8))
+        stripes = np.zeros((64, 64, 3), np.uint8)
+        stripes[::2] = 255  # exactly-zero frequencies, without being flat
+        striped = spectral_residual_numpy(stripes)
+    assert sal.shape == (64, 64) and not sal.any()
+    assert np.isfinite(striped).all() and striped.max() == pytest.approx(1.0)
+
+
+def test_a_map_with_nan_is_an_error_not_a_silent_zero():
+    from dcct.envs.saliency import to_uint8_map
+    from dcct.errors import DcctError
+
+    with pytest.raises(DcctError, match="NaN"):
+        to_uint8_map(np.array([[0.5, np.nan]], np.float32))

@@ -135,3 +135,11 @@ def test_bad_curves_are_clear_errors():
     assert steps_to_threshold([], []) is None
     with pytest.raises(DcctError, match="last"):
         final_success([0.5], last=0)
+
+
+def test_a_run_that_never_learns_has_not_converged():
+    steps = [0, 1000, 2000, 3000]
+    assert steps_to_convergence(steps, [0.0, 0.0, 0.0, 0.0]) is None
+    assert steps_to_convergence(steps, [0.0, 0.05, 0.0, 0.05]) is None  # within 0.05 of 0
+    assert steps_to_convergence(steps, [0.9, 0.0, 0.0, 0.0]) is None  # unlearned
+    assert steps_to_convergence(steps, [0.0, 0.1, 0.1, 0.1]) == 1000

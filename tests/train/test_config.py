@@ -71,3 +71,26 @@ def test_bad_config_files(tmp_path):
     broken.write_text("{not json")
     with pytest.raises(DcctError, match="is not valid JSON"):
         load_config_file(broken)
+
+
+def test_exploration_replay_and_augmentation_draw_from_independent_streams():
+    import numpy as np
+    import torch
+
+    from pathlib import Path
+
+    from dcct.train.config import preset
+    from dcct.train.loop import Trainer
+
+    config = preset("cpu", "reach", "ferm").with_overrides(
+        {"image_size": 48, "crop_size": 44, "replay_capacity": 100, "sac.hidden_dim": 16, "encoder.cnn_filters": 4})
+    trainer = Trainer(config, Path("unused"), quiet=True)
+    explore = trainer.explore_rng.integers(0, 2**62, 8)
+    replay = trainer.buffer._rng.integers(0, 2**62, 8)
+    assert not np.array_equal(explore, replay), "the replay sampler and exploration share one stream"
+    obs = {v: torch.zeros(64, 3, 48, 48, dtype=torch.uint8) + torch.arange(48, dtype=torch.uint8)
+           for v in ("eye_to_hand",)}
+    first = trainer.agent.augment(obs)["eye_to_hand"]
+    torch.manual_seed(123)  # the global stream (policy noise) does not move the crops
+    trainer.augment_rng.manual_seed(int(np.random.SeedSequence(config.seed).spawn(4)[3].generate_state(1)[0]))
+    assert torch.equal(trainer.agent.augment(obs)["eye_to_hand"], first)

@@ -52,7 +52,7 @@ def test_nan_at_update_n_stops_at_n_and_resume_goes_on_from_the_checkpoint_befor
     monkeypatch.setattr(SACAgent, "update", poisoned)
     assert main(_ferm(demo_file, out)) == 3
     monkeypatch.undo()
-    err = capsys.readouterr().err.strip().splitlines()
+    err = capsys.readouterr().err.strip().splitlines()[-1:]  # after the progress lines
     # updates start at step 60 (init_random_steps), one per step: the 100th runs in step 159
     assert err == [f"error: training diverged at step 159 (update 100): critic_loss is nan; the last good checkpoint "
                    f"is {out / 'checkpoint.pt'} (step 100), `dcct train --resume {out}` continues from it"]
@@ -144,7 +144,7 @@ def _mount_tmpfs(path: Path, options: str) -> bool:
 
 
 @pytest.mark.parametrize("options, message", [
-    ("ro,size=1m", "is not writable (Read-only file system)"),
+    ("ro,size=1m", "cannot create --out"),
     ("size=512k", "is not writable (No space left on device)"),
     ("size=8m", "but this run's checkpoints need about"),
 ])

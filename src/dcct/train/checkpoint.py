@@ -99,6 +99,23 @@ def from_safe(value: Any) -> Any:
     return value
 
 
+class _Writer:
+    """A file for torch.save that keeps the first OSError a write raised (torch replaces it with its own)."""
+
+    def __init__(self, f: Any):
+        self.f, self.error = f, None
+
+    def write(self, data: bytes) -> int:
+        try:
+            return self.f.write(data)
+        except OSError as exc:
+            self.error = self.error or exc
+            raise
+
+    def flush(self) -> None:
+        self.f.flush()
+
+
 def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previous: bool = True) -> Path:
     """Write `state` (plus the format marker) to `path` atomically and durably; return the path.
 
@@ -118,7 +135,13 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previou
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(tmp, "wb") as f:
-            torch.save(payload, f)
+            writer = _Writer(f)
+            try:
+                torch.save(payload, writer)
+            except RuntimeError:
+                if writer.error is not None:  # torch reports a failed write without its errno
+                    raise writer.error from None
+                raise
             f.flush()
             os.fsync(f.fileno())
         if keep_previous and path.exists():
