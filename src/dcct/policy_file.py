@@ -84,7 +84,8 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
         os.replace(tmp, out)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
-        raise DcctError(f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has space") from None
+        raise DcctError(f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has "
+                        "space") from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -93,7 +94,8 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
 
 def check_metadata(meta: Any, path: Path) -> dict[str, Any]:
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`")
+        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with "
+                        "`dcct export`")
     if meta.get("version") != FORMAT_VERSION:
         raise DcctError(f"{path}: dcct policy format {meta.get('version')} is not supported (this dcct reads "
                         f"{FORMAT_VERSION}); export it again with this dcct")
@@ -159,9 +161,11 @@ def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, An
         tensors = load_file(str(path))
     except (SafetensorError, OSError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DcctError(f"{path} is unreadable, truncated or not a safetensors file ({first}); export it again") from None
+        raise DcctError(f"{path} is unreadable, truncated or not a safetensors file ({first}); "
+                        "export it again") from None
     if raw is None:
-        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`")
+        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with "
+                        "`dcct export`")
     try:
         meta = json.loads(raw)
     except json.JSONDecodeError as exc:

@@ -8,6 +8,7 @@ The policy metadata (`dcct.policy_file.policy_metadata`) is stored as JSON in ``
 from __future__ import annotations
 
 import json
+import logging
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -56,6 +57,7 @@ def write_onnx(agent: Any, meta: dict[str, Any], path: Path) -> None:
 
     example = tuple(torch.zeros(1, VIEW_CHANNELS[v], size, size, dtype=torch.uint8) for v in views)
     batch = torch.export.Dim("batch", min=1, max=4096)
+    logging.getLogger("torch.onnx").setLevel(logging.ERROR)  # e.g. "torchvision is not installed", irrelevant here
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the exporter's notes on axis names are not the user's business
@@ -64,7 +66,8 @@ def write_onnx(agent: Any, meta: dict[str, Any], path: Path) -> None:
                                         dynamo=True, verbose=False)
     except Exception as exc:  # the exporter raises many types; the method's graph did not convert
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DcctError(f"ONNX export of method {meta['method']} failed ({first}); export .safetensors instead") from None
+        raise DcctError(f"ONNX export of method {meta['method']} failed ({first}); "
+                        "export .safetensors instead") from None
     model = program.model_proto
     entry = model.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, json.dumps(meta)

@@ -14,7 +14,6 @@ from dcct.train.run_lock import LOCK_FILE
 
 CONFIG_FILE = "config.json"
 CHECKPOINT_FILE = "checkpoint.pt"
-PREVIOUS_CHECKPOINT_FILE = "checkpoint.prev.pt"
 SUMMARY_FILE = "summary.json"
 EVAL_FIELDS = ("step", "success_last", "success_any", "mean_return", "train_s", "wall_s")
 TRAIN_FIELDS = (

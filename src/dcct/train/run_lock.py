@@ -24,7 +24,8 @@ def run_lock(run_dir: Path) -> Iterator[None]:
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as exc:
-        raise DcctError(f"cannot create the lock file {path} ({exc.strerror}); check that {run_dir} is writable") from None
+        raise DcctError(f"cannot create the lock file {path} ({exc.strerror}); "
+                        f"check that {run_dir} is writable") from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
