@@ -142,6 +142,7 @@ class Trainer:
         # The step of the last checkpoint written (None: none yet), and whether the file at
         # checkpoint.pt is whole (False after a resume fell back to checkpoint.prev.pt).
         self.saved_step: int | None = None
+        self.saved_path = run_dir / CHECKPOINT_FILE
         self.latest_whole = True
         self.obs: dict[str, np.ndarray] | None = None
         self._demo_file: Demos | None = None
@@ -249,7 +250,7 @@ class Trainer:
         self._check_state()
         self.timers["wall_s"] = self._wall()
         save_checkpoint(self.run_dir / CHECKPOINT_FILE, self.state_dict(env), keep_previous=self.latest_whole)
-        self.saved_step, self.latest_whole = self.step, True
+        self.saved_step, self.saved_path, self.latest_whole = self.step, self.run_dir / CHECKPOINT_FILE, True
 
     def _diverged(self, exc: TrainingDiverged) -> TrainingDiverged:
         """`exc` with where the run can go on from."""
@@ -257,7 +258,7 @@ class Trainer:
             return TrainingDiverged(f"{exc}; no checkpoint was written yet, so `dcct train --resume {self.run_dir}` "
                                     "starts the run over")
         return TrainingDiverged(
-            f"{exc}; the last good checkpoint is {self.run_dir / CHECKPOINT_FILE} (step {self.saved_step}), "
+            f"{exc}; the last good checkpoint is {self.saved_path} (step {self.saved_step}), "
             f"`dcct train --resume {self.run_dir}` continues from it"
         )
 
@@ -293,18 +294,21 @@ class Trainer:
 
     def run(self, resume: bool = False) -> dict[str, Any]:
         cfg = self.config
+        checkpoint = self.run_dir / CHECKPOINT_FILE
+        state: dict[str, Any] | None = None
+        if resume and (checkpoint.exists() or previous_path(checkpoint).exists()):
+            state, source = load_latest(checkpoint)  # a refused or damaged file fails before any env is built
         env = self.make_train_env()
         # Evaluation renders every view, so videos always show the saliency; the agent reads its own.
         eval_env = make_env(cfg.task, **{**self.env_options, "views": ALL_VIEWS})
         logger: RunLogger | None = None
         try:
-            checkpoint = self.run_dir / CHECKPOINT_FILE
             resume_step = None
-            if resume and (checkpoint.exists() or previous_path(checkpoint).exists()):
-                state, source = load_latest(checkpoint)
+            if state is not None:
                 self.load_state_dict(state, env, source)
+                del state
                 resume_step = self.saved_step = self.step
-                self.latest_whole = source == checkpoint
+                self.saved_path, self.latest_whole = source, source == checkpoint
             elif resume:  # stopped before its first checkpoint: nothing to resume, start over
                 clear_logs(self.run_dir)
             self._wall_origin = time.perf_counter() - self.timers["wall_s"]
