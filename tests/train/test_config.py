@@ -104,3 +104,26 @@ def test_her_is_off_in_the_paper_preset_and_on_only_for_state_sac_at_cpu():
     assert all(preset(p, "push", m).her_ratio == 0.0 for p in ("paper", "cpu") for m in ("dcct", "ferm"))
     with pytest.raises(DcctError, match="--her-ratio must be in"):
         preset("cpu", "push", "state-sac").with_overrides({"her_ratio": 1.5})
+
+
+def test_exploration_replay_and_augmentation_draw_from_independent_streams():
+    import numpy as np
+    import torch
+
+    from pathlib import Path
+
+    from dcct.train.config import preset
+    from dcct.train.loop import Trainer
+
+    config = preset("cpu", "reach", "ferm").with_overrides(
+        {"image_size": 48, "crop_size": 44, "replay_capacity": 100, "sac.hidden_dim": 16, "encoder.cnn_filters": 4})
+    trainer = Trainer(config, Path("unused"), quiet=True)
+    explore = trainer.explore_rng.integers(0, 2**62, 8)
+    replay = trainer.buffer._rng.integers(0, 2**62, 8)
+    assert not np.array_equal(explore, replay), "the replay sampler and exploration share one stream"
+    obs = {v: torch.zeros(64, 3, 48, 48, dtype=torch.uint8) + torch.arange(48, dtype=torch.uint8)
+           for v in ("eye_to_hand",)}
+    first = trainer.agent.augment(obs)["eye_to_hand"]
+    torch.manual_seed(123)  # the global stream (policy noise) does not move the crops
+    trainer.augment_rng.manual_seed(int(np.random.SeedSequence(config.seed).spawn(4)[3].generate_state(1)[0]))
+    assert torch.equal(trainer.agent.augment(obs)["eye_to_hand"], first)

@@ -37,7 +37,7 @@ class StateTrainer(Trainer):
             hindsight = HindsightGoals(cfg.her_ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
         return ReplayBuffer(
             state_shapes(cfg.task), 4, cfg.replay_capacity, self.device, demo_fraction=cfg.demo_fraction,
-            seed=cfg.seed, nstep=cfg.nstep, discount=cfg.sac.discount, obs_dtype=np.float32, hindsight=hindsight,
+            seed=self._streams[2], nstep=cfg.nstep, discount=cfg.sac.discount, obs_dtype=np.float32, hindsight=hindsight,
         )
 
     def _demos(self, progress: RunProgress) -> None:
