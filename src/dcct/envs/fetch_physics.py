@@ -47,6 +47,15 @@ def reset_fetch(fetch: Any, task: str, seed: int | None, expert_steps: int = 0) 
     return state
 
 
+def step_fetch(fetch: Any, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, dict[str, Any]]:
+    """One Fetch step with a checked 4-vector action: (state, reward, terminated, info)."""
+    action = np.asarray(action, dtype=np.float32)
+    if action.shape != (4,):
+        raise DcctError(f"action must have shape (4,), got {action.shape}")
+    state, reward, terminated, _, step_info = fetch.step(action)
+    return state, float(reward), bool(terminated), fetch_info(state, step_info["is_success"])
+
+
 def physics_snapshot(fetch: Any) -> dict[str, np.ndarray]:
     """Everything Fetch's next step reads: the integration state, the goal, and the body poses."""
     spec = mujoco.mjtState.mjSTATE_INTEGRATION

@@ -12,7 +12,9 @@ import gymnasium_robotics
 import mujoco
 
 from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
-from dcct.envs.fetch_physics import expert_steps_option, fetch_info, physics_snapshot, reset_fetch, restore_physics
+from dcct.envs.fetch_physics import (
+    expert_steps_option, fetch_info, physics_snapshot, reset_fetch, restore_physics, step_fetch,
+)
 from dcct.envs.perturb import Perturber
 from dcct.envs.saliency import make_saliency
 from dcct.envs.tasks import get_task
@@ -130,13 +132,10 @@ class FetchPixelsEnv(gym.Env):
         return self._observe(), fetch_info(state, is_success)
 
     def step(self, action: np.ndarray):
-        action = np.asarray(action, dtype=np.float32)
-        if action.shape != (4,):
-            raise DcctError(f"action must have shape (4,), got {action.shape}")
-        state, reward, terminated, _, step_info = self.fetch.step(action)
+        state, reward, terminated, info = step_fetch(self.fetch, action)
         self._steps += 1
         truncated = self._steps >= self.max_episode_steps
-        return self._observe(), float(reward), bool(terminated), truncated, fetch_info(state, step_info["is_success"])
+        return self._observe(), reward, terminated, truncated, info
 
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue this episode exactly: physics, goal, step count, last frames.

@@ -12,7 +12,9 @@ import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
 
-from dcct.envs.fetch_physics import expert_steps_option, fetch_info, physics_snapshot, reset_fetch, restore_physics
+from dcct.envs.fetch_physics import (
+    expert_steps_option, fetch_info, physics_snapshot, reset_fetch, restore_physics, step_fetch,
+)
 from dcct.envs.tasks import get_task
 from dcct.errors import DcctError
 
@@ -82,14 +84,11 @@ class FetchStateEnv:
         return self._last_obs, fetch_info(state, self.fetch._is_success(state["achieved_goal"], state["desired_goal"]))
 
     def step(self, action: np.ndarray):
-        action = np.asarray(action, dtype=np.float32)
-        if action.shape != (4,):
-            raise DcctError(f"action must have shape (4,), got {action.shape}")
-        state, reward, terminated, _, step_info = self.fetch.step(action)
+        state, reward, terminated, info = step_fetch(self.fetch, action)
         self._steps += 1
         truncated = self._steps >= self.max_episode_steps
         self._last_obs = state_observation(state)
-        return self._last_obs, float(reward), bool(terminated), truncated, fetch_info(state, step_info["is_success"])
+        return self._last_obs, reward, terminated, truncated, info
 
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue this episode exactly (checkpoints resume mid-episode)."""
