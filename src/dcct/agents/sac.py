@@ -92,6 +92,13 @@ class SACConfig:
     bc_q_filter: bool = True
     """Clone a demo action only where the critic rates it above the policy's own action,
     min Q(o, a_demo) > min Q(o, pi(o)) (the Q-filter of Nair et al. 2018)."""
+    critic_layer_norm: bool = False
+    """LayerNorm after each hidden layer of the Q heads (RLPD, Ball et al. 2023). It bounds how far
+    Q can extrapolate to actions the data never took, the critic's optimism that drives the actor
+    away from the demos."""
+    clip_target_q: bool = False
+    """Clip the Bellman target to [-1/(1-discount), 0], the range of any return of Fetch's sparse
+    -1/0 reward (HER's baselines clip it so). Only valid for rewards in [-1, 0]."""
     compile: bool = False
     """torch.compile the critic's encoder and its target copy in place (`nn.Module.compile`), so
     checkpoints keep their names. The first updates pay the compile time (docs/performance.md)."""
@@ -108,6 +115,8 @@ class SACConfig:
                 raise DcctError(f"SAC {name} must be in (0, 1], got {getattr(self, name)!r}")
         if not 0.0 <= self.discount <= 1.0:
             raise DcctError(f"SAC discount must be in [0, 1], got {self.discount!r}")
+        if self.clip_target_q and self.discount >= 1.0:
+            raise DcctError("SAC clip_target_q needs discount < 1 (the bound is -1/(1-discount)); lower --sac.discount")
         if not self.init_temperature > 0:
             raise DcctError(f"SAC init_temperature must be > 0, got {self.init_temperature!r}")
         if self.precision not in PRECISIONS:
@@ -128,11 +137,13 @@ def critic_target(
     return reward + discount * (torch.min(next_q1, next_q2) - alpha * next_log_prob)
 
 
-def mlp(in_dim: int, hidden_dim: int, out_dim: int) -> nn.Sequential:
-    """Two ReLU hidden layers, orthogonally initialised with zero biases (as in CURL/FERM)."""
-    net = nn.Sequential(
-        nn.Linear(in_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, out_dim)
-    )
+def mlp(in_dim: int, hidden_dim: int, out_dim: int, layer_norm: bool = False) -> nn.Sequential:
+    """Two ReLU hidden layers, orthogonally initialised with zero biases (as in CURL/FERM);
+    `layer_norm` puts a LayerNorm before each ReLU (RLPD's critic)."""
+    def hidden(width_in: int) -> list[nn.Module]:
+        return [nn.Linear(width_in, hidden_dim), *([nn.LayerNorm(hidden_dim)] if layer_norm else []), nn.ReLU()]
+
+    net = nn.Sequential(*hidden(in_dim), *hidden(hidden_dim), nn.Linear(hidden_dim, out_dim))
     for layer in net:
         if isinstance(layer, nn.Linear):
             nn.init.orthogonal_(layer.weight)
@@ -174,10 +185,10 @@ class Actor(nn.Module):
 class TwinQ(nn.Module):
     """Q1 and Q2 heads on (features, action)."""
 
-    def __init__(self, feature_dim: int, action_dim: int, hidden_dim: int):
+    def __init__(self, feature_dim: int, action_dim: int, hidden_dim: int, layer_norm: bool = False):
         super().__init__()
-        self.q1 = mlp(feature_dim + action_dim, hidden_dim, 1)
-        self.q2 = mlp(feature_dim + action_dim, hidden_dim, 1)
+        self.q1 = mlp(feature_dim + action_dim, hidden_dim, 1, layer_norm)
+        self.q2 = mlp(feature_dim + action_dim, hidden_dim, 1, layer_norm)
 
     def forward(self, features: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
         x = torch.cat([features, action], dim=-1)
@@ -187,10 +198,10 @@ class TwinQ(nn.Module):
 class Critic(nn.Module):
     """The encoder and the twin Q heads on its features."""
 
-    def __init__(self, encoder: Encoder, action_dim: int, hidden_dim: int):
+    def __init__(self, encoder: Encoder, action_dim: int, hidden_dim: int, layer_norm: bool = False):
         super().__init__()
         self.encoder = encoder
-        self.q = TwinQ(encoder.feature_dim, action_dim, hidden_dim)
+        self.q = TwinQ(encoder.feature_dim, action_dim, hidden_dim, layer_norm)
 
     def forward(self, obs: Obs, action: Tensor) -> tuple[Tensor, Tensor]:
         return self.q(self.encoder(obs), action)
@@ -244,7 +255,7 @@ class SACAgent:
         self.augment_generator: torch.Generator | None = None
         """The random stream of the training augmentation (None: torch's global one)."""
 
-        self.critic = Critic(encoder, action_dim, config.hidden_dim).to(self.device)
+        self.critic = Critic(encoder, action_dim, config.hidden_dim, config.critic_layer_norm).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         if config.compile:
             self.critic.encoder.compile()
@@ -351,7 +362,10 @@ class SACAgent:
         """`discount` is the batch's bootstrap factor, gamma^m * (1 - d) (`Batch.discount`)."""
         next_policy = self.actor(self.actor_and_critic_features(next_obs)[0])
         next_q1, next_q2 = self.critic_target.q(self.encode(self.critic_target.encoder, next_obs), next_policy.action)
-        return critic_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
+        target = critic_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
+        if self.config.clip_target_q:
+            target = target.clamp(-1.0 / (1.0 - self.config.discount), 0.0)
+        return target
 
     def _critic_loss(self, obs: Obs, action: Tensor, target_q: Tensor) -> CriticLoss:
         """Eq. 3 summed over both heads. SVEA overrides this."""

@@ -103,6 +103,10 @@ class TrainConfig:
     """Evaluate every this many env steps (and at step 0, after pretraining); 0 disables."""
     eval_episodes: int = 20
     """Episodes per evaluation, deterministic action on the centre crop, fixed seeds."""
+    eval_seed_base: int = 2_000_000_000
+    """Evaluation episode i resets with seed eval_seed_base + i. Keep the default for every reported
+    result. A probe that tunes the recipe evaluates on other episodes (the validation seeds,
+    2_500_000_000), so tuning never sees the reported ones."""
     video_every: int = 5000
     """Save an MP4 of the first evaluation episode every this many steps (and at the end); 0: never."""
     log_every: int = 100

@@ -469,7 +469,8 @@ class Trainer:
         video_due = self.renders and cfg.video_every > 0 and (
             self.step % cfg.video_every == 0 or self.step == cfg.steps
         )
-        result = evaluate(self.agent, eval_env, cfg.eval_episodes, record_first=video_due)
+        result = evaluate(self.agent, eval_env, cfg.eval_episodes, record_first=video_due,
+                          seed_base=cfg.eval_seed_base)
         if video_due:
             write_episode_video(self.run_dir / "videos" / f"eval_{self.step:07d}.mp4", result.frames)
         self.timers["eval_s"] += time.perf_counter() - started
