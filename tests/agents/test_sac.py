@@ -171,3 +171,36 @@ def test_config_rejects_bad_values():
         SACConfig(critic_tau=0.0)
     with pytest.raises(DcctError):
         SACConfig(batch_size=0)
+    with pytest.raises(DcctError, match="clip_target_q"):
+        SACConfig(clip_target_q=True, discount=1.0)
+
+
+def test_critic_layer_norm_puts_a_layer_norm_before_each_hidden_relu(tiny_encoder):
+    plain = make(tiny_encoder).critic.q.q1
+    normed = make(tiny_encoder, SACConfig(hidden_dim=32, critic_layer_norm=True)).critic.q.q1
+    assert not any(isinstance(m, nn.LayerNorm) for m in plain)
+    kinds = [type(m) for m in normed]
+    assert kinds == [nn.Linear, nn.LayerNorm, nn.ReLU, nn.Linear, nn.LayerNorm, nn.ReLU, nn.Linear]
+    # the actor is untouched: only the critic is normalised
+    assert not any(isinstance(m, nn.LayerNorm) for m in make(tiny_encoder, SACConfig(hidden_dim=32, critic_layer_norm=True)).actor.trunk)
+
+
+@pytest.mark.parametrize("clip", [False, True])
+def test_clip_target_q_bounds_the_target_to_the_sparse_reward_range(tiny_encoder, batch_factory, clip):
+    gamma = 0.9
+    agent = make(tiny_encoder, SACConfig(hidden_dim=32, discount=gamma, clip_target_q=clip))
+    # a target critic that extrapolates far outside [-1/(1-gamma), 0] in both directions
+    with torch.no_grad():
+        agent.critic_target.q.q1[-1].bias.fill_(50.0)
+        agent.critic_target.q.q2[-1].bias.fill_(50.0)
+    batch = batch_factory()
+    with torch.no_grad():
+        high = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
+        agent.critic_target.q.q1[-1].bias.fill_(-500.0)
+        agent.critic_target.q.q2[-1].bias.fill_(-500.0)
+        low = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
+    if clip:
+        assert high.max() <= 0.0 and low.min() >= -1 / (1 - gamma) - 1e-5
+        assert low.min() == pytest.approx(-1 / (1 - gamma), abs=1e-4)
+    else:
+        assert high.max() > 10.0 and low.min() < -100.0

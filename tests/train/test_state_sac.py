@@ -125,3 +125,24 @@ def test_eval_of_a_state_run_and_its_refusals(tmp_path, capsys):
         assert main(["eval", str(out), "--episodes", "1", *extra]) == 2
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_eval_seed_base_picks_the_episodes_evaluation_resets_with(tmp_path, monkeypatch):
+    import dcct.train.loop as loop
+
+    seen: list[int] = []
+    real = loop.evaluate
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["seed_base"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(loop, "evaluate", spy)
+    args = ["train", "--task", "reach", *TINY, "--steps", "100", "--eval-episodes", "1"]
+    assert main([*args, "--out", str(tmp_path / "test")]) == 0
+    assert main([*args, "--eval-seed-base", "2500000000", "--out", str(tmp_path / "validation")]) == 0
+    assert seen == [2_000_000_000] * 2 + [2_500_000_000] * 2
+    from dcct.train.config import TrainConfig
+    from dcct.train.evaluate import EVAL_SEED_BASE
+
+    assert TrainConfig().eval_seed_base == EVAL_SEED_BASE  # dcct eval's default episodes are training's
