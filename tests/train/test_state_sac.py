@@ -146,3 +146,12 @@ def test_eval_seed_base_picks_the_episodes_evaluation_resets_with(tmp_path, monk
     from dcct.train.evaluate import EVAL_SEED_BASE
 
     assert TrainConfig().eval_seed_base == EVAL_SEED_BASE  # dcct eval's default episodes are training's
+
+
+def test_updates_per_step_multiplies_the_updates_of_each_updating_step(tmp_path):
+    args = ["train", "--task", "reach", *TINY, "--steps", "100", "--eval-every", "0"]
+    assert main([*args, "--out", str(tmp_path / "one")]) == 0
+    assert main([*args, "--updates-per-step", "3", "--out", str(tmp_path / "three")]) == 0
+    one, three = (int(rows(tmp_path / name / "train.csv")[-1]["updates"]) for name in ("one", "three"))
+    # the first update comes with the 60th step: 41 updating steps in 100
+    assert one == 41 and three == 3 * 41

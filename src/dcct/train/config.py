@@ -47,6 +47,9 @@ class TrainConfig:
     """Steps of uniformly random actions at the start, before any update (FERM: 1000)."""
     update_every: int = 1
     """One agent update every this many env steps (1: one update per step, as FERM)."""
+    updates_per_step: int = 1
+    """Agent updates, each on a fresh batch, at every step that updates: the update-to-data ratio is
+    updates_per_step / update_every. RLPD (Ball et al. 2023) raises it to 20 on state inputs."""
     image_size: int = 100
     """Rendered image size in pixels (FERM: 100)."""
     crop_size: int = 84
@@ -132,7 +135,7 @@ class TrainConfig:
             raise DcctError(f"unknown device {self.device!r}; choose from " + ", ".join(DEVICES))
         non_negative = ("steps", "init_random_steps", "eval_every", "video_every", "demo_episodes",
                         "bc_pretrain_iterations")
-        positive = ("update_every", "eval_episodes", "log_every", "checkpoint_every", "replay_capacity", "nstep", "threads",
+        positive = ("update_every", "updates_per_step", "eval_episodes", "log_every", "checkpoint_every", "replay_capacity", "nstep", "threads",
                     "expert_reset_max_steps")
         for name in non_negative + positive:
             value = getattr(self, name)

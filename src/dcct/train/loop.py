@@ -443,14 +443,15 @@ class Trainer:
         return obs
 
     def _update(self) -> None:
-        metrics = self.agent.update(self.buffer.sample(self.config.sac.batch_size), self.updates)
-        self.updates += 1
-        try:
-            self.guard.check_metrics(metrics, f"at step {self.step + 1} (update {self.updates})")
-        except TrainingDiverged as exc:
-            raise self._diverged(exc) from None
-        for name, value in metrics.items():
-            self.window[name].append(value)
+        for _ in range(self.config.updates_per_step):
+            metrics = self.agent.update(self.buffer.sample(self.config.sac.batch_size), self.updates)
+            self.updates += 1
+            try:
+                self.guard.check_metrics(metrics, f"at step {self.step + 1} (update {self.updates})")
+            except TrainingDiverged as exc:
+                raise self._diverged(exc) from None
+            for name, value in metrics.items():
+                self.window[name].append(value)
 
     def _log_train(self, logger: RunLogger, sps: float) -> None:
         row: dict[str, float] = {k: float(np.mean(v)) for k, v in self.window.items() if k in TRAIN_FIELDS and v}
