@@ -1,12 +1,12 @@
 # `make run`: install into .venv (created if missing) and run the main job.
-# `make test`: install into .venv and run the test suite.
+# `make test`: install into .venv and run the test suite; `make test-fast`: its pure tests only.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.dcct-installed
 export MUJOCO_GL ?= egl
 OUT ?= runs/reach-dcct-cpu
 
-.PHONY: install run test bench clean
+.PHONY: install run test test-fast lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -28,6 +28,15 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# ruff and the import layers (pyproject.toml's [tool.ruff] and [tool.importlinter]).
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports
+
+# The pure tests only (no MuJoCo, no training run): under a minute.
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
 
 clean:
 	rm -rf $(VENV) runs

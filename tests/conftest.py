@@ -1,8 +1,11 @@
-"""Suite-wide setup."""
+"""Suite-wide setup.
+
+Tiers: `pytest -m "not slow"` (`make test-fast`) runs the pure tests, which never import MuJoCo;
+a test module that needs the envs, a training run, a sweep or a benchmark is marked slow, whole
+(`pytestmark = pytest.mark.slow`) or test by test. tests/test_fast_tier.py checks the split.
+"""
 
 import os
 
-# Rendering is headless; choose the backend before any test module imports mujoco.
+# Rendering is headless; set the backend before any test imports mujoco (dcct.envs does too).
 os.environ.setdefault("MUJOCO_GL", "egl")
-
-import dcct.envs  # noqa: E402,F401

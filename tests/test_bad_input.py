@@ -109,7 +109,21 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("template, message", CASES, ids=[c[0].split()[0] + ":" + c[0] for c in CASES])
+#: Bad input that is refused only once the env or the training stack, and with it MuJoCo, is imported:
+#: every train, eval and export case, and these. They run in the slow tier.
+NEEDS_MUJOCO = {
+    "demos --task reach --image-size 8 --out {tmp}/d.npz",
+    "render --task reach --out {tmp}/v.png --image-size 5000",
+    "render --task reach --out {tmp}/v.png --perturb fog",
+}
+
+
+def _case(template: str, message: str) -> pytest.param:
+    slow = template.split()[0] in ("train", "eval", "export") or template in NEEDS_MUJOCO
+    return pytest.param(template, message, id=template.split()[0] + ":" + template, marks=[pytest.mark.slow] * slow)
+
+
+@pytest.mark.parametrize("template, message", [_case(*c) for c in CASES])
 def test_bad_input_is_one_line_and_status_2(template, message, files, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     argv = template.format(tmp=tmp_path, **{k.replace(".", "_"): str(v) for k, v in files.items()}).split()

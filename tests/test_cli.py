@@ -17,6 +17,7 @@ def test_help_lists_the_subcommands():
         assert command in result.stdout
 
 
+@pytest.mark.slow
 def test_demos_then_render(tmp_path):
     out = tmp_path / "reach.npz"
     assert main(["demos", "--task", "reach", "--episodes", "1", "--image-size", "40", "--out", str(out)]) == 0

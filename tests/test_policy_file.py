@@ -16,8 +16,15 @@ from dcct.train.evaluate import evaluate
 from dcct.train.policy import load_policy as load_checkpoint_policy
 from dcct.views import ALL_VIEWS
 
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory) -> Path:
+    return record_demo_file(tmp_path_factory.mktemp("demos"))
+
 sys.path.insert(0, str(Path(__file__).parent / "train"))
-from test_train_cli import demo_file, tiny  # noqa: E402,F401  (demo_file is a fixture)
+from tiny_runs import record_demo_file, tiny  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -43,6 +43,7 @@ def test_unknown_precision_is_refused():
         SACConfig(precision="fp16")
 
 
+@pytest.mark.slow
 def test_compiled_encoder_updates_and_keeps_checkpoint_names(tiny_encoder, batch_factory):
     plain = SACAgent(tiny_encoder(), ACTION_DIM, CROP, config=SMALL)
     compiled = SACAgent(tiny_encoder(), ACTION_DIM, CROP, config=dataclasses.replace(SMALL, compile=True))

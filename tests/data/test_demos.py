@@ -8,6 +8,8 @@ from dcct.data.demos import Demos, load_demos, record_demos, save_demos
 from dcct.envs import make_env
 from dcct.errors import DcctError
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):

@@ -7,18 +7,26 @@ import pytest
 
 from dcct.data.her import HindsightGoals, future_frames, sparse_reward
 from dcct.data.replay import ReplayBuffer
-from dcct.envs.fetch_state import ACHIEVED_VIEW, GOAL_DIM, STATE_VIEW, SUCCESS_THRESHOLD, FetchStateEnv, state_shapes
+from dcct.envs.tasks import ACHIEVED_VIEW, GOAL_DIM, STATE_VIEW, SUCCESS_THRESHOLD, state_shapes
 from dcct.errors import DcctError
 
 GAMMA = 0.9
+
+
+def state_env(task: str):
+    """Fetch's state env, imported here: the pure tests of this file run without MuJoCo."""
+    from dcct.envs.fetch_state import FetchStateEnv
+
+    return FetchStateEnv(task)
 
 
 def her(ratio: float) -> HindsightGoals:
     return HindsightGoals(ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
 
 
+@pytest.mark.slow
 def test_sparse_reward_is_fetchs_compute_reward():
-    env = FetchStateEnv("push")
+    env = state_env("push")
     rng = np.random.default_rng(0)
     achieved = rng.uniform(1.2, 1.4, (500, 3))
     goal = achieved + rng.normal(0, 0.05, (500, 3))  # half near the 0.05 m radius
@@ -38,7 +46,7 @@ def test_future_frames_stay_after_the_frame_and_inside_the_episode():
 @pytest.fixture(scope="module")
 def episodes() -> list[dict[str, np.ndarray]]:
     """Three 50-step Reach episodes of random actions (the achieved goal is the gripper, so it moves)."""
-    env = FetchStateEnv("reach")
+    env = state_env("reach")
     rng = np.random.default_rng(0)
     out = []
     for seed in range(3):
@@ -72,10 +80,11 @@ def locate(episodes, action: np.ndarray) -> tuple[int, int]:
     raise AssertionError("transition not found")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("nstep", [1, 3])
 def test_relabelled_goals_are_future_achieved_goals_and_rewards_are_recomputed(episodes, nstep):
     buffer = filled(episodes, ratio=1.0, nstep=nstep)
-    env = FetchStateEnv("reach")
+    env = state_env("reach")
     batch = buffer.sample(256)
     obs, next_obs = batch.obs[STATE_VIEW].numpy(), batch.next_obs[STATE_VIEW].numpy()
     np.testing.assert_array_equal(obs[:, -3:], next_obs[:, -3:])  # o and o' pursue the same goal
@@ -93,6 +102,7 @@ def test_relabelled_goals_are_future_achieved_goals_and_rewards_are_recomputed(e
         np.testing.assert_array_equal(next_obs[row, :-3], frames[t + m][STATE_VIEW][:-3])
 
 
+@pytest.mark.slow
 def test_ratio_zero_samples_as_without_hindsight_and_demo_rows_keep_their_goal(episodes):
     plain = ReplayBuffer(state_shapes("reach"), 4, 120, seed=0, nstep=3, discount=GAMMA, obs_dtype=np.float32)
     off = filled(episodes, ratio=0.0, nstep=3)

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import dcct.envs  # noqa: F401  (chooses the GL backend before mujoco is imported)
 import mujoco
 import numpy as np
 import pytest
+
+import dcct.envs  # noqa: F401  (chooses the GL backend before mujoco is imported)
 
 
 def project(env, camera: str, point: np.ndarray) -> tuple[float, float]:

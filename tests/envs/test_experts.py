@@ -3,6 +3,8 @@ import pytest
 from dcct.envs.experts import evaluate_expert, make_expert
 from dcct.errors import DcctError
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize("task, needed", [("reach", 5), ("pick_and_place", 5), ("push", 4)])
 def test_expert_solves_a_few_seeds(task, needed):

@@ -6,6 +6,8 @@ from gymnasium.utils.env_checker import check_env
 from dcct.envs import TASKS, make_env
 from dcct.errors import DcctError
 
+pytestmark = pytest.mark.slow
+
 VALID_VIEW_SETS = [
     ("eye_in_hand",),
     ("eye_to_hand",),
@@ -167,7 +169,7 @@ def test_state_snapshot_continues_the_episode_exactly(task):
     other.reset(seed=99)  # a different episode, then restored
     restored_obs = other.set_state(snapshot)
     assert restored_obs is not None
-    for a, (obs, reward, _, truncated, info) in zip(actions[10:], first):
+    for a, (obs, reward, _, truncated, info) in zip(actions[10:], first, strict=False):
         obs2, reward2, _, truncated2, info2 = other.step(a)
         np.testing.assert_array_equal(info["robot_state"], info2["robot_state"])
         np.testing.assert_array_equal(obs["eye_to_hand"], obs2["eye_to_hand"])

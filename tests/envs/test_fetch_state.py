@@ -8,9 +8,11 @@ import pytest
 
 from dcct.envs import make_env
 from dcct.envs.experts import make_expert
-from dcct.envs.fetch_state import ACHIEVED_VIEW, STATE_VIEW, FetchStateEnv, state_dim, state_shapes
-from dcct.envs.tasks import get_task
+from dcct.envs.fetch_state import FetchStateEnv
+from dcct.envs.tasks import ACHIEVED_VIEW, STATE_VIEW, get_task, state_dim, state_shapes
 from dcct.errors import DcctError
+
+pytestmark = pytest.mark.slow
 
 TASKS = ("reach", "push", "pick_and_place")
 

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import json
 
-import dcct.envs  # noqa: F401  (chooses the GL backend before mujoco is imported)
 import numpy as np
 import pytest
 
+import dcct.envs  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from dcct.cli import main
 from dcct.envs import make_env
 from dcct.envs.perturb import PERTURBATIONS, Perturber, parse_perturbations
 from dcct.errors import DcctError
+
+pytestmark = pytest.mark.slow
 
 SIZE = 48
 VIEWS = ("eye_in_hand", "eye_to_hand")

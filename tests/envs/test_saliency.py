@@ -4,6 +4,8 @@ import pytest
 from dcct.envs import make_env
 from dcct.envs.saliency import has_opencv_saliency, make_saliency, spectral_residual_numpy, to_uint8_map
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def frames():

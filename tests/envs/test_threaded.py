@@ -11,6 +11,8 @@ from dcct.envs import make_env
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
 
+pytestmark = pytest.mark.slow
+
 
 def test_threaded_env_matches_the_plain_env_and_runs_in_another_thread():
     plain = make_env("reach", image_size=32)

@@ -84,6 +84,7 @@ def eval_steps(run_dir: Path) -> list[int]:
     return [int(line.split(",")[0]) for line in lines]
 
 
+@pytest.mark.slow
 def test_tiny_sweep_through_ray_interrupted_resumed_and_reported(tmp_path):
     out = tmp_path / "sweep"
     first, second = out / "runs" / "reach-dcct-s0", out / "runs" / "reach-cnn-only-s0"
@@ -130,6 +131,7 @@ def test_tiny_sweep_through_ray_interrupted_resumed_and_reported(tmp_path):
     assert (out / "report" / "curves_reach.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_sweep_cli_errors_are_one_line(tmp_path):
     for args, message in [
         (["sweep", "nope"], "unknown experiment 'nope'"),

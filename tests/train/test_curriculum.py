@@ -7,6 +7,8 @@ import pytest
 from dcct.train.config import preset
 from dcct.train.loop import Trainer
 
+pytestmark = pytest.mark.slow
+
 
 def test_share_falls_linearly_to_zero_at_its_end(tmp_path):
     config = preset("cpu", "reach", "ferm").with_overrides(

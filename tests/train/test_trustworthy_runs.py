@@ -14,11 +14,18 @@ from pathlib import Path
 
 import pytest
 import torch
+from tiny_runs import cli, record_demo_file, rows, tiny
 
 from dcct.agents.sac import SACAgent
 from dcct.cli import main
 from dcct.train.checkpoint import load_checkpoint
-from test_train_cli import cli, demo_file, rows, tiny  # noqa: F401  (demo_file is a fixture)
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory) -> Path:
+    return record_demo_file(tmp_path_factory.mktemp("demos"))
 
 LOSSES = ("step", "updates", "critic_loss", "actor_loss", "alpha", "q1", "target_q")
 

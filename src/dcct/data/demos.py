@@ -215,12 +215,12 @@ def record_demos(
     Seeds are tried in order from `first_seed`; an episode counts when ``is_success`` holds at
     its last step. Failed episodes are dropped, and their seeds are skipped.
     """
+    if episodes < 1:  # before the env (and MuJoCo) is imported
+        raise DcctError(f"--episodes must be at least 1, got {episodes}")
     from dcct.envs import make_env
     from dcct.envs.cameras import CameraOptions
     from dcct.views import ALL_VIEWS
 
-    if episodes < 1:
-        raise DcctError(f"--episodes must be at least 1, got {episodes}")
     env = make_env(task, views=views or ALL_VIEWS, image_size=image_size, **env_options)
     started = time.perf_counter()
     try:
@@ -238,7 +238,8 @@ def record_state_demos(task: str, episodes: int = 10, first_seed: int = 0, max_a
     """`record_demos` on the state env (`dcct.envs.fetch_state`): the same seeds give the same
     episodes; observations are the float32 "state" and "achieved_goal" entries, nothing is rendered.
     For the state-sac oracle's replay buffer; not saved (`save_demos` holds images)."""
-    from dcct.envs.fetch_state import FetchStateEnv, state_shapes
+    from dcct.envs.fetch_state import FetchStateEnv
+    from dcct.envs.tasks import state_shapes
 
     env = FetchStateEnv(task)
     keys = tuple(state_shapes(task))

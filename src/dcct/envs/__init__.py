@@ -1,8 +1,14 @@
 """Pixel Fetch environments with eye-in-hand, eye-to-hand and saliency views.
 
-Importing this package registers ``dcct/FetchReachPixels-v0``, ``dcct/FetchPushPixels-v0`` and
-``dcct/FetchPickAndPlacePixels-v0`` with Gymnasium.
+Importing this package chooses the headless GL backend and registers ``dcct/FetchReachPixels-v0``,
+``dcct/FetchPushPixels-v0`` and ``dcct/FetchPickAndPlacePixels-v0`` with Gymnasium. It imports
+MuJoCo only when an env class is first used (`make_env`, `FetchPixelsEnv`, `CameraOptions`), so
+`dcct.envs.tasks` stays cheap for the code that only needs the tasks' specs.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from dcct.envs.gl import select_gl_backend
 
@@ -17,12 +23,25 @@ except ImportError:  # pragma: no cover
 
 import gymnasium as gym  # noqa: E402
 
-from dcct.envs.cameras import CameraOptions  # noqa: E402
-from dcct.envs.fetch_pixels import FetchPixelsEnv, make_env  # noqa: E402
 from dcct.envs.tasks import TASKS, get_task  # noqa: E402
 
+if TYPE_CHECKING:
+    from dcct.envs.cameras import CameraOptions
+    from dcct.envs.fetch_pixels import FetchPixelsEnv, make_env
+
 for _spec in TASKS.values():
-    if _spec.pixels_id not in gym.registry:
+    if _spec.pixels_id not in gym.registry:  # by name: gym imports the module at gym.make
         gym.register(_spec.pixels_id, entry_point="dcct.envs.fetch_pixels:FetchPixelsEnv", kwargs={"task": _spec.name})
+
+_LAZY = {"CameraOptions": "dcct.envs.cameras", "FetchPixelsEnv": "dcct.envs.fetch_pixels", "make_env": "dcct.envs.fetch_pixels"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["CameraOptions", "FetchPixelsEnv", "TASKS", "get_task", "make_env"]

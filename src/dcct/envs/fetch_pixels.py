@@ -6,18 +6,22 @@ from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
-
 import gymnasium_robotics
 import mujoco
+import numpy as np
 
 from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
 from dcct.envs.fetch_physics import (
-    expert_steps_option, fetch_info, physics_snapshot, reset_fetch, restore_physics, step_fetch,
+    expert_steps_option,
+    fetch_info,
+    physics_snapshot,
+    reset_fetch,
+    restore_physics,
+    step_fetch,
 )
 from dcct.envs.perturb import Perturber
 from dcct.envs.saliency import make_saliency
-from dcct.envs.tasks import get_task
+from dcct.envs.tasks import EPISODE_STEPS, action_space, get_task
 from dcct.errors import DcctError
 from dcct.views import ALL_VIEWS, VIEW_CHANNELS, check_views
 
@@ -26,7 +30,6 @@ gym.register_envs(gymnasium_robotics)
 MIN_IMAGE_SIZE = 32
 # MuJoCo's offscreen framebuffer in the Fetch models is 480x480; a larger renderer fails.
 MAX_IMAGE_SIZE = 480
-EPISODE_STEPS = 50
 
 
 class FetchPixelsEnv(gym.Env):
@@ -89,7 +92,7 @@ class FetchPixelsEnv(gym.Env):
                 for v in self.views
             }
         )
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.action_space = action_space()
         if seed is not None:
             self.action_space.seed(seed)
         self._last_obs: dict[str, np.ndarray] | None = None

@@ -13,37 +13,17 @@ import gymnasium_robotics
 import numpy as np
 
 from dcct.envs.fetch_physics import (
-    expert_steps_option, fetch_info, physics_snapshot, reset_fetch, restore_physics, step_fetch,
+    expert_steps_option,
+    fetch_info,
+    physics_snapshot,
+    reset_fetch,
+    restore_physics,
+    step_fetch,
 )
-from dcct.envs.tasks import get_task
+from dcct.envs.tasks import ACHIEVED_VIEW, EPISODE_STEPS, STATE_VIEW, action_space, get_task
 from dcct.errors import DcctError
 
 gym.register_envs(gymnasium_robotics)
-
-#: Observation key of the state vector: Fetch's `observation` followed by its `desired_goal`.
-STATE_VIEW = "state"
-#: Observation key of the achieved goal (gripper position in Reach, object position otherwise), for HER.
-ACHIEVED_VIEW = "achieved_goal"
-GOAL_DIM = 3
-#: Success radius of every Fetch task (gymnasium-robotics' `distance_threshold`).
-SUCCESS_THRESHOLD = 0.05
-
-
-def robot_state_dim(task: str) -> int:
-    """Length of Fetch's `observation` vector: gripper pos, vel and fingers (10), plus the object's
-    pos, relative pos, rotation, linear and angular velocity (15) in tasks with one."""
-    return 25 if get_task(task).has_object else 10
-
-
-def state_dim(task: str) -> int:
-    """Length of the `state` observation: the robot state, then the desired goal."""
-    return robot_state_dim(task) + GOAL_DIM
-
-
-def state_shapes(task: str) -> dict[str, tuple[int, ...]]:
-    """Shape of each observation entry, as the replay buffer stores them."""
-    return {STATE_VIEW: (state_dim(task),), ACHIEVED_VIEW: (GOAL_DIM,)}
-
 
 def state_observation(state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Fetch's observation dict -> {"state": observation ++ desired goal, "achieved_goal"}, float32."""
@@ -64,8 +44,9 @@ class FetchStateEnv:
     def __init__(self, task: str):
         self.task = get_task(task)
         made = gym.make(self.task.fetch_id)
-        self.max_episode_steps = int(made.spec.max_episode_steps) if made.spec and made.spec.max_episode_steps else 50
+        self.max_episode_steps = int(made.spec.max_episode_steps) if made.spec and made.spec.max_episode_steps else EPISODE_STEPS
         self.fetch = made.unwrapped
+        self.action_space = action_space()
         self._steps = 0
         self._last_obs: dict[str, np.ndarray] | None = None
 

@@ -1,8 +1,12 @@
-"""The Fetch tasks dcct learns, and the Gymnasium-Robotics environments behind them."""
+"""The Fetch tasks dcct learns, the Gymnasium-Robotics environments behind them, and their interface
+(action space, state vector), without MuJoCo."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
 
 from dcct.errors import DcctError
 
@@ -29,3 +33,41 @@ def get_task(name: str) -> TaskSpec:
         return TASKS[name]
     except KeyError:
         raise DcctError(f"unknown task {name!r}; choose from " + ", ".join(TASKS)) from None
+
+
+#: Fetch's episode length in steps (its registered `max_episode_steps`).
+EPISODE_STEPS = 50
+#: Observation key of the state vector: Fetch's `observation` followed by its `desired_goal`.
+STATE_VIEW = "state"
+#: Observation key of the achieved goal (gripper position in Reach, object position otherwise), for HER.
+ACHIEVED_VIEW = "achieved_goal"
+GOAL_DIM = 3
+#: Success radius of every Fetch task (gymnasium-robotics' `distance_threshold`).
+SUCCESS_THRESHOLD = 0.05
+
+
+def action_space() -> gym.spaces.Box:
+    """The action space of every dcct Fetch env: dx, dy, dz (times 0.05 m) and the gripper, in [-1, 1]."""
+    return gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+
+
+def action_dim() -> int:
+    """Length of an action, from `action_space`: what agents and replay buffers are built for."""
+    (dim,) = action_space().shape
+    return int(dim)
+
+
+def robot_state_dim(task: str) -> int:
+    """Length of Fetch's `observation` vector: gripper pos, vel and fingers (10), plus the object's
+    pos, relative pos, rotation, linear and angular velocity (15) in tasks with one."""
+    return 25 if get_task(task).has_object else 10
+
+
+def state_dim(task: str) -> int:
+    """Length of the `state` observation: the robot state, then the desired goal."""
+    return robot_state_dim(task) + GOAL_DIM
+
+
+def state_shapes(task: str) -> dict[str, tuple[int, ...]]:
+    """Shape of each observation entry, as the replay buffer stores them."""
+    return {STATE_VIEW: (state_dim(task),), ACHIEVED_VIEW: (GOAL_DIM,)}

@@ -1,0 +1,39 @@
+"""Tiny `dcct train` runs for the end-to-end tests: the sizes, the command line and its logs."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+IMAGE, CROP = 48, 44  # SVEA's 11-layer CNN needs at least 43 px
+TINY = [
+    "--preset", "cpu", "--image-size", str(IMAGE), "--crop-size", str(CROP), "--init-random-steps", "60",
+    "--eval-every", "100", "--eval-episodes", "1", "--log-every", "20", "--checkpoint-every", "100",
+    "--video-every", "0", "--pretrain-iters", "4", "--curl.batch-size", "8", "--sac.batch-size", "8",
+    "--sac.hidden-dim", "32", "--encoder.embed-dim", "16", "--encoder.tokenizer-filters", "8",
+    "--encoder.svea-vit-embed-dim", "16", "--encoder.svea-vit-depth", "1", "--encoder.svea-vit-heads", "2",
+    "--encoder.cnn-filters", "8", "--replay-capacity", "1000", "--quiet",
+]
+
+
+def record_demo_file(folder: Path) -> Path:
+    """Two Reach demos at the tiny size, as the `demo_file` fixture of each module records them."""
+    from dcct.data.demos import record_demos, save_demos
+
+    demos = record_demos("reach", episodes=2, image_size=IMAGE, first_seed=3_000_000_000)
+    return save_demos(demos, folder / "reach.npz")
+
+
+def tiny(demo_file: Path, *extra: str) -> list[str]:
+    return ["train", "--task", "reach", *TINY, "--demos", str(demo_file), *extra]
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, timeout=600, cwd=cwd)
