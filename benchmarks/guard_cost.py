@@ -11,7 +11,7 @@ import time
 
 import torch
 
-from dcct.agents.sac import make_agent
+from dcct.agents.factory import make_agent
 from dcct.train.config import preset
 from dcct.train.guard import DivergenceGuard
 

@@ -19,14 +19,14 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe_machine  # noqa: E402
-
 import matplotlib  # noqa: E402
+
+from _machine import describe_machine  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from dcct.experiments.metrics import format_steps, summarize  # noqa: E402
+from dcct.metrics import format_steps, summarize  # noqa: E402
 from dcct.train.run_logs import read_rows  # noqa: E402
 
 RUNS = Path("benchmarks/runs")

@@ -18,7 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from dcct.experiments.metrics import format_steps  # noqa: E402
+from dcct.metrics import format_steps  # noqa: E402
 from dcct.train.run_logs import read_rows  # noqa: E402
 
 RESULTS = Path("docs/results")

@@ -7,8 +7,8 @@ import shutil
 import sys
 import time
 from collections.abc import Sequence
-from typing import NoReturn
 from pathlib import Path
+from typing import NoReturn
 
 from dcct import __version__
 from dcct.errors import DcctError
@@ -71,7 +71,7 @@ def cmd_experts(args: argparse.Namespace) -> None:
 
 def _overrides(extra: list[str]) -> dict[str, object]:
     """`--field-name value` pairs (dotted for nested sections: --sac.batch-size 64) -> typed overrides."""
-    from dcct.train.config import all_fields, parse_value
+    from dcct.train.config import all_fields, current_name, parse_value
 
     fields = all_fields()
     out: dict[str, object] = {}
@@ -81,7 +81,7 @@ def _overrides(extra: list[str]) -> dict[str, object]:
         if not token.startswith("--"):
             raise DcctError(f"unexpected argument {token!r}; config fields are given as --field-name value")
         name, _, value = token[2:].partition("=")
-        name = name.replace("-", "_")
+        name = current_name(name.replace("-", "_"))
         if name not in fields:
             raise DcctError(f"unknown option --{token[2:].split('=')[0]}; `dcct train --help-config` lists every config field")
         if not value:
@@ -96,12 +96,16 @@ def _overrides(extra: list[str]) -> dict[str, object]:
 
 def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
     from dcct.train.config import config_from_dict, describe_fields, load_config_file, preset
-    from dcct.train.trainers import make_trainer
     from dcct.train.run_dir import (
-        check_new_run_dir, check_resume_overrides, default_run_dir, load_run_config, prepare_new_run,
+        check_new_run_dir,
+        check_resume_overrides,
+        default_run_dir,
+        load_run_config,
+        prepare_new_run,
     )
     from dcct.train.run_lock import run_lock
     from dcct.train.storage import make_run_dir
+    from dcct.train.trainers import make_trainer
 
     if args.help_config:
         print(describe_fields())
@@ -155,16 +159,20 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
 
 
 def cmd_eval(args: argparse.Namespace) -> None:
+    from dcct.policy_file import evaluate_policy_file
+    from dcct.policy_format import is_policy_file
     from dcct.train.evaluate import EVAL_SEED_BASE
     from dcct.train.policy import evaluate_saved_policy
 
     if args.perturb is not None:
         _eval_robustness(args)
         return
-    result, where = evaluate_saved_policy(
-        args.target, episodes=args.episodes, seed_base=EVAL_SEED_BASE if args.seed is None else args.seed,
-        video=args.video, device=args.device,
-    )
+    seed_base = EVAL_SEED_BASE if args.seed is None else args.seed
+    if is_policy_file(args.target):
+        result, where = evaluate_policy_file(Path(args.target), args.episodes, seed_base, args.video, args.device)
+    else:
+        result, where = evaluate_saved_policy(args.target, episodes=args.episodes, seed_base=seed_base,
+                                              video=args.video, device=args.device)
     print(f"{where}: success {result.success_last:.2f} at the last step, {result.success_any:.2f} at any step, "
           f"mean return {result.mean_return:.1f}, over {result.episodes} episodes")
 
@@ -215,7 +223,7 @@ def _task_list(text: str) -> tuple[str, ...]:
 
 def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
     from dcct.experiments.grids import EXPERIMENTS
-    from dcct.experiments.sweep import Resources, SweepSpec, default_resources, plan, run_sweep, run_status
+    from dcct.experiments.sweep import Resources, SweepSpec, default_resources, plan, run_status, run_sweep
 
     if args.list:
         for experiment in EXPERIMENTS.values():
@@ -274,7 +282,7 @@ def cmd_floor(args: argparse.Namespace, extra: list[str]) -> None:
     import json
 
     from dcct.bench import QUICK_OVERRIDES, parse_methods, write_results
-    from dcct.floor import format_floor, run_floor
+    from dcct.flops import format_floor, run_floor
 
     overrides = {**(QUICK_OVERRIDES if args.quick else {}), **_overrides(extra)}
     measured = None

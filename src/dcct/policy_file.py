@@ -19,33 +19,16 @@ import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
-from dcct import __version__
 from dcct.errors import DcctError
+from dcct.policy_format import METADATA_KEY, SUFFIXES, check_metadata, policy_metadata
 
-FORMAT_NAME = "dcct-policy"
-FORMAT_VERSION = 1
-METADATA_KEY = "dcct_policy"
-SUFFIXES = (".safetensors", ".onnx")
-
-
-def policy_metadata(config: Any, step: int) -> dict[str, Any]:
-    """What a policy file says about its policy (JSON-able)."""
-    from dcct.methods import get_method
-
-    return {
-        "format": FORMAT_NAME, "version": FORMAT_VERSION, "dcct": __version__,
-        "method": config.method, "task": config.task, "step": int(step),
-        "views": list(get_method(config.method).views), "image_size": config.image_size,
-        "crop_size": config.crop_size, "action_dim": 4, "action_low": [-1.0] * 4, "action_high": [1.0] * 4,
-        "saliency": config.saliency, "observation": "dict of uint8 (C, H, W) images at image_size, one per view",
-        "config": config.to_dict(),
-    }
-
+if TYPE_CHECKING:
+    from dcct.train.evaluate import EvalResult
 
 def _atomic_target(out: Path) -> Path:
     if out.is_dir():
@@ -65,7 +48,7 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
     out = Path(out)
     tmp = _atomic_target(out)
     agent, config, counters = load_checkpoint_policy(target, device="cpu")
-    meta = policy_metadata(config, counters["step"])
+    meta = policy_metadata(config, counters["step"], agent.action_dim)
     try:
         if out.suffix == ".onnx":
             from dcct.policy_onnx import write_onnx
@@ -89,16 +72,6 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    return meta
-
-
-def check_metadata(meta: Any, path: Path) -> dict[str, Any]:
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with "
-                        "`dcct export`")
-    if meta.get("version") != FORMAT_VERSION:
-        raise DcctError(f"{path}: dcct policy format {meta.get('version')} is not supported (this dcct reads "
-                        f"{FORMAT_VERSION}); export it again with this dcct")
     return meta
 
 
@@ -205,3 +178,25 @@ def load_policy(path: str | os.PathLike, device: str = "cpu") -> Any:
         first = str(exc).strip().splitlines()[0]
         raise DcctError(f"{path}: its weights do not fit method {config.method} ({first}); export it again") from None
     return Policy(encoder.to(torch_device), actor.trunk.to(torch_device), meta, torch_device)
+
+
+def evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool,
+                          device: str) -> tuple[EvalResult, str]:
+    """`dcct eval FILE` for a `dcct export` file: the same episodes as a checkpoint's evaluation."""
+    from dcct.envs import make_env
+    from dcct.train.evaluate import evaluate
+    from dcct.train.video import write_episode_video
+    from dcct.views import ALL_VIEWS
+
+    if episodes < 1:
+        raise DcctError(f"--episodes must be at least 1, got {episodes}")
+    policy = load_policy(path, device="cpu" if path.suffix == ".onnx" else device)
+    meta = policy.meta
+    env = make_env(meta["task"], views=ALL_VIEWS, image_size=meta["image_size"], saliency=meta["saliency"])
+    try:
+        result = evaluate(policy, env, episodes, record_first=video, seed_base=seed_base)
+    finally:
+        env.close()
+    if video:
+        write_episode_video(path.parent / "videos" / f"eval_cli_{path.stem}_seed{seed_base}.mp4", result.frames)
+    return result, f"{path} ({meta['method']} on {meta['task']}, step {meta['step']}, exported)"

@@ -2,7 +2,7 @@
 
 One graph takes each view as a uint8 (B, C, H, W) input named after the view and returns
 ``action``, float32 (B, 4): the centre crop, the encoder and the actor's mean action, in fp32.
-The policy metadata (`dcct.policy_file.policy_metadata`) is stored as JSON in ``metadata_props``.
+The policy metadata (`dcct.policy_format.policy_metadata`) is stored as JSON in ``metadata_props``.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import torch
 from torch import Tensor, nn
 
 from dcct.errors import DcctError
-from dcct.policy_file import METADATA_KEY, check_metadata
+from dcct.policy_format import METADATA_KEY, check_metadata
 
 OPSET = 18
 

@@ -8,9 +8,10 @@ import pytest
 import torch
 from torch import nn
 
+from dcct.data.pixels import to_unit_float
 from dcct.data.replay import Batch
-from dcct.models.base import Encoder, SplitEncoder, to_unit_float
-from dcct.views import VIEW_CHANNELS, TWO_VIEWS
+from dcct.models.base import Encoder, SplitEncoder
+from dcct.views import TWO_VIEWS, VIEW_CHANNELS
 
 RENDER, CROP, ACTION_DIM = 12, 8, 4
 

@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from dcct.agents import SACAgent, SACConfig
-from dcct.agents.sac import make_agent
+from dcct.agents.factory import make_agent
 from dcct.errors import DcctError
 from dcct.methods import METHODS
 
@@ -38,7 +38,7 @@ def test_own_head_is_a_fresh_copy_trained_by_the_actor_only(tiny_split_encoder, 
     agent = own_head_agent(tiny_split_encoder)
     head, critic_head = agent.actor_head, agent.critic.encoder.head
     assert head is not critic_head
-    assert not all(torch.equal(a, b) for a, b in zip(head.parameters(), critic_head.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(head.parameters(), critic_head.parameters(), strict=True))
     assert {id(p) for p in head.parameters()} <= {id(p) for g in agent.actor_optimizer.param_groups for p in g["params"]}
 
     batch = batch_factory()
@@ -60,7 +60,7 @@ def test_own_head_is_a_fresh_copy_trained_by_the_actor_only(tiny_split_encoder, 
     agent.update(batch, step=2)
     assert changed(head_before, head), "the actor step should train the actor's head"
     before, after = grads
-    assert all((a is None and b is None) or torch.equal(a, b) for a, b in zip(before, after)), (
+    assert all((a is None and b is None) or torch.equal(a, b) for a, b in zip(before, after, strict=True)), (
         "the actor loss must not reach the critic's encoder"
     )
     assert changed(trunk_before, agent.critic.encoder)  # by the critic step

@@ -58,7 +58,7 @@ def test_bc_pulls_the_policy_towards_the_demo_actions(tiny_encoder, batch_factor
             metrics = agent.update(batch, step=step)
         assert ("bc_loss" in metrics) == (bc_weight > 0)
         with torch.no_grad():
-            features = agent.encode(agent.critic.encoder, agent.eval_view(batch.obs))
+            features = agent.encode(agent.critic.encoder, agent.acting_view(batch.obs))
             return float((agent.actor(features).mean - target).pow(2).sum(-1).mean())
 
     assert distance_after(1.0) < 0.5 * distance_after(0.0)
@@ -71,7 +71,7 @@ def test_bc_pretraining_fits_the_demo_actions_and_leaves_the_critic_alone(tiny_e
     critic_before = [p.detach().clone() for p in agent.critic.parameters()]
     losses = [agent.bc_pretrain_step(batch) for _ in range(40)]
     assert losses[-1] < 0.2 * losses[0]
-    assert all(torch.equal(a, b) for a, b in zip(critic_before, agent.critic.parameters()))
+    assert all(torch.equal(a, b) for a, b in zip(critic_before, agent.critic.parameters(), strict=True))
 
 
 def test_actor_warmup_trains_the_critic_only(tiny_encoder, batch_factory):

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import dcct.agents.curl as curl_module
-from dcct.agents import CurlConfig, SACAgent, SACConfig, info_nce, pretrain
+from dcct.agents import CurlConfig, SACAgent, SACConfig, info_nce
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.errors import DcctError
 from dcct.views import TWO_VIEWS
@@ -16,12 +16,17 @@ from dcct.views import TWO_VIEWS
 RENDER, CROP = 12, 8
 
 
+
+def demo_batches(buffer: ReplayBuffer, batch_size: int):
+    """What the training loop hands `Curl.pretrain`: batches of demo observations."""
+    return lambda: buffer.sample_observations(batch_size, demos_only=True)
+
 def test_info_nce_matches_hand_computation():
     g = torch.Generator().manual_seed(0)
     z_a, z_p, W = torch.randn(4, 3, generator=g), torch.randn(4, 3, generator=g), torch.randn(3, 3, generator=g)
     total = 0.0
     for i in range(4):
-        scores = [sum(z_a[i, k] * W[k, l] * z_p[j, l] for k in range(3) for l in range(3)) for j in range(4)]
+        scores = [sum(z_a[i, k] * W[k, m] * z_p[j, m] for k in range(3) for m in range(3)) for j in range(4)]
         scores = [float(s) for s in scores]
         total += -(scores[i] - math.log(sum(math.exp(s) for s in scores)))
     assert float(info_nce(z_a, z_p, W)) == pytest.approx(total / 4, rel=1e-5)
@@ -52,7 +57,7 @@ def test_pretrain_steps_encoder_once_per_iteration_and_tracks_key_by_ema(tiny_en
     agent, buffer = agent_and_buffer(tiny_encoder, CurlConfig(key_tau=0.05))
     critic_q_before = [p.clone() for p in agent.critic.q.parameters()]
 
-    losses = pretrain(agent, buffer, iterations=3, batch_size=8)
+    losses = agent.curl.pretrain(demo_batches(buffer, 8), 3)
 
     assert len(losses) == 3 and all(np.isfinite(losses))
     steps = {int(s["step"]) for s in agent.curl.optimizer.state.values()}
@@ -61,7 +66,7 @@ def test_pretrain_steps_encoder_once_per_iteration_and_tracks_key_by_ema(tiny_en
     assert all(torch.equal(a, b) for a, b in zip(critic_q_before, agent.critic.q.parameters(), strict=True))
     # one more iteration, checked against the EMA formula
     key_before = copy.deepcopy(agent.critic_target.encoder)
-    pretrain(agent, buffer, iterations=1, batch_size=8)
+    agent.curl.pretrain(demo_batches(buffer, 8), 1)
     for old, query, key in zip(
         key_before.parameters(), agent.critic.encoder.parameters(), agent.critic_target.encoder.parameters(), strict=True
     ):
@@ -80,7 +85,7 @@ def test_pretrain_uses_demos_only_and_two_independent_crops(tiny_encoder, monkey
         return out
 
     monkeypatch.setattr(curl_module, "random_crop", spy)
-    pretrain(agent, buffer, iterations=2, batch_size=16)
+    agent.curl.pretrain(demo_batches(buffer, 16), 2)
     assert len(crops) == 4  # anchor and positive, per iteration
     anchor, positive = crops[0], crops[1]
     assert not torch.equal(anchor["eye_to_hand"], positive["eye_to_hand"])
@@ -97,7 +102,7 @@ def test_pretraining_learns_to_pick_the_positive(tiny_encoder):
         colours = rng.integers(0, 256, (6, 3, 1, 1), dtype=np.uint8)
         frames = {v: np.broadcast_to(colours, (6, 3, RENDER, RENDER)) for v in TWO_VIEWS}
         buffer.add_demo_episode(frames, np.zeros((5, 4)), -np.ones(5))
-    losses = pretrain(agent, buffer, iterations=100, batch_size=8)
+    losses = agent.curl.pretrain(demo_batches(buffer, 8), 100)
     assert np.mean(losses[:10]) > 0.8 * math.log(8)
     assert np.mean(losses[-10:]) < 0.5 * math.log(8)
 
@@ -110,11 +115,8 @@ def test_curl_during_rl_is_off_by_default_and_can_be_turned_on(tiny_encoder, bat
     assert "curl_loss" not in agent.update(batch_factory(), step=3)
 
 
-def test_pretrain_needs_curl_and_demos(tiny_encoder):
-    agent, _ = agent_and_buffer(tiny_encoder, CurlConfig())
-    agent.curl = None
-    with pytest.raises(DcctError, match="CURL"):
-        pretrain(agent, ReplayBuffer(observation_shapes(TWO_VIEWS, RENDER), 4, 10), iterations=1)
-    agent, _ = agent_and_buffer(tiny_encoder, CurlConfig())
+def test_pretrain_runs_the_configured_iterations_and_needs_demos(tiny_encoder):
+    agent, buffer = agent_and_buffer(tiny_encoder, CurlConfig(iterations=2))
+    assert len(agent.curl.pretrain(demo_batches(buffer, 4))) == 2
     with pytest.raises(DcctError, match="demonstrations"):
-        pretrain(agent, ReplayBuffer(observation_shapes(TWO_VIEWS, RENDER), 4, 10), iterations=1)
+        agent.curl.pretrain(demo_batches(ReplayBuffer(observation_shapes(TWO_VIEWS, RENDER), 4, 10), 4), 1)

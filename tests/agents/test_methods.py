@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from dcct.agents import SACConfig, SVEAAgent, make_agent, pretrain
+from dcct.agents import SACConfig, SVEAAgent, make_agent
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.errors import DcctError
 from dcct.methods import METHODS
@@ -30,7 +30,7 @@ def test_one_gradient_step_of_each_method(method):
     frames = {v: rng.integers(0, 256, (4, *shape), dtype=np.uint8) for v, shape in buffer.obs_shapes.items()}
     buffer.add_demo_episode(frames, rng.uniform(-1, 1, (3, ACTION_DIM)), -np.ones(3))
     if spec.pretrain:
-        assert len(pretrain(agent, buffer, iterations=1, batch_size=4)) == 1
+        assert len(agent.curl.pretrain(lambda: buffer.sample_observations(4, demos_only=True), 1)) == 1
 
     before = [p.detach().clone() for p in agent.critic.encoder.parameters()]
     metrics = agent.update(buffer.sample(4), step=0)

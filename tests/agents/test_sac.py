@@ -8,7 +8,7 @@ import pytest
 import torch
 from torch import nn
 
-from dcct.agents import SACAgent, SACConfig, critic_target, ema_update
+from dcct.agents import SACAgent, SACConfig, critic_target, ema_update, soft_bellman_target
 from dcct.errors import DcctError
 
 CROP, ACTION_DIM = 8, 4
@@ -27,7 +27,7 @@ def make(tiny_encoder, config: SACConfig = SMALL) -> SACAgent:
     return SACAgent(tiny_encoder(), ACTION_DIM, CROP, "cpu", config)
 
 
-def test_critic_target_matches_hand_computation():
+def test_soft_bellman_target_matches_hand_computation():
     reward = torch.tensor([[-1.0], [0.0]])
     not_done = torch.tensor([[1.0], [0.0]])
     q1, q2 = torch.tensor([[2.0], [5.0]]), torch.tensor([[3.0], [4.0]])
@@ -35,8 +35,9 @@ def test_critic_target_matches_hand_computation():
     alpha, gamma = 0.2, 0.9
     # row 0: -1 + 0.9 * (min(2, 3) - 0.2 * -0.5) = -1 + 0.9 * 2.1 = 0.89 ; row 1: terminal, just r
     expected = torch.tensor([[0.89], [0.0]])
-    got = critic_target(reward, gamma * not_done, q1, q2, log_prob, alpha)
+    got = soft_bellman_target(reward, gamma * not_done, q1, q2, log_prob, alpha)
     torch.testing.assert_close(got, expected)
+    assert critic_target is soft_bellman_target, "the old name stays importable"
 
 
 def test_ema_update_follows_formula():
@@ -80,7 +81,7 @@ def test_update_feeds_the_actor_detached_features(tiny_encoder, batch_factory, m
         grads_before = [p.grad.clone() for p in agent.critic.encoder.parameters()]  # left by the critic loss
         metrics = real_actor_update(features, critic_features, action, is_demo)
         grads_after = [p.grad for p in agent.critic.encoder.parameters()]
-        seen.append((features.requires_grad, all(torch.equal(a, b) for a, b in zip(grads_before, grads_after))))
+        seen.append((features.requires_grad, all(torch.equal(a, b) for a, b in zip(grads_before, grads_after, strict=True))))
         return metrics
 
     monkeypatch.setattr(agent, "_update_actor_and_alpha", spy)

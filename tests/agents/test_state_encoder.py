@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from dcct.agents.state_sac import CLIP, MIN_STD, StateEncoder, make_state_agent
-from dcct.envs.fetch_state import STATE_VIEW, state_dim
+from dcct.envs.tasks import STATE_VIEW, state_dim
 
 
 def test_fit_standardises_and_floors_flat_dimensions():

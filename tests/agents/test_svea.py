@@ -6,15 +6,15 @@ import torch
 import dcct.agents.svea as svea_module
 from dcct.agents import SACAgent, SACConfig, SVEAAgent, SVEAConfig
 from dcct.data.augment import random_conv
+from dcct.data.pixels import to_unit_float
 from dcct.errors import DcctError
-from dcct.models.base import to_unit_float
 
 CROP = 8
 
 
-def make(tiny_encoder, alpha: float, beta: float) -> SVEAAgent:
+def make(tiny_encoder, clean_weight: float, aug_weight: float) -> SVEAAgent:
     torch.manual_seed(0)
-    return SVEAAgent(tiny_encoder(), 4, CROP, "cpu", SACConfig(hidden_dim=32), SVEAConfig(alpha=alpha, beta=beta))
+    return SVEAAgent(tiny_encoder(), 4, CROP, "cpu", SACConfig(hidden_dim=32), SVEAConfig(clean_weight=clean_weight, aug_weight=aug_weight))
 
 
 def shifted_and_target(agent: SVEAAgent, batch):
@@ -29,8 +29,8 @@ def sac_loss(agent: SVEAAgent, obs, action, target) -> torch.Tensor:
     return SACAgent._critic_loss(agent, obs, action, target).loss
 
 
-def test_svea_loss_is_alpha_clean_plus_beta_augmented(tiny_encoder, batch_factory):
-    agent = make(tiny_encoder, alpha=0.3, beta=0.7)
+def test_svea_loss_is_weighted_clean_plus_augmented(tiny_encoder, batch_factory):
+    agent = make(tiny_encoder, clean_weight=0.3, aug_weight=0.7)
     batch = batch_factory()
     obs, target = shifted_and_target(agent, batch)
 
@@ -43,8 +43,8 @@ def test_svea_loss_is_alpha_clean_plus_beta_augmented(tiny_encoder, batch_factor
     torch.testing.assert_close(svea, 0.3 * clean_loss + 0.7 * augmented_loss)
 
 
-def test_beta_zero_gives_the_augmented_branch_no_gradient(tiny_encoder, batch_factory):
-    agent = make(tiny_encoder, alpha=1.0, beta=0.0)
+def test_zero_aug_weight_gives_the_augmented_branch_no_gradient(tiny_encoder, batch_factory):
+    agent = make(tiny_encoder, clean_weight=1.0, aug_weight=0.0)
     batch = batch_factory()
     obs, target = shifted_and_target(agent, batch)
 
@@ -59,7 +59,7 @@ def test_beta_zero_gives_the_augmented_branch_no_gradient(tiny_encoder, batch_fa
 
 
 def test_strong_augmentation_reaches_only_the_critic_obs(tiny_encoder, batch_factory, monkeypatch):
-    agent = make(tiny_encoder, alpha=0.5, beta=0.5)
+    agent = make(tiny_encoder, clean_weight=0.5, aug_weight=0.5)
     batch = batch_factory(batch=8)
     calls = []
     real = svea_module.random_conv
@@ -75,7 +75,7 @@ def test_strong_augmentation_reaches_only_the_critic_obs(tiny_encoder, batch_fac
 
 
 def test_weak_augmentation_is_a_shift_of_the_centre_crop(tiny_encoder, batch_factory):
-    agent = make(tiny_encoder, alpha=0.5, beta=0.5)
+    agent = make(tiny_encoder, clean_weight=0.5, aug_weight=0.5)
     batch = batch_factory(size=16)
     out = agent.augment(batch.obs)
     assert out["eye_to_hand"].shape[-2:] == (CROP, CROP) and out["eye_to_hand"].dtype == torch.uint8
@@ -87,6 +87,6 @@ def test_weak_augmentation_is_a_shift_of_the_centre_crop(tiny_encoder, batch_fac
 
 def test_svea_config_rejects_bad_weights():
     with pytest.raises(DcctError):
-        SVEAConfig(alpha=0.0, beta=0.0)
+        SVEAConfig(clean_weight=0.0, aug_weight=0.0)
     with pytest.raises(DcctError):
-        SVEAConfig(beta=-1.0)
+        SVEAConfig(aug_weight=-1.0)

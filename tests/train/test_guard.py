@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from dcct.agents.sac import make_agent
+from dcct.agents.factory import make_agent
 from dcct.models.config import EncoderConfig
 from dcct.train.guard import DivergenceGuard, TrainingDiverged
 

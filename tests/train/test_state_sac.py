@@ -10,17 +10,20 @@ import numpy as np
 import pytest
 import torch
 
+from dcct.agents.factory import make_agent
+from dcct.agents.sac import SACConfig
 from dcct.agents.state_sac import StateSACAgent, make_state_agent
-from dcct.agents.sac import SACConfig, make_agent
 from dcct.cli import main
 from dcct.data.demos import record_demos, record_state_demos
 from dcct.errors import DcctError
 from dcct.models.factory import make_encoder
 from dcct.train.config import preset
-from dcct.train.loop import DEMO_SEED_BASE
 from dcct.train.run_dir import EVAL_FIELDS
+from dcct.train.seeds import DEMO_SEED_BASE
 from dcct.train.state_loop import StateTrainer
 from dcct.train.trainers import make_trainer
+
+pytestmark = pytest.mark.slow
 
 TINY = [
     "--method", "state-sac", "--preset", "cpu", "--init-random-steps", "60", "--eval-every", "100",

@@ -1,8 +1,9 @@
 """Agents: SAC with random crop, CURL pretraining, SVEA. API: `act(obs, eval_mode)`, `update(batch, step)`."""
 
-from dcct.agents.curl import Curl, CurlConfig, info_nce, pretrain
+from dcct.agents.curl import Curl, CurlConfig, info_nce
 from dcct.agents.ema import ema_update
-from dcct.agents.sac import Actor, Critic, SACAgent, SACConfig, critic_target, make_agent
+from dcct.agents.factory import make_agent
+from dcct.agents.sac import Actor, Critic, SACAgent, SACConfig, critic_target, soft_bellman_target
 from dcct.agents.svea import SVEAAgent, SVEAConfig
 
 __all__ = [
@@ -18,5 +19,5 @@ __all__ = [
     "ema_update",
     "info_nce",
     "make_agent",
-    "pretrain",
+    "soft_bellman_target",
 ]

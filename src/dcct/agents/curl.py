@@ -11,9 +11,9 @@ plain SAC + crop, with no contrastive loss during RL: `CurlConfig.during_rl` is 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -26,9 +26,8 @@ from dcct.data.augment import random_crop
 from dcct.errors import DcctError
 from dcct.models.base import Encoder
 
-if TYPE_CHECKING:
-    from dcct.agents.sac import SACAgent
-    from dcct.data.replay import ReplayBuffer
+#: Returns a batch of uint8 observations at the rendered size (view -> (B, C, H, W)), e.g. demo frames.
+SampleFn = Callable[[], Mapping[str, Tensor]]
 
 
 @dataclass(frozen=True)
@@ -116,6 +115,20 @@ class Curl:
             ema_update(self.query_encoder, self.key_encoder, self.config.key_tau)
         return loss.detach()
 
+    def pretrain(self, sample_fn: SampleFn, iterations: int | None = None) -> list[float]:
+        """Contrastive pretraining on the batches `sample_fn` draws; returns the loss of each iteration.
+
+        `iterations` defaults to the config's. The key encoder follows by EMA when
+        `ema_during_pretraining`. The losses reach the host once, at the end.
+        """
+        iterations = self.config.iterations if iterations is None else iterations
+        views = self.query_encoder.views
+        losses = []
+        for _ in range(iterations):
+            obs = sample_fn()
+            losses.append(self.update({v: obs[v] for v in views}, ema=self.config.ema_during_pretraining))
+        return torch.stack(losses).tolist() if losses else []
+
     def state_dict(self) -> dict[str, Any]:
         return {"W": self.W.detach().clone(), "optimizer": self.optimizer.state_dict()}
 
@@ -123,26 +136,3 @@ class Curl:
         with torch.no_grad():
             self.W.copy_(state["W"])
         self.optimizer.load_state_dict(state["optimizer"])
-
-
-def pretrain(
-    agent: SACAgent,
-    buffer: ReplayBuffer,
-    iterations: int | None = None,
-    batch_size: int | None = None,
-) -> list[float]:
-    """CURL pretraining of `agent`'s encoder on the buffer's demonstrations only; returns the loss curve.
-
-    iterations and batch_size default to the agent's `CurlConfig`.
-    """
-    if agent.curl is None:
-        raise DcctError("this agent has no CURL module; build it with a CurlConfig (methods that pretrain get one)")
-    config = agent.curl.config
-    iterations = config.iterations if iterations is None else iterations
-    batch_size = config.batch_size if batch_size is None else batch_size
-    views = agent.views
-    losses = []
-    for _ in range(iterations):
-        obs = buffer.sample_observations(batch_size, demos_only=True)
-        losses.append(agent.curl.update({v: obs[v] for v in views}, ema=config.ema_during_pretraining))
-    return torch.stack(losses).tolist() if losses else []

@@ -13,9 +13,8 @@ FUSED_DEVICES = ("cpu", "cuda")
 def adam(params: Iterable[torch.Tensor], lr: float, betas: tuple[float, float] = (0.9, 0.999)) -> torch.optim.Adam:
     """Adam with `fused=True` when every parameter lives on a device that has the fused kernel.
 
-    The same update rule as the default, in one kernel instead of a Python loop over tensors.
-    Measured on the 2-core dev CPU at the cpu preset: one critic step went from 14.4 to 2.3 ms for
-    dcct (61 tensors) and from 7.3 to 2.4 ms for ferm (docs/performance.md).
+    The same update rule as the default, in one kernel instead of a Python loop over tensors
+    (several times faster for dcct's many small tensors; docs/performance.md).
     """
     params = list(params)
     fused = bool(params) and all(p.device.type in FUSED_DEVICES for p in params)

@@ -15,7 +15,7 @@ import copy
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -29,20 +29,15 @@ from dcct.agents.precision import PRECISIONS, Precision, autocast, encode
 from dcct.data.augment import center_crop, random_crop
 from dcct.data.replay import Batch
 from dcct.errors import DcctError
-from dcct.methods import get_method
 from dcct.models.base import Encoder, SplitEncoder
 from dcct.models.cnn import init_rl_weights
-from dcct.models.config import EncoderConfig
-
-if TYPE_CHECKING:
-    from dcct.agents.svea import SVEAConfig
 
 Obs = Mapping[str, Tensor]
 
 
 @dataclass(frozen=True)
 class SACConfig:
-    """SAC hyperparameters; the defaults are FERM's simulation recipe (design.md)."""
+    """SAC hyperparameters; the defaults are FERM's simulation recipe (docs/decisions.md)."""
 
     batch_size: int = 128
     """Transitions per update (the training loop samples this many)."""
@@ -127,7 +122,7 @@ class SACConfig:
             raise DcctError(f"SAC log_std_min {self.log_std_min} must be below log_std_max {self.log_std_max}")
 
 
-def critic_target(
+def soft_bellman_target(
     reward: Tensor, discount: Tensor | float, next_q1: Tensor, next_q2: Tensor, next_log_prob: Tensor, alpha: Tensor | float
 ) -> Tensor:
     """The soft Bellman target r + discount * (min(Q1*, Q2*)(o', a') - alpha * log pi(a'|o')) (eqs. 3-4).
@@ -135,6 +130,10 @@ def critic_target(
     `discount` is gamma * (1 - d): zero where the episode terminated.
     """
     return reward + discount * (torch.min(next_q1, next_q2) - alpha * next_log_prob)
+
+
+#: The old name of `soft_bellman_target`, which it shared with the target network `SACAgent.critic_target`.
+critic_target = soft_bellman_target
 
 
 def mlp(in_dim: int, hidden_dim: int, out_dim: int, layer_norm: bool = False) -> nn.Sequential:
@@ -232,7 +231,7 @@ class SACAgent:
 
     encoder: built for `crop_size` images (it sees crops), e.g. by `dcct.models.make_encoder`.
     curl: when given, a CURL module on the critic's encoder is built for pretraining (see
-        `dcct.agents.curl.pretrain`) and, with `curl.during_rl`, as an auxiliary loss in `update`.
+        `dcct.agents.curl.Curl.pretrain`) and, with `curl.during_rl`, as an auxiliary loss in `update`.
     actor_own_head: give the actor its own copy of the encoder's head (a `SplitEncoder`), freshly
         initialised, over the critic's detached trunk.
     """
@@ -311,8 +310,8 @@ class SACAgent:
         """Training augmentation of a uint8 batch at the rendered size: random crop to `crop_size`."""
         return random_crop(obs, self.crop_size, self.augment_generator)
 
-    def eval_view(self, obs: Obs) -> dict[str, Tensor]:
-        """What the policy sees when acting: the centre crop."""
+    def acting_view(self, obs: Obs) -> dict[str, Tensor]:
+        """What the policy sees when acting (in training and in evaluation alike): the centre crop."""
         return center_crop(obs, self.crop_size)
 
     @torch.no_grad()
@@ -322,7 +321,7 @@ class SACAgent:
         if missing:
             raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(self.views)})")
         batch = {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(self.device).unsqueeze(0) for v in self.views}
-        policy = self.actor(self.actor_and_critic_features(self.eval_view(batch))[0])
+        policy = self.actor(self.actor_and_critic_features(self.acting_view(batch))[0])
         action = policy.mean if eval_mode else policy.action
         return action[0].cpu().numpy()
 
@@ -362,7 +361,7 @@ class SACAgent:
         """`discount` is the batch's bootstrap factor, gamma^m * (1 - d) (`Batch.discount`)."""
         next_policy = self.actor(self.actor_and_critic_features(next_obs)[0])
         next_q1, next_q2 = self.critic_target.q(self.encode(self.critic_target.encoder, next_obs), next_policy.action)
-        target = critic_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
+        target = soft_bellman_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
         if self.config.clip_target_q:
             target = target.clamp(-1.0 / (1.0 - self.config.discount), 0.0)
         return target
@@ -460,38 +459,3 @@ class SACAgent:
             raise DcctError("checkpoint and agent disagree on CURL; build the agent with the checkpoint's method")
         if self.curl is not None:
             self.curl.load_state_dict(state["curl"])
-
-
-def make_agent(
-    method: str,
-    obs_image_size: int,
-    crop_size: int,
-    action_dim: int,
-    device: torch.device | str = "cpu",
-    sac_config: SACConfig | None = None,
-    encoder_config: EncoderConfig | None = None,
-    curl_config: CurlConfig | None = None,
-    svea_config: SVEAConfig | None = None,
-) -> SACAgent:
-    """The agent of `method` (a name in `dcct.methods.METHODS`), with its encoder built for `crop_size`.
-
-    SAC methods that pretrain get a CURL module (`curl_config`, default `CurlConfig()`); SVEA
-    methods get an `SVEAAgent` (`svea_config`, default `SVEAConfig()`).
-    """
-    from dcct.models.factory import make_encoder
-
-    spec = get_method(method)
-    if spec.observation != "pixels":
-        raise DcctError(f"{method} acts on Fetch's state vector, not pixels; build it with "
-                        "dcct.agents.state_sac.make_state_agent")
-    if not 0 < crop_size <= obs_image_size:
-        raise DcctError(f"crop size {crop_size} must be between 1 and the rendered size {obs_image_size}; lower the crop size")
-    encoder = make_encoder(method, crop_size, encoder_config)
-    if spec.rl == "svea":
-        from dcct.agents.svea import SVEAAgent
-
-        return SVEAAgent(encoder, action_dim, crop_size, device, sac_config, svea_config, curl_config,
-                         actor_own_head=spec.actor_own_head)
-    if curl_config is None and spec.pretrain:
-        curl_config = CurlConfig()
-    return SACAgent(encoder, action_dim, crop_size, device, sac_config, curl_config, actor_own_head=spec.actor_own_head)

@@ -14,9 +14,9 @@ import torch
 from torch import Tensor
 
 from dcct.agents.sac import SACAgent, SACConfig
-from dcct.envs.fetch_state import STATE_VIEW, state_dim
+from dcct.envs.tasks import STATE_VIEW, state_dim
+from dcct.envs.tasks import action_dim as fetch_action_dim
 from dcct.models.base import Encoder
-
 
 #: Floor of the per-dimension std used to normalise states, and the clip of the result.
 MIN_STD, CLIP = 0.01, 5.0
@@ -52,7 +52,7 @@ class StateSACAgent(SACAgent):
     def augment(self, obs: Mapping[str, Tensor]) -> dict[str, Tensor]:
         return dict(obs)
 
-    def eval_view(self, obs: Mapping[str, Tensor]) -> dict[str, Tensor]:
+    def acting_view(self, obs: Mapping[str, Tensor]) -> dict[str, Tensor]:
         return dict(obs)
 
     def fit_normalisation(self, states: Tensor) -> None:
@@ -63,8 +63,10 @@ class StateSACAgent(SACAgent):
 
 
 def make_state_agent(
-    task: str, action_dim: int = 4, device: torch.device | str = "cpu", sac_config: SACConfig | None = None
+    task: str, action_dim: int | None = None, device: torch.device | str = "cpu", sac_config: SACConfig | None = None
 ) -> StateSACAgent:
-    """The oracle's agent for `task`'s state vector (`dcct.envs.fetch_state.state_dim`)."""
+    """The oracle's agent for `task`'s state vector (`dcct.envs.tasks.state_dim`); `action_dim`
+    defaults to the Fetch envs' action space."""
+    dim = fetch_action_dim() if action_dim is None else action_dim
     # crop_size is a pixel notion; the identity augmentation never reads it.
-    return StateSACAgent(StateEncoder(state_dim(task)), action_dim, crop_size=0, device=device, config=sac_config)
+    return StateSACAgent(StateEncoder(state_dim(task)), dim, crop_size=0, device=device, config=sac_config)

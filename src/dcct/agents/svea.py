@@ -3,8 +3,9 @@
 Only two things differ from `SACAgent`:
 - the weak augmentation: centre crop to `crop_size`, then a random shift (pad 4). It is all the
   actor and the target ever see;
-- the critic loss: alpha * L(shifted) + beta * L(random conv of the shifted obs), both against
-  the target computed from the shifted next observation.
+- the critic loss: clean_weight * L(shifted) + aug_weight * L(random conv of the shifted obs),
+  both against the target computed from the shifted next observation. (SVEA's paper and code call
+  the weights alpha and beta; dcct renames them, as SAC's temperature is also alpha.)
 """
 
 from __future__ import annotations
@@ -18,24 +19,26 @@ from torch import Tensor
 from dcct.agents.curl import CurlConfig
 from dcct.agents.sac import CriticLoss, Obs, SACAgent, SACConfig
 from dcct.data.augment import center_crop, random_conv, random_shift
+from dcct.data.pixels import to_unit_float
 from dcct.errors import DcctError
-from dcct.models.base import Encoder, to_unit_float
+from dcct.models.base import Encoder
 
 
 @dataclass(frozen=True)
 class SVEAConfig:
     """SVEA's loss weights and weak augmentation (SVEA's defaults)."""
 
-    alpha: float = 0.5
-    """Weight of the critic loss on the weakly augmented (shifted) observations."""
-    beta: float = 0.5
-    """Weight of the critic loss on the strongly augmented (shift + random conv) observations."""
+    clean_weight: float = 0.5
+    """Weight of the critic loss on the weakly augmented (shifted) observations (SVEA's alpha)."""
+    aug_weight: float = 0.5
+    """Weight of the critic loss on the strongly augmented (shift + random conv) observations (SVEA's beta)."""
     shift_pad: int = 4
     """Padding of the random shift, i.e. the largest shift in pixels."""
 
     def __post_init__(self) -> None:
-        if self.alpha < 0 or self.beta < 0 or self.alpha + self.beta == 0:
-            raise DcctError(f"SVEA alpha {self.alpha} and beta {self.beta} must be >= 0 and not both 0")
+        if self.clean_weight < 0 or self.aug_weight < 0 or self.clean_weight + self.aug_weight == 0:
+            raise DcctError(f"SVEA clean_weight {self.clean_weight} and aug_weight {self.aug_weight} must be >= 0 "
+                            "and not both 0")
         if not isinstance(self.shift_pad, int) or self.shift_pad < 0:
             raise DcctError(f"SVEA shift_pad must be a non-negative integer, got {self.shift_pad!r}")
 
@@ -74,5 +77,5 @@ class SVEAAgent(SACAgent):
             return F.mse_loss(q1[part], targets[part]) + F.mse_loss(q2[part], targets[part])
 
         clean, augmented = slice(0, batch), slice(batch, 2 * batch)
-        loss = self.svea.alpha * branch_loss(clean) + self.svea.beta * branch_loss(augmented)
+        loss = self.svea.clean_weight * branch_loss(clean) + self.svea.aug_weight * branch_loss(augmented)
         return CriticLoss(loss, features[clean], q1[clean], q2[clean])

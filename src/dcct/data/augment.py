@@ -5,7 +5,7 @@ new dict. Crops and shifts are pure indexing (unfold views + one advanced index)
 uint8 and they run on whatever device the images are on. `random_conv` returns float in [0, 1].
 
 One window per sample, shared by all views: the saliency view must be cut with the same window as
-its eye-to-hand source (design.md), and using that window for the eye-in-hand view too keeps one
+its eye-to-hand source (docs/decisions.md, "Saliency and crops"), and using that window for the eye-in-hand view too keeps one
 rule for every view. All views of one observation must therefore have the same height and width.
 """
 
@@ -17,8 +17,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from dcct.data.pixels import to_unit_float
 from dcct.errors import DcctError
-from dcct.models.base import to_unit_float
 
 Obs = Mapping[str, Tensor]
 
@@ -45,7 +45,7 @@ def _pick_windows(x: Tensor, top: Tensor, left: Tensor, out_h: int, out_w: int) 
     """Window x[b, :, top[b]:top[b]+out_h, left[b]:left[b]+out_w] of each sample b -> (B, C, out_h, out_w).
 
     unfold makes a view of every window position (no copy); one advanced index then copies the
-    chosen window of each sample (on CPU about 2x faster than a flat `gather`).
+    chosen window of each sample (faster on CPU than a flat `gather`; docs/performance.md).
     """
     windows = x.unfold(2, out_h, 1).unfold(3, out_w, 1)  # (B, C, nH, nW, out_h, out_w)
     batch = torch.arange(x.shape[0], device=x.device)

@@ -24,7 +24,6 @@ entry per observation key, any shape), and then may relabel goals in hindsight (
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
@@ -33,6 +32,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from dcct.data.frames import FrameStore, ObsShapes, available_ram_bytes, copy_into, gib
 from dcct.data.her import HindsightGoals, future_frames, sparse_reward
 from dcct.errors import DcctError
 from dcct.views import VIEW_CHANNELS, check_views
@@ -40,7 +40,6 @@ from dcct.views import VIEW_CHANNELS, check_views
 if TYPE_CHECKING:
     from dcct.data.demos import Demos
 
-ObsShapes = Mapping[str, tuple[int, ...]]
 RewardAt = Callable[[np.ndarray], np.ndarray]
 Storage = Literal["auto", "cpu", "device"]
 
@@ -77,103 +76,6 @@ class Batch:
     discount: Tensor
     """float32 (B, 1): the factor of the bootstrap from o', gamma^m * (1 - d), where m is the number of
     rewards summed into `reward` (m = `nstep`, fewer where the episode ends first)."""
-
-
-def available_ram_bytes() -> int:
-    """Memory the OS can hand out now (MemAvailable), in bytes."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-
-
-def _gib(n: float) -> str:
-    return f"{n / 2**30:.2f} GiB"
-
-
-class _FrameStore:
-    """Frames in slots, with the transition (action, reward, not_done, valid) that leaves each one."""
-
-    def __init__(self, obs_shapes: ObsShapes, action_dim: int, slots: int, device: torch.device,
-                 dtype: torch.dtype = torch.uint8):
-        # Images: uninitialised, so a large ring commits no RAM before it fills. State vectors are small,
-        # and zeroed so that the n-step and hindsight arithmetic on slots not yet written stays finite.
-        alloc = torch.zeros if dtype.is_floating_point else torch.empty
-        self.frames = {v: alloc((slots, *shape), dtype=dtype, device=device) for v, shape in obs_shapes.items()}
-        self.action = np.zeros((slots, action_dim), dtype=np.float32)
-        self.reward = np.zeros(slots, dtype=np.float32)
-        self.not_done = np.zeros(slots, dtype=np.float32)
-        self.valid = np.zeros(slots, dtype=bool)
-        self._valid_index: np.ndarray | None = None
-        self._invalid_index: np.ndarray | None = None
-
-    @property
-    def slots(self) -> int:
-        return len(self.valid)
-
-    @property
-    def nbytes(self) -> int:
-        frames = sum(t.nelement() * t.element_size() for t in self.frames.values())
-        return frames + self.action.nbytes + self.reward.nbytes + self.not_done.nbytes + self.valid.nbytes
-
-    def valid_index(self) -> np.ndarray:
-        """Slots that start a transition (cached until the next write)."""
-        if self._valid_index is None:
-            self._valid_index = np.flatnonzero(self.valid)
-        return self._valid_index
-
-    def invalid_index(self) -> np.ndarray:
-        """Slots that start no transition (episodes' last frames, the ring's newest, unwritten slots)."""
-        if self._invalid_index is None:
-            self._invalid_index = np.flatnonzero(~self.valid)
-        return self._invalid_index
-
-    def episode_last_frame(self, index: np.ndarray) -> np.ndarray:
-        """The last frame of the episode of each valid slot in `index`: the first slot from it on that
-        starts no transition, unwrapped (so > index, possibly >= `slots` in a ring)."""
-        invalid = self.invalid_index()
-        position = np.searchsorted(invalid, index)
-        wrapped = position >= len(invalid)
-        return np.where(wrapped, invalid[0] + self.slots, invalid[np.where(wrapped, 0, position)])
-
-    def changed(self) -> None:
-        self._valid_index = None
-        self._invalid_index = None
-
-    def next_slot(self, index: np.ndarray) -> np.ndarray:
-        return (index + 1) % self.slots
-
-    def arrays(self, upto: int) -> dict[str, Any]:
-        return {
-            "frames": {v: t[:upto].cpu().numpy() for v, t in self.frames.items()},
-            "action": self.action[:upto].copy(),
-            "reward": self.reward[:upto].copy(),
-            "not_done": self.not_done[:upto].copy(),
-            "valid": self.valid[:upto].copy(),
-        }
-
-    def load_arrays(self, state: Mapping[str, Any]) -> None:
-        n = len(state["valid"])
-        for v, t in self.frames.items():
-            _copy_into(t[:n], state["frames"][v])
-        self.action[:n] = state["action"]
-        self.reward[:n] = state["reward"]
-        self.not_done[:n] = state["not_done"]
-        self.valid[:] = False
-        self.valid[:n] = state["valid"]
-        self.changed()
-
-
-def _copy_into(dst: Tensor, src: np.ndarray) -> None:
-    """Copy a numpy array (possibly read-only) into a tensor slice, without a temporary on CPU."""
-    if dst.device.type == "cpu":
-        dst.numpy()[...] = src
-    else:
-        dst.copy_(torch.from_numpy(np.array(src)))
 
 
 class ReplayBuffer:
@@ -244,8 +146,8 @@ class ReplayBuffer:
         self._episode_open = False  # the last add() left its episode running
         self._last_next: dict[str, np.ndarray] | None = None
 
-    def _store(self, slots: int, device: torch.device) -> _FrameStore:
-        return _FrameStore(self.obs_shapes, self.action_dim, slots, device, self._torch_dtype)
+    def _store(self, slots: int, device: torch.device) -> FrameStore:
+        return FrameStore(self.obs_shapes, self.action_dim, slots, device, self._torch_dtype)
 
     # ----------------------------------------------------------------- memory
 
@@ -258,15 +160,15 @@ class ReplayBuffer:
                 return self.device
             if storage == "device":
                 raise DcctError(
-                    f"replay buffer needs {_gib(ring_bytes)} but the GPU has {_gib(free)} free; lower "
+                    f"replay buffer needs {gib(ring_bytes)} but the GPU has {gib(free)} free; lower "
                     f"--replay-capacity (about {int(share * free // frame_bytes):,} fits) or the image size, "
                     "or keep the buffer in RAM"
                 )
         available = available_ram_bytes()
         if ring_bytes > RAM_SHARE * available:
             raise DcctError(
-                f"replay buffer needs {_gib(ring_bytes)} ({self.capacity:,} frames of {frame_bytes:,} B) but "
-                f"only {_gib(available)} of RAM is available; lower --replay-capacity (about "
+                f"replay buffer needs {gib(ring_bytes)} ({self.capacity:,} frames of {frame_bytes:,} B) but "
+                f"only {gib(available)} of RAM is available; lower --replay-capacity (about "
                 f"{int(RAM_SHARE * available // frame_bytes):,} fits) or the image size"
             )
         return torch.device("cpu")
@@ -313,7 +215,7 @@ class ReplayBuffer:
     def _write_online_frame(self, obs: Mapping[str, np.ndarray]) -> int:
         slot = self._head
         for view, frames in self._online.frames.items():
-            _copy_into(frames[slot], obs[view])
+            copy_into(frames[slot], obs[view])
         self._online.valid[slot] = False  # the transition that left the old frame is gone
         self._head = (slot + 1) % self.capacity
         self._filled = min(self._filled + 1, self.capacity)
@@ -381,7 +283,7 @@ class ReplayBuffer:
         n = old.slots
         for view, frames in new.frames.items():
             frames[:n].copy_(old.frames[view])
-            _copy_into(frames[n:], observations[view])
+            copy_into(frames[n:], observations[view])
         new.action[:n], new.reward[:n], new.not_done[:n], new.valid[:n] = old.action, old.reward, old.not_done, old.valid
         new.action[n : n + steps] = actions
         new.reward[n : n + steps] = rewards
@@ -415,11 +317,11 @@ class ReplayBuffer:
             from_demos = int(round(self.demo_fraction * batch_size))
         return from_demos, batch_size - from_demos
 
-    def _draw(self, store: _FrameStore, count: int) -> np.ndarray:
+    def _draw(self, store: FrameStore, count: int) -> np.ndarray:
         valid = store.valid_index()
         return valid[self._rng.integers(0, len(valid), size=count)]
 
-    def _gather_frames(self, parts: list[tuple[_FrameStore, np.ndarray]]) -> dict[str, Tensor]:
+    def _gather_frames(self, parts: list[tuple[FrameStore, np.ndarray]]) -> dict[str, Tensor]:
         """Frames at the given slots of each store, concatenated in order, on the training device."""
         total = sum(len(idx) for _, idx in parts)
         storage = self.storage_device
@@ -436,7 +338,7 @@ class ReplayBuffer:
         return out
 
     def _returns(
-        self, store: _FrameStore, index: np.ndarray, reward_at: RewardAt | None = None
+        self, store: FrameStore, index: np.ndarray, reward_at: RewardAt | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """n-step (reward sum, 1 - d of the last transition, bootstrap factor, slot of the bootstrap
         frame) of the transitions at `index`.

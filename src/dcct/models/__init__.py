@@ -1,6 +1,7 @@
 """Image encoders: the lite ViT (dcct), its ablations and the FERM/SVEA baselines, behind one factory."""
 
-from dcct.models.base import Encoder, to_unit_float
+from dcct.data.pixels import to_unit_float
+from dcct.models.base import Encoder
 from dcct.models.config import CPU, ENCODER_PRESETS, PAPER, EncoderConfig, encoder_preset
 from dcct.models.factory import ENCODER_BUILDERS, make_encoder, make_encoder_of_kind
 

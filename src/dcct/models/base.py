@@ -14,19 +14,11 @@ import torch
 from torch import nn
 
 
-def to_unit_float(x: torch.Tensor) -> torch.Tensor:
-    """uint8 images -> float32 in [0, 1]; float images pass through unchanged."""
-    if x.dtype == torch.uint8:
-        return x.float().div_(255.0)
-    return x
-
-
 def to_conv_input(x: torch.Tensor) -> torch.Tensor:
     """Images -> float32 in [0, 1] in channels_last layout, in one copy (none if already so).
 
-    The values are the same as `to_unit_float`'s; only the memory layout differs. oneDNN's and
-    cuDNN's convolutions and the CPU max-pool are fastest in channels_last: on the 2-core dev CPU
-    the cpu-preset conv tokenizer's forward runs 5x faster, FERM's CNN 1.5x (docs/performance.md).
+    The values are the same as `dcct.data.pixels.to_unit_float`'s; only the memory layout differs. oneDNN's and
+    cuDNN's convolutions and the CPU max-pool are fastest in channels_last (docs/performance.md).
     """
     if x.dtype == torch.uint8:
         return x.to(torch.float32, memory_format=torch.channels_last).div_(255.0)

@@ -110,16 +110,16 @@ class EncoderConfig:
         return self.embed_dim if self.tokenizer_filters is None else self.tokenizer_filters
 
 
-#: Faithful to the paper and design.md: CCT-2-like streams (dim 128, 2 layers, 2 heads, MLP ratio 1)
+#: Faithful to the paper and CCT: CCT-2-like streams (dim 128, 2 layers, 2 heads, MLP ratio 1)
 #: on CCT's 3x2 tokenizer with filters = embed dim, stride 1 (84 px -> 21x21 = 441 tokens per view),
-#: flatten late fusion to 50 features. GPU work: 13-17 s per fwd+bwd of a batch of 128 on 2 CPU cores.
+#: flatten late fusion to 50 features. GPU work (its cost on a CPU: docs/performance.md).
 PAPER = EncoderConfig()
 
 #: Cheap but still the method (conv tokenizer, no positional embedding, per-view streams, flatten
 #: late fusion), sized for a 2-core CPU at 56 px crops: dim 64, one layer, 2 heads, a stride-2 first
 #: conv (as CCT's 7x2 tokenizer) with 32 filters -> 7x7 = 49 tokens per view. This is the shape that
-#: learned Reach on CPU in design.md's second probe; docs/learning_core.md has the measured costs
-#: (and a ~2x cheaper dim-32 shape). The baselines keep their published sizes in both presets.
+#: learned Reach on CPU in the second CPU probe (docs/decisions.md); docs/learning_core.md has the measured costs
+#: (and a cheaper dim-32 shape). The baselines keep their published sizes in both presets.
 CPU = dataclasses.replace(
     PAPER,
     embed_dim=64,

@@ -13,8 +13,9 @@ from collections.abc import Mapping, Sequence
 import torch
 from torch import nn
 
+from dcct.data.pixels import to_unit_float
 from dcct.errors import DcctError
-from dcct.models.base import Encoder, to_conv_input, to_unit_float
+from dcct.models.base import Encoder, to_conv_input
 from dcct.models.config import FUSIONS
 from dcct.views import VIEW_CHANNELS, check_views
 

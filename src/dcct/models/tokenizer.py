@@ -60,7 +60,7 @@ class ConvTokenizer(nn.Module):
             stride = first_conv_stride if i == 0 else 1
             # Pool, then ReLU: the same function and gradients as eq. 2's Conv -> ReLU -> MaxPool
             # (ReLU is monotone, so it commutes with max), but ReLU and its backward touch a quarter
-            # of the values (fwd+bwd 23% faster at the cpu preset). Parameter names are unchanged.
+            # of the values (docs/performance.md measures it). Parameter names are unchanged.
             blocks += [
                 nn.Conv2d(filters[i], filters[i + 1], kernel_size=3, stride=stride, padding=1, bias=False),
                 nn.MaxPool2d(kernel_size=3, stride=2, padding=1),

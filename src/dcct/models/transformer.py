@@ -2,7 +2,9 @@
 
 Layer: x + MHSA(LN(x)), then x + MLP(LN(x)) with GELU. We do not copy CCT's own layer, which
 renormalises the residual stream after attention (its maintainers call that a bad merge, CCT issue
-#25). Dropout and stochastic depth are left out: RL updates run in train mode, and CCT/SVEA use 0.
+#25). No dropout and no stochastic depth: CCT's classification code passes dropout 0.1 (and
+stochastic depth 0.1), but an RL update runs every network in train mode, so dropout would add
+noise to each Q target and each policy step, where FERM's and SVEA's encoders have none.
 """
 
 from __future__ import annotations
@@ -25,8 +27,8 @@ class MultiHeadSelfAttention(nn.Module):
         b, n, d = x.shape
         q, k, v = self.qkv(x).reshape(b, n, 3, self.num_heads, d // self.num_heads).permute(2, 0, 3, 1, 4)
         if q.device.type == "cpu" and q.dtype == torch.bfloat16:
-            # Under bf16 autocast on CPU, PyTorch's bf16 attention backward is ~6x slower than fp32's
-            # (measured at the cpu preset, docs/performance.md); attention is a small share of the FLOPs.
+            # Under bf16 autocast on CPU, PyTorch's bf16 attention backward is several times slower than
+            # fp32's (docs/performance.md); attention is a small share of the FLOPs.
             x = F.scaled_dot_product_attention(q.float(), k.float(), v.float()).to(q.dtype)
         else:
             x = F.scaled_dot_product_attention(q, k, v)

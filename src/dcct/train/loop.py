@@ -11,57 +11,49 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import random
-import signal
 import time
 from collections import defaultdict
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from dcct.agents.curl import pretrain
-from dcct.agents.sac import SACAgent, make_agent
+from dcct.agents.factory import make_agent
+from dcct.agents.sac import SACAgent
 from dcct.data.demos import Demos, load_demos, record_demos, save_demos
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.envs import make_env
-from dcct.envs.fetch_pixels import EPISODE_STEPS, FetchPixelsEnv
+from dcct.envs.fetch_pixels import FetchPixelsEnv
+from dcct.envs.tasks import EPISODE_STEPS, action_dim
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
-from dcct.experiments.metrics import summarize
 from dcct.methods import get_method
+from dcct.metrics import summarize
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
 from dcct.train.config import TrainConfig
 from dcct.train.evaluate import evaluate
 from dcct.train.guard import DivergenceGuard, TrainingDiverged, float_tensors
 from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
-    CHECKPOINT_FILE, EVAL_FIELDS, SUMMARY_FILE, TRAIN_FIELDS, checkpoint_config_differences, device_name, resolve_device,
+    CHECKPOINT_FILE,
+    EVAL_FIELDS,
+    SUMMARY_FILE,
+    TRAIN_FIELDS,
+    checkpoint_config_differences,
+    device_name,
+    resolve_device,
     versions,
 )
 from dcct.train.run_logs import RunLogger, read_rows
+from dcct.train.seeds import DEMO_SEED_BASE, seed_everything, train_episode_seed
+from dcct.train.stop import StopRequested
 from dcct.train.storage import check_free_space, check_writable
 from dcct.train.video import write_episode_video
 from dcct.views import ALL_VIEWS
 
-#: Demos are recorded from seeds DEMO_SEED_BASE, DEMO_SEED_BASE + 1, ... (the same for every run).
-DEMO_SEED_BASE = 3_000_000_000
 #: Chunk of pretraining iterations between progress updates and interrupt checks.
 PRETRAIN_CHUNK = 50
-
-
-def train_episode_seed(run_seed: int, episode: int) -> int:
-    """Reset seed of training episode `episode` of a run: disjoint from eval and demo seeds."""
-    return 1_000_000 * (run_seed + 1) + episode
-
-
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % 2**32)
-    torch.manual_seed(seed)
 
 
 def clear_logs(run_dir: Path) -> None:
@@ -72,32 +64,6 @@ def clear_logs(run_dir: Path) -> None:
         (run_dir / name).unlink(missing_ok=True)
     for name in ("tb", "videos"):
         shutil.rmtree(run_dir / name, ignore_errors=True)
-
-
-class StopRequested:
-    """Turns the first SIGINT/SIGTERM into a flag the loop checks at step boundaries."""
-
-    def __init__(self) -> None:
-        self.flag = False
-
-    @contextmanager
-    def installed(self) -> Iterator[None]:
-        def handler(signum: int, frame: Any) -> None:
-            if self.flag:  # second signal: stop now
-                raise KeyboardInterrupt
-            self.flag = True
-
-        stop_signals = (signal.SIGINT, signal.SIGTERM)
-        previous = {s: signal.signal(s, handler) for s in stop_signals}
-        # A launcher may hand us these signals blocked (Ray's workers block them in the mask a
-        # subprocess inherits); unblock them, or Ctrl-C and `dcct sweep`'s stop would never arrive.
-        previous_mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, stop_signals)
-        try:
-            yield
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
-            for s, h in previous.items():
-                signal.signal(s, h)
 
 
 class Trainer:
@@ -114,6 +80,7 @@ class Trainer:
         self.spec = get_method(config.method)
         self.stop = StopRequested()
         self.env_options = dict(views=self.spec.views, image_size=config.image_size, saliency=config.saliency)
+        self.action_dim = action_dim()  # the envs' action space: the agent and the buffer exist before any env
         torch.set_num_threads(config.threads)  # before any compute
         seed_everything(config.seed)  # before the networks are initialised
 
@@ -152,14 +119,14 @@ class Trainer:
     def _make_agent(self) -> SACAgent:
         cfg = self.config
         return make_agent(
-            cfg.method, cfg.image_size, cfg.crop_size, 4, self.device,
+            cfg.method, cfg.image_size, cfg.crop_size, self.action_dim, self.device,
             sac_config=cfg.sac, encoder_config=cfg.encoder, curl_config=cfg.curl, svea_config=cfg.svea,
         )
 
     def _make_buffer(self) -> ReplayBuffer:
         cfg = self.config
         return ReplayBuffer(
-            observation_shapes(self.spec.views, cfg.image_size), 4, cfg.replay_capacity, self.device,
+            observation_shapes(self.spec.views, cfg.image_size), self.action_dim, cfg.replay_capacity, self.device,
             demo_fraction=cfg.demo_fraction, seed=self._streams[2], nstep=cfg.nstep, discount=cfg.sac.discount,
         )
 
@@ -191,11 +158,14 @@ class Trainer:
         iterations = self.config.curl.iterations if self.spec.pretrain else 0
         if iterations == 0:
             return
+        curl = self.agent.curl
+        assert curl is not None, "make_agent gives every method that pretrains a CURL module"
+        batch_size = self.config.curl.batch_size
         progress.phase("pretraining", iterations)
         started = time.perf_counter()
         while len(self.pretrain_losses) < iterations and not self.stop.flag:
             chunk = min(PRETRAIN_CHUNK, iterations - len(self.pretrain_losses))
-            losses = pretrain(self.agent, self.buffer, iterations=chunk)
+            losses = curl.pretrain(lambda: self.buffer.sample_observations(batch_size, demos_only=True), chunk)
             bad = next((i for i, loss in enumerate(losses) if not np.isfinite(loss)), None)
             if bad is not None:
                 raise self._diverged(TrainingDiverged(
@@ -305,7 +275,7 @@ class Trainer:
         """About how big this run's last checkpoint will be: the replay frames it will hold, plus the
         networks with their targets and Adam moments (three times the weights)."""
         cfg = self.config
-        per_slot = sum(int(np.prod(s)) for s in self.buffer.obs_shapes.values()) + 4 * 4 + 4 + 4 + 1
+        per_slot = sum(int(np.prod(s)) for s in self.buffer.obs_shapes.values()) + 4 * self.action_dim + 4 + 4 + 1
         online = min(cfg.replay_capacity, cfg.steps + cfg.steps // EPISODE_STEPS + 1)
         demos = cfg.demo_episodes * (EPISODE_STEPS + 1)
         weights = sum(t.numel() * t.element_size() for t in float_tensors(self.agent.state_dict()))
@@ -401,7 +371,7 @@ class Trainer:
         cfg = self.config
         assert self.obs is not None
         if self.step < cfg.init_random_steps:
-            action = self.explore_rng.uniform(-1.0, 1.0, 4).astype(np.float32)
+            action = self.explore_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
         else:
             action = self.agent.act(self.obs, eval_mode=False)
         updates = self.step + 1 >= cfg.init_random_steps and (self.step + 1) % cfg.update_every == 0

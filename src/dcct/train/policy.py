@@ -6,9 +6,11 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from dcct.agents.sac import SACAgent, make_agent
+from dcct.agents.factory import make_agent
+from dcct.agents.sac import SACAgent
 from dcct.envs import FetchPixelsEnv, make_env
 from dcct.envs.fetch_state import FetchStateEnv
+from dcct.envs.tasks import action_dim
 from dcct.errors import DcctError
 from dcct.methods import get_method, get_pixel_method
 from dcct.train.checkpoint import load_latest, previous_path
@@ -31,12 +33,6 @@ def checkpoint_path(target: str | Path) -> Path:
     return path
 
 
-def is_policy_file(target: str | Path) -> bool:
-    from dcct.policy_file import SUFFIXES
-
-    return Path(target).suffix in SUFFIXES
-
-
 def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, TrainConfig, dict]:
     """The agent saved at `target`, its config, and the checkpoint's counters."""
     path = checkpoint_path(target)
@@ -48,9 +44,9 @@ def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, Tra
     if get_method(config.method).observation == "state":
         from dcct.agents.state_sac import make_state_agent
 
-        agent: SACAgent = make_state_agent(config.task, 4, torch_device, config.sac)
+        agent: SACAgent = make_state_agent(config.task, action_dim(), torch_device, config.sac)
     else:
-        agent = make_agent(config.method, config.image_size, config.crop_size, 4, torch_device,
+        agent = make_agent(config.method, config.image_size, config.crop_size, action_dim(), torch_device,
                            sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl,
                            svea_config=config.svea)
     try:
@@ -65,8 +61,6 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
                           video: bool = False, device: str = "auto") -> tuple[EvalResult, str]:
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
-    if is_policy_file(target):
-        return _evaluate_policy_file(Path(target), episodes, seed_base, video, device)
     agent, config, counters = load_policy(target, device)
     env = _eval_env(config, video)
     try:
@@ -87,23 +81,6 @@ def _eval_env(config: TrainConfig, video: bool = False) -> FetchPixelsEnv | Fetc
             raise DcctError(f"{config.method} renders nothing, so it has no video; run `dcct eval` without --video")
         return FetchStateEnv(config.task)
     return make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
-
-
-def _evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool,
-                          device: str) -> tuple[EvalResult, str]:
-    """`dcct eval FILE` for a `dcct export` file: the same episodes as a checkpoint's evaluation."""
-    from dcct.policy_file import load_policy as load_policy_file
-
-    policy = load_policy_file(path, device="cpu" if path.suffix == ".onnx" else device)
-    meta = policy.meta
-    env = make_env(meta["task"], views=ALL_VIEWS, image_size=meta["image_size"], saliency=meta["saliency"])
-    try:
-        result = evaluate(policy, env, episodes, record_first=video, seed_base=seed_base)
-    finally:
-        env.close()
-    if video:
-        write_episode_video(path.parent / "videos" / f"eval_cli_{path.stem}_seed{seed_base}.mp4", result.frames)
-    return result, f"{path} ({meta['method']} on {meta['task']}, step {meta['step']}, exported)"
 
 
 def _rates(result: EvalResult) -> dict[str, float]:

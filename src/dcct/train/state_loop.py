@@ -16,10 +16,12 @@ from dcct.agents.state_sac import StateSACAgent, make_state_agent
 from dcct.data.demos import record_state_demos
 from dcct.data.her import HindsightGoals
 from dcct.data.replay import ReplayBuffer
-from dcct.envs.fetch_state import ACHIEVED_VIEW, GOAL_DIM, STATE_VIEW, SUCCESS_THRESHOLD, FetchStateEnv, state_shapes
+from dcct.envs.fetch_state import FetchStateEnv
+from dcct.envs.tasks import ACHIEVED_VIEW, GOAL_DIM, STATE_VIEW, SUCCESS_THRESHOLD, state_shapes
 from dcct.envs.threaded import ThreadedEnv
-from dcct.train.loop import DEMO_SEED_BASE, Trainer
+from dcct.train.loop import Trainer
 from dcct.train.progress import RunProgress
+from dcct.train.seeds import DEMO_SEED_BASE
 
 
 class StateTrainer(Trainer):
@@ -28,7 +30,7 @@ class StateTrainer(Trainer):
     renders = False
 
     def _make_agent(self) -> SACAgent:
-        return make_state_agent(self.config.task, 4, self.device, self.config.sac)
+        return make_state_agent(self.config.task, self.action_dim, self.device, self.config.sac)
 
     def _make_buffer(self) -> ReplayBuffer:
         cfg = self.config
@@ -36,7 +38,7 @@ class StateTrainer(Trainer):
         if cfg.her_ratio > 0:
             hindsight = HindsightGoals(cfg.her_ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
         return ReplayBuffer(
-            state_shapes(cfg.task), 4, cfg.replay_capacity, self.device, demo_fraction=cfg.demo_fraction,
+            state_shapes(cfg.task), self.action_dim, cfg.replay_capacity, self.device, demo_fraction=cfg.demo_fraction,
             seed=self._streams[2], nstep=cfg.nstep, discount=cfg.sac.discount, obs_dtype=np.float32, hindsight=hindsight,
         )
 

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from dcct.errors import DcctError
-from dcct.experiments.metrics import (
+from dcct.metrics import (
     RunMetrics,
     final_success,
     format_steps,
@@ -75,14 +75,14 @@ def test_ties_are_inclusive():
     assert steps_to_convergence([1, 2, 3, 4], [0.5, 0.949, 1.0, 1.0], last=2) == 3
 
 
-def test_design_md_probe_curve():
+def test_the_first_cpu_probe_curve():
     steps = [3000, 6000, 9000, 10000, 11000, 12000, 13000]
     success = [0.4, 0.7, 0.9, 0.7, 0.4, 1.0, 0.9]
     # steps to 90%: 9K is the first evaluation with success >= 0.9.
     # final: mean(0.4, 1.0, 0.9) = 2.3 / 3 = 0.7667.
     # convergence: the last evaluation, 0.9, is |0.9 - 0.7667| = 0.133 > 0.05 from final, so no
     # suffix of the curve stays in the band [0.7167, 0.8167]: not converged (None, "–" in a table).
-    # That matches design.md's reading of this probe: "not yet stable after 9K".
+    # That matches the probe's own reading (docs/decisions.md): "not yet stable after 9K".
     m = summarize(steps, success, train_wall_seconds=27 * 60, env_steps=13000)
     assert m.steps_to_90 == 9000
     assert m.final_success == pytest.approx(0.7667, abs=1e-4)

@@ -1,7 +1,7 @@
 """Table 1's metrics, computed from one run's evaluation curve (docs/metrics.md).
 
 A curve is two sequences of equal length: the env step of each evaluation (strictly
-increasing) and its success rate in [0, 1]. Definitions, from design.md:
+increasing) and its success rate in [0, 1]. Definitions (docs/decisions.md, "Metrics"):
 
 - steps to 90%: the first evaluation step whose success rate is >= 0.9;
 - final success: the mean of the last 3 evaluations (all of them when there are fewer);
@@ -57,7 +57,7 @@ def steps_to_threshold(steps: Sequence[int], success: Sequence[float], threshold
     steps, success = _check_curve(steps, success)
     if not 0.0 <= threshold <= 1.0:
         raise DcctError(f"threshold {threshold} is outside [0, 1]; pass a success rate such as 0.9")
-    for step, s in zip(steps, success):
+    for step, s in zip(steps, success, strict=True):
         if s >= threshold - EPS:
             return step
     return None
@@ -92,7 +92,7 @@ def steps_to_convergence(
         return None
     first: int | None = None
     # Walk back from the end: the answer is the start of the longest suffix that stays in the band.
-    for step, s in zip(reversed(steps), reversed(success)):
+    for step, s in zip(reversed(steps), reversed(success), strict=True):
         if abs(s - final) > tolerance + EPS:
             break
         first = step
@@ -130,7 +130,7 @@ class RunMetrics:
 def summarize(
     steps: Sequence[int], success: Sequence[float], train_wall_seconds: float, env_steps: int
 ) -> RunMetrics:
-    """All of Table 1's metrics for one run, with design.md's parameters (0.9, 0.05, last 3)."""
+    """All of Table 1's metrics for one run, with the paper's parameters (0.9, 0.05, last 3)."""
     steps, success = _check_curve(steps, success)
     return RunMetrics(
         steps_to_90=steps_to_threshold(steps, success, 0.9),

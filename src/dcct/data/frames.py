@@ -1,0 +1,111 @@
+"""Where the replay buffer's frames live: slots of uint8 frames (or float32 states) with the
+transition that leaves each one, on the CPU or the training device."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+ObsShapes = Mapping[str, tuple[int, ...]]
+
+
+def available_ram_bytes() -> int:
+    """Memory the OS can hand out now (MemAvailable), in bytes."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def gib(n: float) -> str:
+    return f"{n / 2**30:.2f} GiB"
+
+
+class FrameStore:
+    """Frames in slots, with the transition (action, reward, not_done, valid) that leaves each one."""
+
+    def __init__(self, obs_shapes: ObsShapes, action_dim: int, slots: int, device: torch.device,
+                 dtype: torch.dtype = torch.uint8):
+        # Images: uninitialised, so a large ring commits no RAM before it fills. State vectors are small,
+        # and zeroed so that the n-step and hindsight arithmetic on slots not yet written stays finite.
+        alloc = torch.zeros if dtype.is_floating_point else torch.empty
+        self.frames = {v: alloc((slots, *shape), dtype=dtype, device=device) for v, shape in obs_shapes.items()}
+        self.action = np.zeros((slots, action_dim), dtype=np.float32)
+        self.reward = np.zeros(slots, dtype=np.float32)
+        self.not_done = np.zeros(slots, dtype=np.float32)
+        self.valid = np.zeros(slots, dtype=bool)
+        self._valid_index: np.ndarray | None = None
+        self._invalid_index: np.ndarray | None = None
+
+    @property
+    def slots(self) -> int:
+        return len(self.valid)
+
+    @property
+    def nbytes(self) -> int:
+        frames = sum(t.nelement() * t.element_size() for t in self.frames.values())
+        return frames + self.action.nbytes + self.reward.nbytes + self.not_done.nbytes + self.valid.nbytes
+
+    def valid_index(self) -> np.ndarray:
+        """Slots that start a transition (cached until the next write)."""
+        if self._valid_index is None:
+            self._valid_index = np.flatnonzero(self.valid)
+        return self._valid_index
+
+    def invalid_index(self) -> np.ndarray:
+        """Slots that start no transition (episodes' last frames, the ring's newest, unwritten slots)."""
+        if self._invalid_index is None:
+            self._invalid_index = np.flatnonzero(~self.valid)
+        return self._invalid_index
+
+    def episode_last_frame(self, index: np.ndarray) -> np.ndarray:
+        """The last frame of the episode of each valid slot in `index`: the first slot from it on that
+        starts no transition, unwrapped (so > index, possibly >= `slots` in a ring)."""
+        invalid = self.invalid_index()
+        position = np.searchsorted(invalid, index)
+        wrapped = position >= len(invalid)
+        return np.where(wrapped, invalid[0] + self.slots, invalid[np.where(wrapped, 0, position)])
+
+    def changed(self) -> None:
+        self._valid_index = None
+        self._invalid_index = None
+
+    def next_slot(self, index: np.ndarray) -> np.ndarray:
+        return (index + 1) % self.slots
+
+    def arrays(self, upto: int) -> dict[str, Any]:
+        return {
+            "frames": {v: t[:upto].cpu().numpy() for v, t in self.frames.items()},
+            "action": self.action[:upto].copy(),
+            "reward": self.reward[:upto].copy(),
+            "not_done": self.not_done[:upto].copy(),
+            "valid": self.valid[:upto].copy(),
+        }
+
+    def load_arrays(self, state: Mapping[str, Any]) -> None:
+        n = len(state["valid"])
+        for v, t in self.frames.items():
+            copy_into(t[:n], state["frames"][v])
+        self.action[:n] = state["action"]
+        self.reward[:n] = state["reward"]
+        self.not_done[:n] = state["not_done"]
+        self.valid[:] = False
+        self.valid[:n] = state["valid"]
+        self.changed()
+
+
+def copy_into(dst: Tensor, src: np.ndarray) -> None:
+    """Copy a numpy array (possibly read-only) into a tensor slice, without a temporary on CPU."""
+    if dst.device.type == "cpu":
+        dst.numpy()[...] = src
+    else:
+        dst.copy_(torch.from_numpy(np.array(src)))
