@@ -275,7 +275,9 @@ if peaks:
     summary["device"] = peaks["device"]
     summary["matmul_peak_tflops"] = {k: round(v / 1e12, 1) for k, v in peaks["peak_flops"].items()}
 
-target, paper = 1.5, 91.4 / 32.2
+from dcct.paper import paper_ratio_to_ferm
+
+target, paper = 1.5, paper_ratio_to_ferm("dcct")
 summary["issue6"] = {"target": "dcct step_ms <= 1.5 x ferm step_ms, at the cpu and paper presets",
                      "paper_ratio": round(paper, 2)}
 for preset in ("paper", "cpu"):

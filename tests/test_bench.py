@@ -12,7 +12,10 @@ import torch
 from dcct.cli import main
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.errors import DcctError
+from dcct.paper import PAPER_TABLE1
 from dcct.views import ALL_VIEWS
+
+pytestmark = pytest.mark.slow
 
 
 def test_quick_bench_writes_a_table_with_ratios_to_ferm(tmp_path, capsys):
@@ -28,9 +31,14 @@ def test_quick_bench_writes_a_table_with_ratios_to_ferm(tmp_path, capsys):
         assert r["step_ms"] > 0 and r["update_ms"] > 0 and r["env_ms"] > 0
         assert r["ratio_to_ferm"] == pytest.approx(r["step_ms"] / rows["ferm"]["step_ms"])
     assert rows["dcct"]["pretrain_ms"] > 0 and rows["svea-cnn"]["pretrain_ms"] is None  # SVEA does not pretrain
-    assert rows["dcct"]["paper_ratio"] == pytest.approx(91.4 / 32.2)
+    for method in ("dcct", "svea-cnn"):  # the paper's columns come from dcct.paper, beside this run's
+        paper = PAPER_TABLE1[method].ms_per_step
+        assert rows[method]["paper_ms"] == paper
+        assert rows[method]["paper_ratio"] == pytest.approx(paper / PAPER_TABLE1["ferm"].ms_per_step)
     table = capsys.readouterr().out
-    assert "| dcct |" in table and "ratio to ferm" in table and "paper ms/step" in table
+    assert "ratio to ferm" in table and "paper ms/step" in table
+    dcct_row = next(line for line in table.splitlines() if line.startswith("| dcct |"))
+    assert f"| {rows['dcct']['ratio_to_ferm']:.2f} | {PAPER_TABLE1['dcct'].ms_per_step:.1f} | " in dcct_row
 
 
 def test_bench_rejects_an_unknown_method(capsys):

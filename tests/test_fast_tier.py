@@ -12,9 +12,9 @@ TESTS = Path(__file__).parent
 
 #: Modules that must import without MuJoCo: everything but the envs that render or step physics.
 PURE_MODULES = (
-    "dcct.metrics", "dcct.models", "dcct.agents", "dcct.agents.state_sac", "dcct.data.replay",
+    "dcct.metrics", "dcct.models", "dcct.agents", "dcct.agents.factory", "dcct.agents.state_sac", "dcct.data.replay",
     "dcct.data.augment", "dcct.train.config", "dcct.experiments.report", "dcct.experiments.sweep", "dcct.envs.tasks",
-    "dcct.cli",
+    "dcct.paper", "dcct.policy_file", "dcct.bench", "dcct.cli",
 )
 
 

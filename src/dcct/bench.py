@@ -33,14 +33,12 @@ import torch
 
 from dcct.errors import DcctError
 from dcct.methods import METHODS, get_method, get_pixel_method
+from dcct.paper import paper_ms_per_step, paper_ratio_to_ferm
 from dcct.train.config import TrainConfig, preset
 from dcct.train.run_dir import device_name, resolve_device
 
 if TYPE_CHECKING:
     from dcct.train.loop import Trainer
-
-#: The paper's Table 1, ms per step (its hardware), for the methods it reports.
-PAPER_MS_PER_STEP: dict[str, float] = {"ferm": 32.2, "svea-cnn": 102.3, "svea-vit": 128.6, "dcct": 91.4}
 
 #: `--quick`: tiny networks and images, so the whole table takes seconds (for the test suite).
 QUICK_OVERRIDES: dict[str, Any] = {
@@ -155,7 +153,7 @@ def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming
         rng = np.random.default_rng(0)
 
         def env_step() -> None:
-            _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+            _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
             if truncated:
                 env.reset(seed=1)
 
@@ -194,9 +192,7 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
     ferm = timings["ferm"].step_ms
     for t in timings.values():
         t.ratio_to_ferm = t.step_ms / ferm
-        if t.method in PAPER_MS_PER_STEP:
-            t.paper_ms = PAPER_MS_PER_STEP[t.method]
-            t.paper_ratio = PAPER_MS_PER_STEP[t.method] / PAPER_MS_PER_STEP["ferm"]
+        t.paper_ms, t.paper_ratio = paper_ms_per_step(t.method), paper_ratio_to_ferm(t.method)
     return {
         "preset": bench.preset, "task": bench.task, "device": device_name(resolve_device(bench.device)), "repeats": bench.repeats,
         "warmup": bench.warmup, "overrides": bench.overrides, "torch": torch.__version__,

@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from dcct.errors import DcctError
-from dcct.experiments.report import aligned_success, curve_band, load_sweep, write_report
+from dcct.experiments.records import load_sweep
+from dcct.experiments.report import write_report
+from dcct.experiments.statistics import aligned_success, curve_band
 from dcct.train.config import preset
 
 # steps 0, 1000, ..., 5000. RISING reaches 0.9 at 3K; final = (0.9 + 0.95 + 0.95) / 3 = 0.933 (93%), and
@@ -78,7 +80,7 @@ def make_sweep(root: Path, runs: list[Run], experiment: str = "table1", sweep_pr
         (run_dir / "config.json").write_text(json.dumps(config))
         lines = ["step,success_last,success_any,mean_return,train_s,wall_s"]
         lines += [f"{s},{p},{min(1.0, p + 0.05)},{-10 + p},{s * MS_PER_STEP / 1000},{s * 0.03 + 5}"
-                  for s, p in zip(steps, r.success)]
+                  for s, p in zip(steps, r.success, strict=True)]
         (run_dir / "eval.csv").write_text("\n".join(lines) + "\n")
         if r.finished:
             summary = {"finished": True, "metrics": {}, "device": DEVICE, "versions": versions,
@@ -137,6 +139,13 @@ def test_header_counts_machines_and_settings(two_task_report):
     assert "8 planned; 8 finished, 0 unfinished, 0 missing" in text
     assert f"`{DEVICE}`" in text
     assert "preset `cpu`" in text and "Seeds: 0, 1" in text and "Written: " in text
+
+
+def test_the_report_names_the_sweep_without_its_absolute_path(two_task_report):
+    path, text = two_task_report
+    sweep_dir = path.parent.parent
+    assert "- Sweep: `table1`" in text
+    assert str(sweep_dir.parent) not in text, "a committed report would name this machine's directories"
 
 
 def test_pngs_exist_and_are_embedded(two_task_report):
