@@ -18,9 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from _machine import describe_machine
-
 from dcct.bench import QUICK_OVERRIDES, BenchConfig, format_table, run_bench
-from dcct.floor import format_floor, run_floor
+from dcct.flops import format_floor, run_floor
 from dcct.methods import METHODS
 
 ROOT = Path(__file__).resolve().parent.parent

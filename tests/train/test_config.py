@@ -4,7 +4,14 @@ import pytest
 
 from dcct.errors import DcctError
 from dcct.train.config import (
-    TrainConfig, all_fields, config_from_dict, describe_fields, load_config_file, parse_value, preset,
+    TrainConfig,
+    all_fields,
+    config_from_dict,
+    describe_fields,
+    field_docs,
+    load_config_file,
+    parse_value,
+    preset,
 )
 
 
@@ -38,7 +45,11 @@ def test_every_field_is_documented_and_parseable():
     assert "sac.batch_size" in fields and "encoder.fusion" in fields and "demo_fraction" in fields
     listing = describe_fields()
     assert len(listing.splitlines()) == len(fields)
-    assert all(len(line.split(None, 3)) == 4 for line in listing.splitlines()), "a field lacks a docstring"
+    docs = field_docs()
+    undocumented = [name for name in fields if not docs.get(name)]
+    assert not undocumented, f"fields without a docstring: {undocumented}"
+    for name, line in zip(fields, listing.splitlines(), strict=True):
+        assert line.startswith("--" + name.replace("_", "-")) and line.endswith(docs[name]), line
     assert parse_value("none", fields["demo_fraction"], "demo_fraction") is None
     assert parse_value("0.25", fields["demo_fraction"], "demo_fraction") == 0.25
     assert parse_value("mean", fields["encoder.fusion"], "encoder.fusion") == "mean"
@@ -106,11 +117,12 @@ def test_her_is_off_in_the_paper_preset_and_on_only_for_state_sac_at_cpu():
         preset("cpu", "push", "state-sac").with_overrides({"her_ratio": 1.5})
 
 
+@pytest.mark.slow
 def test_exploration_replay_and_augmentation_draw_from_independent_streams():
+    from pathlib import Path
+
     import numpy as np
     import torch
-
-    from pathlib import Path
 
     from dcct.train.config import preset
     from dcct.train.loop import Trainer
@@ -127,3 +139,15 @@ def test_exploration_replay_and_augmentation_draw_from_independent_streams():
     torch.manual_seed(123)  # the global stream (policy noise) does not move the crops
     trainer.augment_rng.manual_seed(int(np.random.SeedSequence(config.seed).spawn(4)[3].generate_state(1)[0]))
     assert torch.equal(trainer.agent.augment(obs)["eye_to_hand"], first)
+
+
+def test_svea_weights_keep_their_old_names_as_aliases(tmp_path):
+    """SVEA's alpha and beta became clean_weight and aug_weight; old configs and flags still load."""
+    old = preset("cpu", "reach", "svea-cnn").to_dict()
+    old["svea"] = {"alpha": 0.3, "beta": 0.7, "shift_pad": 4}
+    config = config_from_dict(old)
+    assert (config.svea.clean_weight, config.svea.aug_weight) == (0.3, 0.7)
+    assert preset("cpu").with_overrides({"svea.beta": 0.2}).svea.aug_weight == 0.2
+    from dcct.cli import _overrides
+
+    assert _overrides(["--svea.alpha", "0.4", "--svea.aug-weight=0.6"]) == {"svea.clean_weight": 0.4, "svea.aug_weight": 0.6}

@@ -7,6 +7,7 @@ overrides (`--eval-every 500`, `--sac.batch-size 64`, `--encoder.embed-dim 32`).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import types
 import typing
@@ -91,9 +92,9 @@ class TrainConfig:
     MLP barely tells apart: without it, a run's policy was the same action in every state."""
 
     threads: int = 1
-    """torch intra-op threads of this run (execution only). 1 by default: on the 2-core machine two
-    threads alone are 1.4x faster, but beside one other run they collapse 3-4x, while two one-thread
-    runs side by side each keep their speed (docs/performance.md). Use 2 for a run alone."""
+    """torch intra-op threads of this run (execution only). 1 by default: on a 2-core machine two
+    threads alone are faster, but beside one other run they collapse, while two one-thread runs side
+    by side each keep their speed (docs/performance.md, "Threads"). Use 2 for a run alone."""
     overlap_env: bool = False
     """Step the env (physics, rendering, saliency) in a worker thread while the update runs. Each update
     then samples the buffer without the transition being stepped (a one-step lag), so it is off by
@@ -174,11 +175,34 @@ class TrainConfig:
 
     def with_overrides(self, overrides: dict[str, Any]) -> TrainConfig:
         """A copy with dotted-name overrides applied, e.g. {"sac.batch_size": 64, "steps": 500}."""
-        return _replace(self, overrides)
+        return _replace(self, {current_name(k): v for k, v in overrides.items()})
 
 
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
+
+
+#: Fields that were renamed, old dotted name -> new. Old config files and `--svea.alpha` still work.
+RENAMED_FIELDS = {"svea.alpha": "svea.clean_weight", "svea.beta": "svea.aug_weight"}
+
+
+def current_name(dotted: str) -> str:
+    """The field's name now, for a dotted name that may be an old one (`RENAMED_FIELDS`)."""
+    return RENAMED_FIELDS.get(dotted, dotted)
+
+
+def _renamed(data: dict[str, Any]) -> dict[str, Any]:
+    """A nested config dict with old field names moved to the new ones (a new name already set wins)."""
+    data = dict(data)
+    for old, new in RENAMED_FIELDS.items():
+        section, old_leaf = old.split(".")
+        new_leaf = new.split(".")[1]  # every rename stays within its section
+        fields = data.get(section)
+        if isinstance(fields, dict) and old_leaf in fields:
+            fields = dict(fields)
+            fields.setdefault(new_leaf, fields.pop(old_leaf))
+            data[section] = fields
+    return data
 
 
 #: The paper preset's online steps per task: at least 1.2x the largest step count Table 1 reports
@@ -288,9 +312,9 @@ def _replace(config: Any, overrides: dict[str, Any]) -> Any:
 
 def config_from_dict(data: dict[str, Any]) -> TrainConfig:
     """Build a config from a (possibly partial) nested dict, e.g. a saved config.json."""
-    data = dict(data)
+    data = _renamed(data)
     base = preset(data.get("preset", "paper"), data.get("task", "reach"), data.get("method", "dcct"))
-    return _replace(base, data)
+    return _replace(base, {current_name(k): v for k, v in data.items()})
 
 
 def load_config_file(path: str | Path) -> dict[str, Any]:
@@ -318,7 +342,7 @@ def save_config(config: TrainConfig, path: str | Path, extra: dict[str, Any] | N
 
 def describe_fields() -> str:
     """One line per config field: dotted name, type, default (paper preset) and docstring."""
-    docs = _field_docs()
+    docs = field_docs()
     lines = []
     default = TrainConfig().to_dict()
     for name, tp in all_fields().items():
@@ -330,7 +354,7 @@ def describe_fields() -> str:
     return "\n".join(lines)
 
 
-def _field_docs() -> dict[str, str]:
+def field_docs() -> dict[str, str]:
     """Field docstrings (the string literal after each field), read from the source."""
     import ast
     import inspect
@@ -340,7 +364,7 @@ def _field_docs() -> dict[str, str]:
     for prefix, cls in classes.items():
         tree = ast.parse(inspect.getsource(cls))
         body = tree.body[0].body  # type: ignore[attr-defined]
-        for node, nxt in zip(body, body[1:]):
+        for node, nxt in itertools.pairwise(body):
             if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
                 out[prefix + node.target.id] = " ".join(str(nxt.value.value).split())  # type: ignore[attr-defined]
     return out

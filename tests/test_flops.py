@@ -8,8 +8,10 @@ import pytest
 
 from dcct.bench import QUICK_OVERRIDES
 from dcct.cli import main
-from dcct.floor import update_flops
+from dcct.flops import update_flops
 from dcct.train.config import preset
+
+pytestmark = pytest.mark.slow
 
 
 @pytest.mark.parametrize("method", ["ferm", "dcct"])

@@ -9,7 +9,7 @@ is a lower bound.
 Every counted op is linear in the batch size (per-sample convs, token matmuls, attention, and the
 weight-gradient matmuls that sum over the batch), so the count runs at a small `count_batch` and is
 scaled to the preset's batch. That makes the paper preset countable on a laptop CPU in seconds.
-`tests/test_floor.py` checks the linearity.
+`tests/test_flops.py` checks the linearity.
 """
 
 from __future__ import annotations
