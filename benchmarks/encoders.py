@@ -99,7 +99,7 @@ def measure_group(cases: Sequence[Case], repeats: int, warmup: int) -> list[dict
             if i >= warmup:
                 times[k].append(seconds)
         loads.append(os.getloadavg()[0])
-    return [describe(case, encoder, t, loads) for case, (encoder, _), t in zip(cases, built, times)]
+    return [describe(case, encoder, t, loads) for case, (encoder, _), t in zip(cases, built, times, strict=True)]
 
 
 def describe(case: Case, encoder: torch.nn.Module, times: list[float], loads: list[float]) -> dict:

@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe_machine  # noqa: E402
-
 import dcct.envs  # noqa: E402,F401
+from _machine import describe_machine  # noqa: E402
 from dcct.data.demos import library_versions  # noqa: E402
 from dcct.envs import make_env  # noqa: E402
 

@@ -13,9 +13,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe_machine  # noqa: E402
-
 import dcct.envs  # noqa: E402,F401
+from _machine import describe_machine  # noqa: E402
 from dcct.data.demos import library_versions, record_demos, save_demos  # noqa: E402
 from dcct.envs.experts import evaluate_expert  # noqa: E402
 

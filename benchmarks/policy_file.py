@@ -18,7 +18,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
-
 from dcct.policy_file import export_policy  # noqa: E402
 
 PROBE = """

@@ -18,8 +18,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
-
-from dcct.experiments.robustness import read_robustness, robustness_markdown, robustness_rows, wide_markdown  # noqa: E402
+from dcct.experiments.robustness import (  # noqa: E402
+    read_robustness,
+    robustness_markdown,
+    robustness_rows,
+    wide_markdown,
+)
 from dcct.train.policy import evaluate_robustness  # noqa: E402
 
 RUNS = Path("benchmarks/runs")

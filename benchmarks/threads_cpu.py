@@ -39,10 +39,10 @@ def main() -> None:
     for layout, threads in LAYOUTS.items():
         files = [args.out / f"{layout}_p{i}_t{t}.json" for i, t in enumerate(threads)]
         if not args.table_only:
-            procs = [bench(t, f, args.repeats) for t, f in zip(threads, files)]
+            procs = [bench(t, f, args.repeats) for t, f in zip(threads, files, strict=True)]
             if any(p.wait() != 0 for p in procs):
                 raise SystemExit(f"error: dcct bench failed in layout {layout}")
-        for i, (t, f) in enumerate(zip(threads, files)):
+        for i, (t, f) in enumerate(zip(threads, files, strict=True)):
             rows = {r["method"]: r for r in json.loads(f.read_text())["rows"]}
             ferm, dcct = rows["ferm"], rows["dcct"]
             print(f"| {layout} | {i} | {t} | {ferm['update_ms']:.0f} | {ferm['step_ms']:.0f} | "

@@ -26,8 +26,8 @@ def test_crop_at_cuts_the_slice_it_claims():
     for view, x in obs.items():
         assert out[view].dtype == torch.uint8 and out[view].shape == (6, x.shape[1], 7, 7)
         for i in range(6):
-            t, l = int(top[i]), int(left[i])
-            assert torch.equal(out[view][i], x[i, :, t : t + 7, l : l + 7])
+            t, le = int(top[i]), int(left[i])
+            assert torch.equal(out[view][i], x[i, :, t : t + 7, le : le + 7])
 
 
 def test_random_crop_keeps_saliency_aligned_with_eye_to_hand():

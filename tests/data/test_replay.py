@@ -63,7 +63,7 @@ def test_next_obs_is_the_following_frame_and_episodes_do_not_mix():
     next_episode, next_t = ids(batch.next_obs)
     np.testing.assert_array_equal(next_episode, episode)
     np.testing.assert_array_equal(next_t, t + 1)
-    np.testing.assert_allclose(batch.action.numpy(), np.stack([action_of(e, s) for e, s in zip(episode, t)]))
+    np.testing.assert_allclose(batch.action.numpy(), np.stack([action_of(e, s) for e, s in zip(episode, t, strict=True)]))
     np.testing.assert_array_equal(batch.reward.numpy()[:, 0], -t)
     assert (t == EPISODE - 1).any(), "the last transition of an episode should be sampled"
     for view in SHAPES:  # whole frames, not only the id pixels
