@@ -1,6 +1,6 @@
 """The methods and ablations, by the names used everywhere (CLI, configs, sweeps, reports).
 
-See docs/decisions.md and ../shared/design.md ("Methods and ablations").
+See docs/decisions.md and docs/experiments.md for the ablations.
 """
 
 from __future__ import annotations
