@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # benchmarks/gpu.sh OUT_DIR: issue 6's GPU check on one lent NVIDIA H100, in under 8 minutes.
 #
-# Prepare here (network): bash benchmarks/fetch_gpu_wheels.sh    -> .whl/ and .gl/
+# Prepare here (network): bash tools/fetch_gpu_wheels.sh    -> .whl/ and .gl/
 # Run there:  device run, carry [".whl", ".gl"], timeout_s 540:  bash benchmarks/gpu.sh "$OUT"
 #
 # Steps, each under `timeout` (its cap, or less when the whole budget, GPU_TOTAL_S=450 s, runs short):
@@ -87,7 +87,7 @@ set -u
 shopt -s nullglob
 wheels=(.whl/*.whl)
 if (( ${#wheels[@]} == 0 )); then
-    echo "no wheels in .whl/: run benchmarks/fetch_gpu_wheels.sh on the dev machine and carry .whl"
+    echo "no wheels in .whl/: run tools/fetch_gpu_wheels.sh on the dev machine and carry .whl"
     exit 1
 fi
 echo "installing ${#wheels[@]} wheels into /tmp/site: ${wheels[*]##*/}"

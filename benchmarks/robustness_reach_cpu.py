@@ -2,7 +2,7 @@
 
     python benchmarks/robustness_reach_cpu.py [--methods dcct,ferm] [--seeds 0,1] [--episodes 20] [--report-only]
 
-Evaluates the final policy of each run that `benchmarks/learn_reach_cpu.py` trained
+Evaluates the final policy of each Reach run that `benchmarks/learn_cpu.py` trained
 (benchmarks/runs/reach-METHOD-cpu-sSEED) on the clean scene and under every perturbation, with the
 same 20 fixed evaluation seeds for all (`dcct eval RUN --perturb all`), which writes each run's
 robustness.json. Then writes docs/results/robustness_reach_cpu.md with the table and the machine.
