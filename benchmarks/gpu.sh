@@ -81,6 +81,7 @@ run_step() {
 }
 
 # ----------------------------------------------------------------------------- helper scripts
+# The shell steps are written out here; the Python steps are benchmarks/gpu_check.py (tested on CPU).
 
 cat > "$WORK/install.sh" <<'EOF'
 set -u
@@ -113,217 +114,7 @@ timeout 20 nvidia-smi || echo "nvidia-smi failed"
 echo "== EGL: MUJOCO_GL=$MUJOCO_GL; __EGL_VENDOR_LIBRARY_FILENAMES=${__EGL_VENDOR_LIBRARY_FILENAMES:-unset}"
 ldconfig -p | grep -E 'libEGL|libOpenGL|libGLdispatch' | head
 echo "== python"
-"${PYTHON:-python3}" "$1/sanity.py" "$1/peaks.json"
-EOF
-
-cat > "$WORK/sanity.py" <<'EOF'
-"""Versions and where each package comes from, one render at the paper size, CUDA, matmul peaks."""
-import json
-import sys
-import time
-
-import importlib
-import importlib.metadata as md
-
-print("python", sys.version.split()[0], sys.executable)
-for mod, dist in [("torch", "torch"), ("numpy", "numpy"), ("mujoco", "mujoco"), ("gymnasium", "gymnasium"),
-                  ("gymnasium_robotics", "gymnasium-robotics"), ("pettingzoo", "pettingzoo"),
-                  ("OpenGL", "PyOpenGL"), ("glfw", "glfw"), ("cv2", None), ("matplotlib", "matplotlib"),
-                  ("rich", "rich"), ("tensorboard", "tensorboard"), ("imageio", "imageio"), ("PIL", "pillow")]:
-    try:
-        m = importlib.import_module(mod)
-        version = getattr(m, "__version__", None) or (md.version(dist) if dist else "?")
-        print(f"  {mod:20s} {version:14s} {m.__file__}")
-    except Exception as exc:  # report every missing one, then fail below
-        print(f"  {mod:20s} MISSING: {type(exc).__name__}: {exc}")
-import dcct.envs  # noqa: E402  (MUJOCO_GL=egl is set, so importing mujoco above was safe)
-import cv2  # noqa: E402
-
-print("  cv2.saliency:", "yes (OpenCV contrib)" if hasattr(cv2, "saliency") else "no: dcct uses its numpy spectral residual")
-
-import numpy as np
-import torch
-
-from dcct.envs import make_env
-
-env = make_env("reach")  # all three views at 100 px, as the paper preset renders them
-obs, _ = env.reset(seed=0)
-for _ in range(5):
-    env.step(np.zeros(4, np.float32))
-started = time.perf_counter()
-for _ in range(50):
-    obs, *_ = env.step(np.random.uniform(-1, 1, 4).astype(np.float32))
-env_ms = (time.perf_counter() - started) / 50 * 1000
-env.close()
-print("render:", {k: (tuple(v.shape), round(float(v.mean()), 1)) for k, v in obs.items()}, f"{env_ms:.1f} ms/env step")
-assert all(float(v.std()) > 0 for v in obs.values()), "a view rendered as a flat image"
-
-assert torch.cuda.is_available(), "torch sees no CUDA device"
-dev = torch.device("cuda")
-p = torch.cuda.get_device_properties(dev)
-print(f"cuda: {p.name}, {p.multi_processor_count} SMs, {p.total_memory / 2**30:.0f} GiB, torch {torch.__version__}, "
-      f"CUDA {torch.version.cuda}, cuDNN {torch.backends.cudnn.version()}; "
-      f"matmul TF32 {torch.backends.cuda.matmul.allow_tf32}, cuDNN TF32 {torch.backends.cudnn.allow_tf32}")
-
-
-def peak(dtype: torch.dtype, tf32: bool, n: int = 8192, reps: int = 10) -> float:
-    old = torch.backends.cuda.matmul.allow_tf32
-    torch.backends.cuda.matmul.allow_tf32 = tf32
-    a = torch.randn(n, n, device=dev, dtype=dtype)
-    b = torch.randn(n, n, device=dev, dtype=dtype)
-    for _ in range(3):
-        a @ b
-    torch.cuda.synchronize()
-    started = time.perf_counter()
-    for _ in range(reps):
-        a @ b
-    torch.cuda.synchronize()
-    torch.backends.cuda.matmul.allow_tf32 = old
-    return 2 * n**3 * reps / (time.perf_counter() - started)
-
-
-peaks = {"fp32": peak(torch.float32, False), "tf32": peak(torch.float32, True), "bf16": peak(torch.bfloat16, False)}
-print("matmul peaks (8192^3, TFLOP/s):", {k: round(v / 1e12, 1) for k, v in peaks.items()})
-with open(sys.argv[1], "w") as f:
-    json.dump({"peak_flops": peaks, "sanity_env_ms": env_ms, "device": p.name}, f)
-EOF
-
-cat > "$WORK/train_steps.py" <<'EOF'
-"""How many training steps fit in the time given, from the dcct row of bench_paper.json."""
-import json
-import sys
-
-limit_s, bench_path, pretrain_iters, eval_every, eval_episodes = sys.argv[1:6]
-limit_s, pretrain_iters, eval_every, eval_episodes = float(limit_s), int(pretrain_iters), int(eval_every), int(eval_episodes)
-init_random, low, high = 1000, 1500, 6000
-try:
-    row = next(r for r in json.load(open(bench_path))["rows"] if r["method"] == "dcct")
-    env_ms, step_ms, pretrain_ms = row["env_ms"], row["step_ms"], row["pretrain_ms"] or row["update_ms"]
-except Exception as exc:
-    print(3000, f"(no dcct row in {bench_path}: {exc}; default)")
-    sys.exit()
-
-
-def cost_s(steps: int) -> float:
-    fixed = 30 + 600 * env_ms / 1000 + pretrain_iters * pretrain_ms / 1000  # start, 10 demos, CURL
-    evals = (steps // eval_every + 1) * eval_episodes * 50 * (env_ms + 5) / 1000
-    return fixed + evals + (init_random * env_ms + (steps - init_random) * step_ms) / 1000
-
-
-steps = low
-while steps + eval_every <= high and cost_s(steps + eval_every) <= 0.85 * limit_s:
-    steps += eval_every
-print(steps, f"(estimated {cost_s(steps):.0f} s of {limit_s:.0f} s: env {env_ms:.1f} ms, step {step_ms:.1f} ms, "
-      f"CURL {pretrain_ms:.1f} ms from {bench_path})")
-EOF
-
-cat > "$WORK/curve.py" <<'EOF'
-"""curve.png from eval.csv."""
-import csv
-import sys
-
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-
-eval_csv, png, title = sys.argv[1:4]
-rows = list(csv.DictReader(open(eval_csv)))
-if not rows:
-    sys.exit(f"{eval_csv} has no rows")
-step = [int(r["step"]) for r in rows]
-fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
-ax.plot(step, [float(r["success_last"]) for r in rows], "o-", label="success (last step)")
-ax.plot(step, [float(r["success_any"]) for r in rows], "s--", label="success (any step)")
-ax.set(xlabel="env steps", ylabel="success rate", ylim=(-0.02, 1.02), title=title)
-ax2 = ax.twinx()
-ax2.plot(step, [float(r["mean_return"]) for r in rows], color="grey", alpha=0.6, label="mean return")
-ax2.set_ylabel("mean return")
-lines = ax.get_legend_handles_labels()
-lines2 = ax2.get_legend_handles_labels()
-ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="center right", fontsize=8)
-fig.tight_layout()
-fig.savefig(png)
-print("wrote", png)
-EOF
-
-cat > "$WORK/summary.py" <<'EOF'
-"""summary.json: the steps, issue 6's ratios, the floor and the training run, in one file."""
-import csv
-import json
-import statistics
-import sys
-from pathlib import Path
-
-out, work, total_s = Path(sys.argv[1]), Path(sys.argv[2]), float(sys.argv[3])
-
-
-def load(path: Path):
-    try:
-        return json.loads(path.read_text())
-    except Exception:
-        return None
-
-
-steps = []
-for line in (work / "steps.tsv").read_text().splitlines():
-    name, status, rc, secs, limit = line.split("\t")
-    steps.append({"step": name, "status": status, "exit": rc, "seconds": int(secs), "limit_s": int(limit)})
-summary = {"ok": all(s["status"] == "ok" for s in steps), "elapsed_s": total_s, "steps": steps}
-peaks = load(work / "peaks.json")
-if peaks:
-    summary["device"] = peaks["device"]
-    summary["matmul_peak_tflops"] = {k: round(v / 1e12, 1) for k, v in peaks["peak_flops"].items()}
-
-from dcct.paper import paper_ratio_to_ferm
-
-target, paper = 1.5, paper_ratio_to_ferm("dcct")
-summary["issue6"] = {"target": "dcct step_ms <= 1.5 x ferm step_ms, at the cpu and paper presets",
-                     "paper_ratio": round(paper, 2)}
-for preset in ("paper", "cpu"):
-    bench = load(out / f"bench_{preset}.json")
-    if not bench:
-        summary["issue6"][preset] = "no results"
-        continue
-    rows = {r["method"]: r for r in bench["rows"]}
-    ratio = rows["dcct"]["step_ms"] / rows["ferm"]["step_ms"] if "dcct" in rows and "ferm" in rows else None
-    summary["issue6"][preset] = {
-        "device": bench["device"], "dcct_step_ms": rows.get("dcct", {}).get("step_ms"),
-        "ferm_step_ms": rows["ferm"]["step_ms"], "ratio": ratio,
-        "meets_target": None if ratio is None else ratio <= target,
-        "rows": {m: {k: (round(v, 2) if isinstance(v, float) else v) for k, v in r.items()
-                     if k in ("env_ms", "update_ms", "step_ms", "pretrain_ms", "peak_mem_mb", "ratio_to_ferm")}
-                 for m, r in rows.items()},
-    }
-floor = load(work / "floor.json")
-if floor:
-    summary["floor"] = floor
-
-run = work / "run"
-train = {"run_dir": str(run)}
-evals = list(csv.DictReader(open(run / "eval.csv"))) if (run / "eval.csv").exists() else []
-if evals:
-    train["evaluations"] = len(evals)
-    train["last_eval"] = evals[-1]
-rows = list(csv.DictReader(open(run / "train.csv"))) if (run / "train.csv").exists() else []
-sps = [float(r["steps_per_s"]) for r in rows if int(r["step"]) > 1100 and r.get("steps_per_s")]
-if sps:
-    train["ms_per_updating_step_median"] = round(1000 / statistics.median(sps), 2)
-    train["ms_per_updating_step_note"] = "from train.csv windows after the 1000 random steps (act, env step, update)"
-run_summary = load(run / "summary.json")
-if run_summary:
-    train.update(finished=run_summary["finished"], steps=run_summary["steps"], metrics=run_summary["metrics"],
-                 timers=run_summary["timers"], pretrain_iterations=run_summary["pretrain_iterations"],
-                 versions=run_summary["versions"])
-else:
-    train["finished"] = False
-summary["train"] = train
-(out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-print(json.dumps({"ok": summary["ok"], "issue6": {p: (v if isinstance(v, str) else
-      {k: v[k] for k in ("dcct_step_ms", "ferm_step_ms", "ratio", "meets_target")})
-      for p, v in summary["issue6"].items() if p in ("paper", "cpu")},
-      "train": {k: train.get(k) for k in ("steps", "finished", "ms_per_updating_step_median")},
-      "last_eval": train.get("last_eval")}, indent=1))
+"${PYTHON:-python3}" "$2/benchmarks/gpu_check.py" sanity "$1/peaks.json"
 EOF
 
 # ----------------------------------------------------------------------------- the steps
@@ -337,7 +128,7 @@ if [[ -z ${__EGL_VENDOR_LIBRARY_FILENAMES:-} && -f /usr/local/nvidia/share/glvnd
     export __EGL_VENDOR_LIBRARY_FILENAMES=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
 fi
 
-run_step env 45 "$OUT/env.txt" bash "$WORK/env.sh" "$WORK"
+run_step env 45 "$OUT/env.txt" bash "$WORK/env.sh" "$WORK" "$ROOT"
 
 echo "## dcct bench --preset paper --device cuda --repeats 10 --warmup 3 (all methods)" >> "$OUT/bench.md"
 run_step bench_paper 130 "$OUT/bench.md" \
@@ -362,7 +153,7 @@ if [[ -n ${GPU_TRAIN_STEPS:-} ]]; then
     train_steps=$GPU_TRAIN_STEPS
     say "training steps: $train_steps (GPU_TRAIN_STEPS)"
 else
-    read -r train_steps train_why < <("$PY" "$WORK/train_steps.py" "$train_limit" "$OUT/bench_paper.json" \
+    read -r train_steps train_why < <("$PY" "$ROOT/benchmarks/gpu_check.py" train-steps "$train_limit" "$OUT/bench_paper.json" \
         "$PRETRAIN_ITERS" "$EVAL_EVERY" "$EVAL_EPISODES" 2>&1)
     [[ $train_steps =~ ^[0-9]+$ ]] || { train_why="(estimate failed: $train_steps $train_why)"; train_steps=3000; }
     say "training steps: $train_steps $train_why"
@@ -387,7 +178,7 @@ fi
 TOTAL_S=$(( TOTAL_S + RESERVE_S ))
 RESERVE_S=0
 if [[ -f $OUT/eval.csv ]]; then
-    run_step curve 15 "$OUT/train_log.txt" "$PY" "$WORK/curve.py" "$OUT/eval.csv" "$OUT/curve.png" \
+    run_step curve 15 "$OUT/train_log.txt" "$PY" "$ROOT/benchmarks/gpu_check.py" curve "$OUT/eval.csv" "$OUT/curve.png" \
         "dcct, FetchReach, paper preset, $(nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null | head -1)"
 else
     say "SKIP curve: no eval.csv"
@@ -395,7 +186,7 @@ else
     FAILED=1
 fi
 # summary.json is written last, with every step's status; its own failure only shows in the exit status.
-if ! timeout 20 "$PY" "$WORK/summary.py" "$OUT" "$WORK" "$(elapsed)"; then
+if ! timeout 20 "$PY" "$ROOT/benchmarks/gpu_check.py" summary "$OUT" "$WORK" "$(elapsed)"; then
     say "FAIL  summary"
     FAILED=1
 fi
