@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from dcct.errors import DcctError
+from dcct.files import write_text_whole
 from dcct.methods import METHODS, get_method, get_pixel_method
 from dcct.paper import paper_ms_per_step, paper_ratio_to_ferm
 from dcct.train.config import TrainConfig, preset
@@ -226,9 +227,7 @@ def format_table(results: dict[str, Any]) -> str:
 
 def write_results(results: dict[str, Any], path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(results, indent=2) + "\n")
-    os.replace(tmp, path)
+    write_text_whole(path, json.dumps(results, indent=2) + "\n")
 
 
 def parse_methods(text: str | None, tool: str = "dcct bench") -> tuple[str, ...]:

@@ -25,12 +25,13 @@ import numpy as np
 import torch
 
 from dcct.errors import DcctError
+from dcct.files import replacing
 from dcct.policy_format import METADATA_KEY, SUFFIXES, check_metadata, policy_metadata
 
 if TYPE_CHECKING:
     from dcct.train.evaluate import EvalResult
 
-def _atomic_target(out: Path) -> Path:
+def _check_target(out: Path) -> None:
     if out.is_dir():
         raise DcctError(f"--out {out} is a directory; name a file such as {out / 'policy.safetensors'}")
     if out.suffix not in SUFFIXES:
@@ -38,7 +39,6 @@ def _atomic_target(out: Path) -> Path:
                         "use .safetensors (default) or .onnx")
     if not out.parent.is_dir():
         raise DcctError(f"--out {out}: folder {out.parent} does not exist; create it first")
-    return out.with_name(out.name + ".tmp")
 
 
 def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str, Any]:
@@ -46,32 +46,28 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
     from dcct.train.policy import load_policy as load_checkpoint_policy
 
     out = Path(out)
-    tmp = _atomic_target(out)
+    _check_target(out)
     agent, config, counters = load_checkpoint_policy(target, device="cpu")
     meta = policy_metadata(config, counters["step"], agent.action_dim)
     try:
-        if out.suffix == ".onnx":
-            from dcct.policy_onnx import write_onnx
+        with replacing(out) as tmp:
+            if out.suffix == ".onnx":
+                from dcct.policy_onnx import write_onnx
 
-            write_onnx(agent, meta, tmp)
-        else:
-            from safetensors.torch import save_file
+                write_onnx(agent, meta, tmp)
+            else:
+                from safetensors.torch import save_file
 
-            tensors = {f"encoder.{k}": v for k, v in agent.critic.encoder.state_dict().items()}
-            tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
-            save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(tmp),
-                      metadata={METADATA_KEY: json.dumps(meta)})
-        os.chmod(tmp, 0o644)  # safetensors writes 0600; a policy file is meant to be shared
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, out)
+                tensors = {f"encoder.{k}": v for k, v in agent.critic.encoder.state_dict().items()}
+                tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
+                save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(tmp),
+                          metadata={METADATA_KEY: json.dumps(meta)})
+            os.chmod(tmp, 0o644)  # safetensors writes 0600; a policy file is meant to be shared
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise DcctError(f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has "
                         "space") from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return meta
 
 

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from dcct.errors import DcctError
+from dcct.files import replacing
 
 FORMAT_NAME = "dcct-demos"
 FORMAT_VERSION = 1
@@ -78,12 +79,10 @@ def save_demos(demos: Demos, path: str | os.PathLike) -> Path:
     meta = dict(demos.meta, format=FORMAT_NAME, version=FORMAT_VERSION, task=demos.task,
                 views=list(demos.views), image_size=demos.image_size,
                 episodes=demos.num_episodes, episode_steps=demos.episode_steps, sha256=checksum(arrays))
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
+    with replacing(path) as tmp, open(tmp, "wb") as f:
         np.savez_compressed(f, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays)
         f.flush()
         os.fsync(f.fileno())
-    os.replace(tmp, path)
     return path
 
 

@@ -30,6 +30,7 @@ from typing import Any
 
 from dcct.errors import DcctError
 from dcct.experiments.grids import get_experiment
+from dcct.files import write_text_whole
 from dcct.train.config import PRESETS, TrainConfig, preset
 
 SWEEP_FORMAT = 1
@@ -139,9 +140,7 @@ def write_or_check_sweep_file(out: Path, spec: SweepSpec, runs: Sequence[Planned
                 )
         return
     out.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n")
-    os.replace(tmp, path)
+    write_text_whole(path, json.dumps(record, indent=2) + "\n")
 
 
 def train_argv(run: PlannedRun, out: Path, status: str, device: str) -> list[str]:

@@ -18,20 +18,12 @@ from types import TracebackType
 from typing import TYPE_CHECKING
 
 from dcct.errors import DcctError
+from dcct.files import write_text_whole
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
 
 Value = float | int | str
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def read_rows(path: str | os.PathLike) -> list[dict[str, str]]:
@@ -67,9 +59,9 @@ class CsvLog:
                 )
             if not text.endswith("\n"):
                 # A kill mid-row left a partial last line: drop it, or the next row would join it.
-                _atomic_write_text(self.path, text[: text.rfind("\n") + 1])
+                write_text_whole(self.path, text[: text.rfind("\n") + 1])
         else:
-            _atomic_write_text(self.path, self._header_text())
+            write_text_whole(self.path, self._header_text())
         self._open_for_append()
 
     def _open_for_append(self) -> None:
@@ -111,7 +103,7 @@ class CsvLog:
         writer.writeheader()
         writer.writerows(kept)
         self._file.close()
-        _atomic_write_text(self.path, out.getvalue())
+        write_text_whole(self.path, out.getvalue())
         self._open_for_append()
         return len(rows) - len(kept)
 

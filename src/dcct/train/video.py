@@ -10,6 +10,7 @@ import numpy as np
 
 from dcct.envs.pictures import views_side_by_side
 from dcct.errors import DcctError
+from dcct.files import replacing
 
 
 def compose_frame(obs: Mapping[str, np.ndarray], scale: int = 2) -> np.ndarray:
@@ -53,8 +54,7 @@ def write_episode_video(
 
     path.parent.mkdir(parents=True, exist_ok=True)
     # ffmpeg picks the container from the extension, so the temporary name keeps ".mp4".
-    tmp = path.with_name(f"{path.stem}.tmp{path.suffix}")
-    try:
+    with replacing(path, f"{path.stem}.tmp{path.suffix}") as tmp:
         # macro_block_size=1: imageio would otherwise resize frames to multiples of 16.
         writer = imageio.get_writer(
             tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8,
@@ -65,8 +65,4 @@ def write_episode_video(
                 writer.append_data(picture)
         finally:
             writer.close()
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
