@@ -5,17 +5,11 @@ from __future__ import annotations
 import os
 import platform
 
+from dcct.train.run_dir import cpu_name
+
 
 def describe_machine() -> dict[str, str]:
-    cpu = platform.processor() or "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+    cpu = cpu_name()
     info = {"cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
             "mujoco_gl": os.environ.get("MUJOCO_GL", "")}
     try:

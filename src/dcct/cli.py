@@ -310,6 +310,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see `{self.prog} --help`)\n")
 
 
+def _per_method_arguments(p: argparse.ArgumentParser, preset: str, verb: str) -> None:
+    """The options `dcct bench` and `dcct floor` share: which preset, task, methods and device."""
+    p.add_argument("--preset", choices=("paper", "cpu"), default=preset)
+    p.add_argument("--task", choices=TASK_NAMES, default="reach")
+    p.add_argument("--methods", default=None, help=f"comma-separated (default: all pixel methods); ferm is always {verb}")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+
+
+def _quick_and_out_arguments(p: argparse.ArgumentParser, quick_help: str) -> None:
+    p.add_argument("--quick", action="store_true", help=quick_help)
+    p.add_argument("--out", default=None, help="also write the results as JSON to this file")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="dcct",
@@ -400,14 +413,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Medians after a warm-up, in this one process; CUDA timings are synchronised. Extra "
         "--field-name value pairs override the preset (e.g. --sac.batch-size 256).",
     )
-    p.add_argument("--preset", choices=("paper", "cpu"), default="cpu")
-    p.add_argument("--task", choices=TASK_NAMES, default="reach")
-    p.add_argument("--methods", default=None, help="comma-separated (default: all pixel methods); ferm is always timed")
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    _per_method_arguments(p, preset="cpu", verb="timed")
     p.add_argument("--repeats", type=int, default=None, help="timed repetitions per measurement (default 20)")
     p.add_argument("--warmup", type=int, default=None, help="untimed repetitions first (default 5)")
-    p.add_argument("--quick", action="store_true", help="tiny sizes and 3 repeats: a smoke test of the benchmark")
-    p.add_argument("--out", default=None, help="also write the results as JSON to this file")
+    _quick_and_out_arguments(p, "tiny sizes and 3 repeats: a smoke test of the benchmark")
     p.set_defaults(func=cmd_bench, takes_extra=True)
 
     p = sub.add_parser(
@@ -416,15 +425,10 @@ def build_parser() -> argparse.ArgumentParser:
         "scaled to the preset's batch, and measures the device's matmul peak. Extra --field-name value pairs override "
         "the preset.",
     )
-    p.add_argument("--preset", choices=("paper", "cpu"), default="paper")
-    p.add_argument("--task", choices=TASK_NAMES, default="reach")
-    p.add_argument("--methods", default=None,
-                   help="comma-separated (default: all pixel methods); ferm is always counted")
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    _per_method_arguments(p, preset="paper", verb="counted")
     p.add_argument("--count-batch", type=int, default=8, help="batch the count runs at (the FLOPs are linear in it)")
     p.add_argument("--bench", default=None, help="a `dcct bench --out` JSON of the same preset: adds measured/floor")
-    p.add_argument("--quick", action="store_true", help="the tiny sizes of `dcct bench --quick`")
-    p.add_argument("--out", default=None, help="also write the results as JSON to this file")
+    _quick_and_out_arguments(p, "the tiny sizes of `dcct bench --quick`")
     p.set_defaults(func=cmd_floor, takes_extra=True)
 
     p = sub.add_parser(
