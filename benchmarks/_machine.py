@@ -10,8 +10,12 @@ from dcct.train.run_dir import cpu_name
 
 def describe_machine() -> dict[str, str]:
     cpu = cpu_name()
-    info = {"cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
-            "mujoco_gl": os.environ.get("MUJOCO_GL", "")}
+    info = {
+        "cpu": cpu,
+        "cores": str(os.cpu_count()),
+        "python": platform.python_version(),
+        "mujoco_gl": os.environ.get("MUJOCO_GL", ""),
+    }
     try:
         import torch
 

@@ -51,13 +51,19 @@ PAPER_VARIANTS: tuple[tuple[str, dict], ...] = (
 CPU_CANDIDATES: tuple[tuple[str, dict], ...] = (
     ("d64 s1 f64 L1 (196 tok)", {"embed_dim": 64, "depth": 1}),
     ("d64 s2 f32 L1 (cpu preset)", {"embed_dim": 64, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 32}),
-    ("d64 s2 f32 L1 mean", {"embed_dim": 64, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 32, "fusion": "mean"}),
+    (
+        "d64 s2 f32 L1 mean",
+        {"embed_dim": 64, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 32, "fusion": "mean"},
+    ),
     ("d64 s2 f32 L2", {"embed_dim": 64, "depth": 2, "first_conv_stride": 2, "tokenizer_filters": 32}),
     ("d64 s2 f16 L1", {"embed_dim": 64, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 16}),
     ("d32 s1 f32 L1 (196 tok)", {"embed_dim": 32, "depth": 1}),
     ("d32 s2 f32 L1", {"embed_dim": 32, "depth": 1, "first_conv_stride": 2}),
     ("d32 s2 f16 L1", {"embed_dim": 32, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 16}),
-    ("d32 s2 f16 L1 mean", {"embed_dim": 32, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 16, "fusion": "mean"}),
+    (
+        "d32 s2 f16 L1 mean",
+        {"embed_dim": 32, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 16, "fusion": "mean"},
+    ),
 )
 
 
@@ -135,7 +141,9 @@ def describe(case: Case, encoder: torch.nn.Module, times: list[float], loads: li
 def machine() -> dict:
     try:
         lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-        model = next((line.split(":", 1)[1].strip() for line in lscpu.splitlines() if line.startswith("Model name")), "")
+        model = next(
+            (line.split(":", 1)[1].strip() for line in lscpu.splitlines() if line.startswith("Model name")), ""
+        )
     except OSError:
         model = ""
     return {
@@ -158,14 +166,21 @@ def main(argv: Sequence[str] | None = None) -> None:
     torch.set_num_threads(args.threads)
     paper_repeats, cpu_repeats = (1, 3) if args.quick else (3, 10)
 
-    print(f"{'section':15s} {'encoder':30s} {'px':>4s} {'B':>4s} {'tok':>5s} {'Mparams':>8s} {'Mfusion':>8s} {'median s':>9s} {'min s':>8s} {'load':>5s}")
+    print(
+        f"{'section':15s} {'encoder':30s} {'px':>4s} {'B':>4s} {'tok':>5s} {'Mparams':>8s} {'Mfusion':>8s} {'median s':>9s} {'min s':>8s} {'load':>5s}"
+    )
     groups: list[tuple[list[Case], int, int]] = []
     if not args.skip_paper:
         paper = [Case("paper", m, m, PAPER, 84, 128) for m in PAPER_METHODS]
-        paper += [Case("paper-variants", label, "dcct", dataclasses.replace(PAPER, **o), 84, 128) for label, o in PAPER_VARIANTS]
+        paper += [
+            Case("paper-variants", label, "dcct", dataclasses.replace(PAPER, **o), 84, 128)
+            for label, o in PAPER_VARIANTS
+        ]
         groups.append((paper, paper_repeats, 1))
     cpu = [Case("cpu", m, m, CPU, 56, 64) for m in CPU_METHODS]
-    cpu += [Case("cpu-candidates", label, "dcct", dataclasses.replace(PAPER, **o), 56, 64) for label, o in CPU_CANDIDATES]
+    cpu += [
+        Case("cpu-candidates", label, "dcct", dataclasses.replace(PAPER, **o), 56, 64) for label, o in CPU_CANDIDATES
+    ]
     groups.append((cpu, cpu_repeats, 2))
     rows = [row for cases, repeats, warmup in groups for row in measure_group(cases, repeats, warmup)]
 

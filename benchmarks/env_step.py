@@ -1,6 +1,6 @@
 """Time one env step returning all views, per task (median over many steps).
 
-    python benchmarks/env_step.py [--steps 500] [--image-size 100] [--out benchmarks/results/env_step.json]
+python benchmarks/env_step.py [--steps 500] [--image-size 100] [--out benchmarks/results/env_step.json]
 """
 
 from __future__ import annotations
@@ -48,8 +48,13 @@ def main() -> None:
     print(f"{'task':15s} {'median ms':>10s} {'p90 ms':>8s} {'mean ms':>8s}")
     for task, r in results.items():
         print(f"{task:15s} {r['median_ms']:10.2f} {r['p90_ms']:8.2f} {r['mean_ms']:8.2f}")
-    report = {"image_size": args.image_size, "steps": args.steps, "results": results,
-              "machine": describe_machine(), "versions": library_versions()}
+    report = {
+        "image_size": args.image_size,
+        "steps": args.steps,
+        "results": results,
+        "machine": describe_machine(),
+        "versions": library_versions(),
+    }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(report, indent=2))
     print(f"wrote {args.out}")

@@ -1,6 +1,6 @@
 """Scripted-expert success over many seeds, and the time to record 10 demos per task.
 
-    python benchmarks/experts.py [--episodes 100] [--out benchmarks/results/experts.json]
+python benchmarks/experts.py [--episodes 100] [--out benchmarks/results/experts.json]
 """
 
 from __future__ import annotations
@@ -39,13 +39,21 @@ def main() -> None:
             "record_demos_s": record_s,
             "demo_attempts": demos.meta["attempts"],
         }
-    print(f"scripted experts, success at the last step over seeds 0..{args.episodes - 1}; "
-          f"time to record and save {args.demos} demos (all views, 100px)")
+    print(
+        f"scripted experts, success at the last step over seeds 0..{args.episodes - 1}; "
+        f"time to record and save {args.demos} demos (all views, 100px)"
+    )
     for task, r in results.items():
-        print(f"{task:15s} success {r['success_rate']:.0%}  failed seeds {r['failed_seeds'] or 'none'}  "
-              f"record {r['record_demos_s']:.1f}s ({r['demo_attempts']} episodes tried)")
-    report = {"episodes": args.episodes, "results": results, "machine": describe_machine(),
-              "versions": library_versions()}
+        print(
+            f"{task:15s} success {r['success_rate']:.0%}  failed seeds {r['failed_seeds'] or 'none'}  "
+            f"record {r['record_demos_s']:.1f}s ({r['demo_attempts']} episodes tried)"
+        )
+    report = {
+        "episodes": args.episodes,
+        "results": results,
+        "machine": describe_machine(),
+        "versions": library_versions(),
+    }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(report, indent=2))
     print(f"wrote {args.out}")

@@ -30,10 +30,20 @@ INIT_RANDOM_STEPS = 1000
 EPISODE_STEPS = 50
 #: The packages gpu.sh carries or expects in the image: (module, distribution name for its version).
 PACKAGES = [
-    ("torch", "torch"), ("numpy", "numpy"), ("mujoco", "mujoco"), ("gymnasium", "gymnasium"),
-    ("gymnasium_robotics", "gymnasium-robotics"), ("pettingzoo", "pettingzoo"), ("OpenGL", "PyOpenGL"),
-    ("glfw", "glfw"), ("cv2", None), ("matplotlib", "matplotlib"), ("rich", "rich"),
-    ("tensorboard", "tensorboard"), ("imageio", "imageio"), ("PIL", "pillow"),
+    ("torch", "torch"),
+    ("numpy", "numpy"),
+    ("mujoco", "mujoco"),
+    ("gymnasium", "gymnasium"),
+    ("gymnasium_robotics", "gymnasium-robotics"),
+    ("pettingzoo", "pettingzoo"),
+    ("OpenGL", "PyOpenGL"),
+    ("glfw", "glfw"),
+    ("cv2", None),
+    ("matplotlib", "matplotlib"),
+    ("rich", "rich"),
+    ("tensorboard", "tensorboard"),
+    ("imageio", "imageio"),
+    ("PIL", "pillow"),
 ]
 
 
@@ -75,7 +85,10 @@ def sanity(peaks_json: Path) -> None:
     from dcct.envs import make_env
     from dcct.flops import matmul_peak
 
-    print("  cv2.saliency:", "yes (OpenCV contrib)" if hasattr(cv2, "saliency") else "no: dcct uses its numpy spectral residual")
+    print(
+        "  cv2.saliency:",
+        "yes (OpenCV contrib)" if hasattr(cv2, "saliency") else "no: dcct uses its numpy spectral residual",
+    )
     env = make_env("reach")  # all three views at 100 px, as the paper preset renders them
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -86,16 +99,24 @@ def sanity(peaks_json: Path) -> None:
         obs, *_ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
     env_ms = (time.perf_counter() - started) / 50 * 1000
     env.close()
-    print("render:", {k: (tuple(v.shape), round(float(v.mean()), 1)) for k, v in obs.items()}, f"{env_ms:.1f} ms/env step")
+    print(
+        "render:", {k: (tuple(v.shape), round(float(v.mean()), 1)) for k, v in obs.items()}, f"{env_ms:.1f} ms/env step"
+    )
     assert all(float(v.std()) > 0 for v in obs.values()), "a view rendered as a flat image"
 
     assert torch.cuda.is_available(), "torch sees no CUDA device"
     dev = torch.device("cuda")
     p = torch.cuda.get_device_properties(dev)
-    print(f"cuda: {p.name}, {p.multi_processor_count} SMs, {p.total_memory / 2**30:.0f} GiB, torch {torch.__version__}, "
-          f"CUDA {torch.version.cuda}, cuDNN {torch.backends.cudnn.version()}")
+    print(
+        f"cuda: {p.name}, {p.multi_processor_count} SMs, {p.total_memory / 2**30:.0f} GiB, torch {torch.__version__}, "
+        f"CUDA {torch.version.cuda}, cuDNN {torch.backends.cudnn.version()}"
+    )
     peaks = {}
-    for name, dtype, tf32 in (("fp32", torch.float32, False), ("tf32", torch.float32, True), ("bf16", torch.bfloat16, False)):
+    for name, dtype, tf32 in (
+        ("fp32", torch.float32, False),
+        ("tf32", torch.float32, True),
+        ("bf16", torch.bfloat16, False),
+    ):
         torch.backends.cuda.matmul.allow_tf32 = tf32
         peaks[name] = matmul_peak(dev, dtype)
     torch.backends.cuda.matmul.allow_tf32 = False
@@ -106,16 +127,24 @@ def sanity(peaks_json: Path) -> None:
 # ------------------------------------------------------------------ training steps
 
 
-def training_cost_s(steps: int, env_ms: float, step_ms: float, pretrain_ms: float, pretrain_iters: int,
-                    eval_every: int, eval_episodes: int) -> float:
+def training_cost_s(
+    steps: int,
+    env_ms: float,
+    step_ms: float,
+    pretrain_ms: float,
+    pretrain_iters: int,
+    eval_every: int,
+    eval_episodes: int,
+) -> float:
     """Estimated seconds of `dcct train --steps steps`: start-up, 10 demos, CURL, evaluations, steps."""
     fixed = 30 + 600 * env_ms / 1000 + pretrain_iters * pretrain_ms / 1000
     evals = (steps // eval_every + 1) * eval_episodes * EPISODE_STEPS * (env_ms + 5) / 1000
     return fixed + evals + (INIT_RANDOM_STEPS * env_ms + (steps - INIT_RANDOM_STEPS) * step_ms) / 1000
 
 
-def training_steps(limit_s: float, bench: Mapping[str, Any] | None, pretrain_iters: int, eval_every: int,
-                   eval_episodes: int) -> tuple[int, str]:
+def training_steps(
+    limit_s: float, bench: Mapping[str, Any] | None, pretrain_iters: int, eval_every: int, eval_episodes: int
+) -> tuple[int, str]:
     """As many steps (a multiple of `eval_every` above LOW_STEPS) as the bench's dcct row says fit."""
     try:
         row = next(r for r in bench["rows"] if r["method"] == "dcct")  # type: ignore[index]
@@ -129,8 +158,10 @@ def training_steps(limit_s: float, bench: Mapping[str, Any] | None, pretrain_ite
     steps = LOW_STEPS
     while steps + eval_every <= HIGH_STEPS and cost(steps + eval_every) <= LIMIT_SHARE * limit_s:
         steps += eval_every
-    return steps, (f"(estimated {cost(steps):.0f} s of {limit_s:.0f} s: env {env_ms:.1f} ms, step {step_ms:.1f} ms, "
-                   f"CURL {pretrain_ms:.1f} ms)")
+    return steps, (
+        f"(estimated {cost(steps):.0f} s of {limit_s:.0f} s: env {env_ms:.1f} ms, step {step_ms:.1f} ms, "
+        f"CURL {pretrain_ms:.1f} ms)"
+    )
 
 
 # ------------------------------------------------------------------ curve
@@ -173,8 +204,10 @@ def _rounded(row: Mapping[str, Any]) -> dict[str, Any]:
 def issue6(out: Path) -> dict[str, Any]:
     """dcct's training step over ferm's at each preset, against the target and the paper's ratio."""
     paper = paper_ratio_to_ferm("dcct")
-    result: dict[str, Any] = {"target": f"dcct step_ms <= {TARGET_RATIO} x ferm step_ms, at the cpu and paper presets",
-                              "paper_ratio": None if paper is None else round(paper, 2)}
+    result: dict[str, Any] = {
+        "target": f"dcct step_ms <= {TARGET_RATIO} x ferm step_ms, at the cpu and paper presets",
+        "paper_ratio": None if paper is None else round(paper, 2),
+    }
     for preset in ("paper", "cpu"):
         bench = load_json(out / f"bench_{preset}.json")
         if not bench:
@@ -183,8 +216,10 @@ def issue6(out: Path) -> dict[str, Any]:
         rows = {r["method"]: r for r in bench["rows"]}
         ratio = rows["dcct"]["step_ms"] / rows["ferm"]["step_ms"] if "dcct" in rows and "ferm" in rows else None
         result[preset] = {
-            "device": bench["device"], "dcct_step_ms": rows.get("dcct", {}).get("step_ms"),
-            "ferm_step_ms": rows["ferm"]["step_ms"], "ratio": ratio,
+            "device": bench["device"],
+            "dcct_step_ms": rows.get("dcct", {}).get("step_ms"),
+            "ferm_step_ms": rows["ferm"]["step_ms"],
+            "ratio": ratio,
             "meets_target": None if ratio is None else ratio <= TARGET_RATIO,
             "rows": {m: _rounded(r) for m, r in rows.items()},
         }
@@ -202,12 +237,19 @@ def training_summary(run: Path) -> dict[str, Any]:
     sps = [float(r["steps_per_s"]) for r in rows if int(r["step"]) > INIT_RANDOM_STEPS + 100 and r.get("steps_per_s")]
     if sps:
         train["ms_per_updating_step_median"] = round(1000 / statistics.median(sps), 2)
-        train["ms_per_updating_step_note"] = "from train.csv windows after the 1000 random steps (act, env step, update)"
+        train["ms_per_updating_step_note"] = (
+            "from train.csv windows after the 1000 random steps (act, env step, update)"
+        )
     run_summary = load_json(run / "summary.json")
     if run_summary:
-        train.update(finished=run_summary["finished"], steps=run_summary["steps"], metrics=run_summary["metrics"],
-                     timers=run_summary["timers"], pretrain_iterations=run_summary["pretrain_iterations"],
-                     versions=run_summary["versions"])
+        train.update(
+            finished=run_summary["finished"],
+            steps=run_summary["steps"],
+            metrics=run_summary["metrics"],
+            timers=run_summary["timers"],
+            pretrain_iterations=run_summary["pretrain_iterations"],
+            versions=run_summary["versions"],
+        )
     else:
         train["finished"] = False
     return train
@@ -234,11 +276,25 @@ def summary(out: Path, work: Path, elapsed_s: float) -> dict[str, Any]:
 
 def print_summary(result: Mapping[str, Any]) -> None:
     train = result["train"]
-    print(json.dumps({"ok": result["ok"], "issue6": {p: (v if isinstance(v, str) else
-          {k: v[k] for k in ("dcct_step_ms", "ferm_step_ms", "ratio", "meets_target")})
-          for p, v in result["issue6"].items() if p in ("paper", "cpu")},
-          "train": {k: train.get(k) for k in ("steps", "finished", "ms_per_updating_step_median")},
-          "last_eval": train.get("last_eval")}, indent=1))
+    print(
+        json.dumps(
+            {
+                "ok": result["ok"],
+                "issue6": {
+                    p: (
+                        v
+                        if isinstance(v, str)
+                        else {k: v[k] for k in ("dcct_step_ms", "ferm_step_ms", "ratio", "meets_target")}
+                    )
+                    for p, v in result["issue6"].items()
+                    if p in ("paper", "cpu")
+                },
+                "train": {k: train.get(k) for k in ("steps", "finished", "ms_per_updating_step_median")},
+                "last_eval": train.get("last_eval"),
+            },
+            indent=1,
+        )
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -263,8 +319,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.step == "sanity":
         sanity(args.peaks_json)
     elif args.step == "train-steps":
-        steps, why = training_steps(args.limit_s, load_json(args.bench_json), args.pretrain_iters, args.eval_every,
-                                    args.eval_episodes)
+        steps, why = training_steps(
+            args.limit_s, load_json(args.bench_json), args.pretrain_iters, args.eval_every, args.eval_episodes
+        )
         print(steps, why)
     elif args.step == "curve":
         write_curve(args.eval_csv, args.png, args.title)

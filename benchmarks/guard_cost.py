@@ -22,8 +22,17 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     c = preset("cpu", "reach", args.method)
-    agent = make_agent(c.method, c.image_size, c.crop_size, 4, "cpu", sac_config=c.sac, encoder_config=c.encoder,
-                       curl_config=c.curl, svea_config=c.svea)
+    agent = make_agent(
+        c.method,
+        c.image_size,
+        c.crop_size,
+        4,
+        "cpu",
+        sac_config=c.sac,
+        encoder_config=c.encoder,
+        curl_config=c.curl,
+        svea_config=c.svea,
+    )
     guard = DivergenceGuard(agent)
     for module in (agent.critic, agent.actor):  # gradients, and Adam moments after one step
         for p in module.parameters():
@@ -40,8 +49,10 @@ def main() -> None:
         guard.check_state("timing")
     state_ms = (time.perf_counter() - started) / 10 * 1e3
     params = sum(p.numel() for p in agent.critic.parameters()) / 1e6
-    print(f"{args.method} at the cpu preset: critic {params:.2f}M parameters; gradient hook {hook_ms:.2f} ms per critic "
-          f"update; state check {state_ms:.1f} ms per log window ({c.log_every} steps)")
+    print(
+        f"{args.method} at the cpu preset: critic {params:.2f}M parameters; gradient hook {hook_ms:.2f} ms per critic "
+        f"update; state check {state_ms:.1f} ms per log window ({c.log_every} steps)"
+    )
 
 
 if __name__ == "__main__":

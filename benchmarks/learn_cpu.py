@@ -37,8 +37,23 @@ def train_command(out: Path, task: str, method: str, seed: int, threads: int, ex
     dcct = [sys.executable, "-m", "dcct.cli", "train"]
     if (out / "config.json").exists():
         return [*dcct, "--resume", str(out), "--threads", str(threads), "--quiet"]
-    return [*dcct, "--preset", "cpu", "--method", method, "--task", task, "--seed", str(seed),
-            "--threads", str(threads), "--out", str(out), "--quiet", *extra]
+    return [
+        *dcct,
+        "--preset",
+        "cpu",
+        "--method",
+        method,
+        "--task",
+        task,
+        "--seed",
+        str(seed),
+        "--threads",
+        str(threads),
+        "--out",
+        str(out),
+        "--quiet",
+        *extra,
+    ]
 
 
 def measure(out: Path, command: list[str] | None) -> dict:
@@ -53,14 +68,24 @@ def measure(out: Path, command: list[str] | None) -> dict:
     config = json.loads((out / "config.json").read_text())
     privileged = config["method"] == "state-sac"
     return {
-        "privileged": "state-sac reads Fetch's state vector (observation + desired goal), not pixels" if privileged else None,
-        "task": config["task"], "method": config["method"], "seed": config["seed"],
-        "steps_to_90": metrics.steps_to_90, "wall_s_to_90": wall[at90] if at90 is not None else None,
-        "steps_to_convergence": metrics.steps_to_convergence, "final_success": metrics.final_success,
-        "ms_per_step": metrics.ms_per_step, "steps_run": steps[-1], "finished": bool(summary.get("finished")),
-        "steps_planned": config["steps"], "wall_s": wall[-1],
+        "privileged": "state-sac reads Fetch's state vector (observation + desired goal), not pixels"
+        if privileged
+        else None,
+        "task": config["task"],
+        "method": config["method"],
+        "seed": config["seed"],
+        "steps_to_90": metrics.steps_to_90,
+        "wall_s_to_90": wall[at90] if at90 is not None else None,
+        "steps_to_convergence": metrics.steps_to_convergence,
+        "final_success": metrics.final_success,
+        "ms_per_step": metrics.ms_per_step,
+        "steps_run": steps[-1],
+        "finished": bool(summary.get("finished")),
+        "steps_planned": config["steps"],
+        "wall_s": wall[-1],
         "command": " ".join(command) if command else "(reported, not run, by this call)",
-        "device": config.get("device_name"), "machine": describe_machine(),
+        "device": config.get("device_name"),
+        "machine": describe_machine(),
         "run_commit": summary.get("versions", {}).get("dcct_commit") or config.get("versions", {}).get("dcct_commit"),
     }
 
@@ -69,7 +94,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", required=True, choices=("reach", "push", "pick_and_place"))
     parser.add_argument("--method", required=True, help="dcct, dcct-2view, ferm, ..., or state-sac")
-    parser.add_argument("--run-dir", type=Path, help="the run directory (default benchmarks/runs/<task>-<method>-cpu-s<seed>)")
+    parser.add_argument(
+        "--run-dir", type=Path, help="the run directory (default benchmarks/runs/<task>-<method>-cpu-s<seed>)"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the run (1 beside other runs)")
     parser.add_argument("--report-only", action="store_true", help="report an existing run, train nothing")
@@ -92,10 +119,14 @@ def main() -> None:
     (results / f"{name}.json").write_text(json.dumps(result, indent=2) + "\n")
     wall90 = "never" if result["wall_s_to_90"] is None else f"{result['wall_s_to_90'] / 60:.1f} min"
     label = " (PRIVILEGED)" if result["privileged"] else ""
-    state = "finished" if result["finished"] else f"unfinished, {result['steps_run']} of {result['steps_planned']} steps"
-    print(f"{args.method}{label} on {args.task}, seed {args.seed}: 90% at {format_steps(result['steps_to_90'])} "
-          f"steps ({wall90}), final success {result['final_success']:.2f}, {result['ms_per_step']:.1f} ms/step, "
-          f"{state}, {result['wall_s'] / 60:.1f} min -> {results}/{name}.json")
+    state = (
+        "finished" if result["finished"] else f"unfinished, {result['steps_run']} of {result['steps_planned']} steps"
+    )
+    print(
+        f"{args.method}{label} on {args.task}, seed {args.seed}: 90% at {format_steps(result['steps_to_90'])} "
+        f"steps ({wall90}), final success {result['final_success']:.2f}, {result['ms_per_step']:.1f} ms/step, "
+        f"{state}, {result['wall_s'] / 60:.1f} min -> {results}/{name}.json"
+    )
 
 
 if __name__ == "__main__":

@@ -26,9 +26,13 @@ ROOT = Path(__file__).resolve().parent.parent
 PARTS = ("bench", "repeat", "options", "paper", "floor", "scaling")
 
 
-def bench(preset: str, methods: tuple[str, ...], overrides: dict[str, Any], repeats: int, warmup: int) -> dict[str, Any]:
-    return run_bench(BenchConfig(preset=preset, methods=methods, repeats=repeats, warmup=warmup, overrides=overrides),
-                     echo=lambda _: None)
+def bench(
+    preset: str, methods: tuple[str, ...], overrides: dict[str, Any], repeats: int, warmup: int
+) -> dict[str, Any]:
+    return run_bench(
+        BenchConfig(preset=preset, methods=methods, repeats=repeats, warmup=warmup, overrides=overrides),
+        echo=lambda _: None,
+    )
 
 
 def rows_by_method(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -64,17 +68,23 @@ def main() -> None:
         results["repeat"] = [bench("cpu", ("dcct",), quick, repeats, warmup) for _ in range(2)]
     if "options" in parts:
         results["options"] = {}
-        for name, option in (("overlap_env", {"overlap_env": True}), ("bf16", {"sac.precision": "bf16"}),
-                             ("compile", {"sac.compile": True})):
+        for name, option in (
+            ("overlap_env", {"overlap_env": True}),
+            ("bf16", {"sac.precision": "bf16"}),
+            ("compile", {"sac.compile": True}),
+        ):
             log(f"options: ferm and dcct with {option}")
-            results["options"][name] = bench("cpu", ("dcct",), {**quick, **option}, repeats,
-                                              warmup + (5 if name == "compile" else 0))
+            results["options"][name] = bench(
+                "cpu", ("dcct",), {**quick, **option}, repeats, warmup + (5 if name == "compile" else 0)
+            )
     if "paper" in parts:
         log("paper: ferm and dcct at the paper preset (3 repeats after 1 warm-up)")
         results["paper"] = bench("paper", ("dcct",), quick, 3, 1)
     if "floor" in parts:
         log("floor: FLOPs of one update, both presets")
-        results["floor"] = {p: run_floor(p, tuple(METHODS), overrides=quick, echo=lambda _: None) for p in ("cpu", "paper")}
+        results["floor"] = {
+            p: run_floor(p, tuple(METHODS), overrides=quick, echo=lambda _: None) for p in ("cpu", "paper")
+        }
     if "scaling" in parts:
         results["scaling"] = []
         batches, crops = ((4, 8), (40, 44)) if args.quick else ((32, 64, 128), (40, 56, 72))
@@ -109,18 +119,27 @@ def markdown(results: dict[str, Any]) -> str:
     if "repeat" in results and "bench" in results:
         ratios = [rows_by_method(results["bench"])["dcct"]["ratio_to_ferm"]]
         ratios += [rows_by_method(r)["dcct"]["ratio_to_ferm"] for r in results["repeat"]]
-        lines += ["## Spread of dcct's ratio to ferm (three bench runs in a row)", "",
-                  "ratios: " + ", ".join(f"{r:.2f}" for r in ratios), ""]
+        lines += [
+            "## Spread of dcct's ratio to ferm (three bench runs in a row)",
+            "",
+            "ratios: " + ", ".join(f"{r:.2f}" for r in ratios),
+            "",
+        ]
     if "options" in results:
-        lines += ["## Execution options, ferm and dcct, cpu preset", "",
-                  "| option | ferm update (ms) | ferm step (ms) | dcct update (ms) | dcct step (ms) | dcct / ferm (step) |",
-                  "|---|---|---|---|---|---|"]
+        lines += [
+            "## Execution options, ferm and dcct, cpu preset",
+            "",
+            "| option | ferm update (ms) | ferm step (ms) | dcct update (ms) | dcct step (ms) | dcct / ferm (step) |",
+            "|---|---|---|---|---|---|",
+        ]
         base = {"none (fp32, plain loop)": results.get("bench")} if "bench" in results else {}
         for name, res in {**base, **results["options"]}.items():
             rows = rows_by_method(res)
             f, d = rows["ferm"], rows["dcct"]
-            lines.append(f"| {name} | {f['update_ms']:.1f} | {f['step_ms']:.1f} | {d['update_ms']:.1f} | {d['step_ms']:.1f} "
-                         f"| {d['ratio_to_ferm']:.2f} |")
+            lines.append(
+                f"| {name} | {f['update_ms']:.1f} | {f['step_ms']:.1f} | {d['update_ms']:.1f} | {d['step_ms']:.1f} "
+                f"| {d['ratio_to_ferm']:.2f} |"
+            )
         lines.append("")
     if "paper" in results:
         lines += ["## ferm and dcct, paper preset", "", format_table(results["paper"]), ""]
@@ -133,14 +152,20 @@ def markdown(results: dict[str, Any]) -> str:
                 measured = {r["method"]: r["update_ms"] for r in results["paper"]["rows"]}
             lines += [f"## The floor, {preset} preset", "", format_floor(floor, measured), ""]
     if "scaling" in results:
-        lines += ["## Cost against batch size, image size and views (dcct: 3 views, dcct-2view: 2)", "",
-                  "| setting | method | GFLOP per update | update (ms) | training step (ms) |", "|---|---|---|---|---|"]
+        lines += [
+            "## Cost against batch size, image size and views (dcct: 3 views, dcct-2view: 2)",
+            "",
+            "| setting | method | GFLOP per update | update (ms) | training step (ms) |",
+            "|---|---|---|---|---|",
+        ]
         for entry in results["scaling"]:
             timing, flops = rows_by_method(entry["bench"]), rows_by_method(entry["floor"])
             setting = ", ".join(f"{k} {v}" for k, v in entry["setting"].items())
             for method in ("ferm", "dcct", "dcct-2view"):
                 t, f = timing[method], flops[method]
-                lines.append(f"| {setting} | {method} | {f['gflop_per_update']:.4g} | {t['update_ms']:.1f} | {t['step_ms']:.1f} |")
+                lines.append(
+                    f"| {setting} | {method} | {f['gflop_per_update']:.4g} | {t['update_ms']:.1f} | {t['step_ms']:.1f} |"
+                )
         lines.append("")
     lines.append(f"The whole script took {results['seconds'] / 60:.1f} min.")
     return "\n".join(lines) + "\n"

@@ -60,16 +60,31 @@ def main() -> None:
         started = time.perf_counter()
         export_policy(run_dir, path)
         export_s = time.perf_counter() - started
-        loads = [json.loads(subprocess.run([sys.executable, "-c", PROBE, str(path)], capture_output=True, text=True,
-                                           check=True).stdout) for _ in range(args.repeats)]
+        loads = [
+            json.loads(
+                subprocess.run(
+                    [sys.executable, "-c", PROBE, str(path)], capture_output=True, text=True, check=True
+                ).stdout
+            )
+            for _ in range(args.repeats)
+        ]
         row = {"file": path.name, "bytes": path.stat().st_size, "export_s": export_s, "loads": loads}
         rows.append(row)
-        print(f"{path.name}: {row['bytes'] / 1e6:.2f} MB, export {export_s:.1f} s; " + "; ".join(
-            f"imports {r['imports_s']:.2f} s, load_policy {r['load_policy_s'] * 1e3:.0f} ms, "
-            f"action {r['action_ms']:.2f} ms" for r in loads))
+        print(
+            f"{path.name}: {row['bytes'] / 1e6:.2f} MB, export {export_s:.1f} s; "
+            + "; ".join(
+                f"imports {r['imports_s']:.2f} s, load_policy {r['load_policy_s'] * 1e3:.0f} ms, "
+                f"action {r['action_ms']:.2f} ms"
+                for r in loads
+            )
+        )
     checkpoint = run_dir / "checkpoint.pt"
-    result = {"run_dir": str(run_dir), "checkpoint_bytes": checkpoint.stat().st_size if checkpoint.exists() else None,
-              "rows": rows, "machine": describe_machine()}
+    result = {
+        "run_dir": str(run_dir),
+        "checkpoint_bytes": checkpoint.stat().st_size if checkpoint.exists() else None,
+        "rows": rows,
+        "machine": describe_machine(),
+    }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.out}")

@@ -34,8 +34,10 @@ def table(records: list[dict]) -> str:
         name = f"{r['method']} s{r['seed']}" + (" (PRIVILEGED)" if r.get("privileged") else "")
         steps = f"{r['steps_run']:,}" + ("" if r["finished"] else f" of {r['steps_planned']:,} (unfinished)")
         wall90 = "–" if r["wall_s_to_90"] is None else f"{r['wall_s_to_90'] / 60:.0f} min"
-        lines.append(f"| {name} | {steps} | {format_steps(r['steps_to_90'])} | {wall90} | {r['final_success']:.2f} | "
-                     f"{r['ms_per_step']:.0f} | {r['wall_s'] / 60:.0f} min | {r.get('run_commit') or '?'} |")
+        lines.append(
+            f"| {name} | {steps} | {format_steps(r['steps_to_90'])} | {wall90} | {r['final_success']:.2f} | "
+            f"{r['ms_per_step']:.0f} | {r['wall_s'] / 60:.0f} min | {r.get('run_commit') or '?'} |"
+        )
     return "\n".join(lines)
 
 
@@ -44,10 +46,16 @@ def plot(records: list[dict], folder: Path, task: str) -> Path:
     for r in records:
         rows = read_rows(folder / f"{r['method']}_s{r['seed']}_eval.csv")
         style = ":" if r.get("privileged") else "-"
-        ax.plot([int(x["step"]) for x in rows], [float(x["success_last"]) for x in rows], style,
-                label=f"{r['method']} s{r['seed']}" + ("" if r["finished"] else " (unfinished)"))
+        ax.plot(
+            [int(x["step"]) for x in rows],
+            [float(x["success_last"]) for x in rows],
+            style,
+            label=f"{r['method']} s{r['seed']}" + ("" if r["finished"] else " (unfinished)"),
+        )
     ax.axhline(0.9, color="grey", lw=0.5)
-    ax.set(xlabel="env steps", ylabel="success (last step, 20 episodes)", ylim=(-0.02, 1.02), title=f"{task}, cpu recipe")
+    ax.set(
+        xlabel="env steps", ylabel="success (last step, 20 episodes)", ylim=(-0.02, 1.02), title=f"{task}, cpu recipe"
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = folder / "curves.png"

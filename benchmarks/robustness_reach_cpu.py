@@ -35,7 +35,9 @@ def main() -> None:
     parser.add_argument("--methods", default="dcct,ferm")
     parser.add_argument("--seeds", default="0,1")
     parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--report-only", action="store_true", help="only rewrite the page from the robustness.json files")
+    parser.add_argument(
+        "--report-only", action="store_true", help="only rewrite the page from the robustness.json files"
+    )
     args = parser.parse_args()
     methods, seeds = args.methods.split(","), [int(s) for s in args.seeds.split(",")]
 
@@ -55,34 +57,38 @@ def main() -> None:
             results.setdefault(method, []).append(data)
             summary = run / "summary.json"
             finished = summary.exists() and json.loads(summary.read_text()).get("finished")
-            runs.append(f"| {method} | {seed} | {data['step']} | {'finished' if finished else 'unfinished'} | "
-                        f"{100 * data['clean']['success_last']:.0f} |")
+            runs.append(
+                f"| {method} | {seed} | {data['step']} | {'finished' if finished else 'unfinished'} | "
+                f"{100 * data['clean']['success_last']:.0f} |"
+            )
     rows = robustness_rows(results)
     m = describe_machine()
-    text = "\n".join([
-        "# Robustness of the cpu-preset Reach policies",
-        "",
-        f"Measured by `python benchmarks/robustness_reach_cpu.py` on {m['cpu']}, {m['cores']} cores, torch "
-        f"{m.get('torch', '?')} on CPU, MuJoCo through Mesa EGL. Each policy is the final checkpoint of a `cpu` preset "
-        "run on FetchReach (docs/results/cpu_reach.md); each condition runs the same "
-        f"{args.episodes} fixed evaluation episodes (seeds 2e9 + i) with the mean action on the centre crop; "
-        "success is `is_success` at the last step. The perturbations are in docs/robustness.md.",
-        "",
-        "## Success (%) by condition, mean over seeds",
-        "",
-        *wide_markdown(rows),
-        "",
-        "## With 95% bootstrap CIs over seeds, and the fraction of clean success kept",
-        "",
-        *robustness_markdown(rows),
-        "",
-        "## The policies",
-        "",
-        "| method | seed | checkpoint step | run | clean success (%) |",
-        "|---|---|---|---|---|",
-        *runs,
-        "",
-    ])
+    text = "\n".join(
+        [
+            "# Robustness of the cpu-preset Reach policies",
+            "",
+            f"Measured by `python benchmarks/robustness_reach_cpu.py` on {m['cpu']}, {m['cores']} cores, torch "
+            f"{m.get('torch', '?')} on CPU, MuJoCo through Mesa EGL. Each policy is the final checkpoint of a `cpu` preset "
+            "run on FetchReach (docs/results/cpu_reach.md); each condition runs the same "
+            f"{args.episodes} fixed evaluation episodes (seeds 2e9 + i) with the mean action on the centre crop; "
+            "success is `is_success` at the last step. The perturbations are in docs/robustness.md.",
+            "",
+            "## Success (%) by condition, mean over seeds",
+            "",
+            *wide_markdown(rows),
+            "",
+            "## With 95% bootstrap CIs over seeds, and the fraction of clean success kept",
+            "",
+            *robustness_markdown(rows),
+            "",
+            "## The policies",
+            "",
+            "| method | seed | checkpoint step | run | clean success (%) |",
+            "|---|---|---|---|---|",
+            *runs,
+            "",
+        ]
+    )
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(text)
     print(text)

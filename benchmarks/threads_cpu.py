@@ -22,8 +22,24 @@ LAYOUTS: dict[str, list[int]] = {"alone-1": [1], "alone-2": [2], "pair-1+1": [1,
 
 def bench(threads: int, out: Path, repeats: int) -> subprocess.Popen:
     env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    command = [sys.executable, "-m", "dcct.cli", "bench", "--preset", "cpu", "--task", "push", "--methods", "dcct",
-               "--repeats", str(repeats), "--warmup", "3", "--out", str(out)]
+    command = [
+        sys.executable,
+        "-m",
+        "dcct.cli",
+        "bench",
+        "--preset",
+        "cpu",
+        "--task",
+        "push",
+        "--methods",
+        "dcct",
+        "--repeats",
+        str(repeats),
+        "--warmup",
+        "3",
+        "--out",
+        str(out),
+    ]
     return subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL)
 
 
@@ -31,7 +47,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/threads"))
     parser.add_argument("--repeats", type=int, default=10)
-    parser.add_argument("--table-only", action="store_true", help="print the table of the JSON files in --out, run nothing")
+    parser.add_argument(
+        "--table-only", action="store_true", help="print the table of the JSON files in --out, run nothing"
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     print("| layout | process | threads | ferm update (ms) | ferm step (ms) | dcct update (ms) | dcct step (ms) |")
@@ -45,8 +63,10 @@ def main() -> None:
         for i, (t, f) in enumerate(zip(threads, files, strict=True)):
             rows = {r["method"]: r for r in json.loads(f.read_text())["rows"]}
             ferm, dcct = rows["ferm"], rows["dcct"]
-            print(f"| {layout} | {i} | {t} | {ferm['update_ms']:.0f} | {ferm['step_ms']:.0f} | "
-                  f"{dcct['update_ms']:.0f} | {dcct['step_ms']:.0f} |")
+            print(
+                f"| {layout} | {i} | {t} | {ferm['update_ms']:.0f} | {ferm['step_ms']:.0f} | "
+                f"{dcct['update_ms']:.0f} | {dcct['step_ms']:.0f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -32,7 +32,9 @@ def test_existing_demo_file_is_not_overwritten(tmp_path):
     out.write_bytes(b"precious")
     result = run_cli("demos", "--task", "reach", "--out", str(out))
     assert result.returncode == 2
-    assert result.stderr.strip().splitlines() == [f"error: {out} exists; pass --force to overwrite it or choose another --out"]
+    assert result.stderr.strip().splitlines() == [
+        f"error: {out} exists; pass --force to overwrite it or choose another --out"
+    ]
     assert out.read_bytes() == b"precious"
 
 
@@ -45,8 +47,9 @@ def test_existing_demo_file_is_not_overwritten(tmp_path):
     ],
 )
 def test_bad_input_exits_non_zero_with_one_clear_line(tmp_path, args, message):
-    result = subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True,
-                            cwd=tmp_path, timeout=300)
+    result = subprocess.run(
+        [sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, cwd=tmp_path, timeout=300
+    )
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr

@@ -12,9 +12,21 @@ TESTS = Path(__file__).parent
 
 #: Modules that must import without MuJoCo: everything but the envs that render or step physics.
 PURE_MODULES = (
-    "dcct.metrics", "dcct.models", "dcct.agents", "dcct.agents.factory", "dcct.agents.state_sac", "dcct.data.replay",
-    "dcct.data.augment", "dcct.train.config", "dcct.experiments.report", "dcct.experiments.sweep", "dcct.envs.tasks",
-    "dcct.paper", "dcct.policy_file", "dcct.bench", "dcct.cli",
+    "dcct.metrics",
+    "dcct.models",
+    "dcct.agents",
+    "dcct.agents.factory",
+    "dcct.agents.state_sac",
+    "dcct.data.replay",
+    "dcct.data.augment",
+    "dcct.train.config",
+    "dcct.experiments.report",
+    "dcct.experiments.sweep",
+    "dcct.envs.tasks",
+    "dcct.paper",
+    "dcct.policy_file",
+    "dcct.bench",
+    "dcct.cli",
 )
 
 
@@ -33,7 +45,10 @@ def fast_test_modules() -> list[Path]:
 
 def _loaded_in_subprocess(code: str) -> list[str]:
     """The heavy modules (mujoco, gymnasium_robotics) that `code` leaves in sys.modules."""
-    probe = code + "\nimport json, sys\nprint(json.dumps([m for m in ('mujoco', 'gymnasium_robotics') if m in sys.modules]))"
+    probe = (
+        code
+        + "\nimport json, sys\nprint(json.dumps([m for m in ('mujoco', 'gymnasium_robotics') if m in sys.modules]))"
+    )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=TESTS)
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -30,7 +30,10 @@ def test_floor_counts_attention_on_cpu_and_writes_a_table(tmp_path, capsys):
     bench = tmp_path / "bench.json"
     bench.write_text(json.dumps({"preset": "cpu", "rows": [{"method": "ferm", "update_ms": 10.0}]}))
     out = tmp_path / "floor.json"
-    assert main(["floor", "--quick", "--preset", "cpu", "--methods", "dcct", "--bench", str(bench), "--out", str(out)]) == 0
+    assert (
+        main(["floor", "--quick", "--preset", "cpu", "--methods", "dcct", "--bench", str(bench), "--out", str(out)])
+        == 0
+    )
     results = json.loads(out.read_text())
     rows = {r["method"]: r for r in results["rows"]}
     assert list(rows) == ["ferm", "dcct"] and rows["ferm"]["ratio_to_ferm"] == 1.0

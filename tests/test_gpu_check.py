@@ -12,10 +12,12 @@ sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
 import gpu_check  # noqa: E402
 from dcct.paper import paper_ratio_to_ferm  # noqa: E402
 
-BENCH = {"rows": [
-    {"method": "ferm", "env_ms": 10.0, "update_ms": 5.0, "step_ms": 20.0, "pretrain_ms": 4.0},
-    {"method": "dcct", "env_ms": 10.0, "update_ms": 8.0, "step_ms": 25.0, "pretrain_ms": None},
-]}
+BENCH = {
+    "rows": [
+        {"method": "ferm", "env_ms": 10.0, "update_ms": 5.0, "step_ms": 20.0, "pretrain_ms": 4.0},
+        {"method": "dcct", "env_ms": 10.0, "update_ms": 8.0, "step_ms": 25.0, "pretrain_ms": None},
+    ]
+}
 
 
 def test_training_steps_fit_the_limit_in_eval_sized_increments():
@@ -34,8 +36,10 @@ def test_training_steps_default_without_a_dcct_row():
 
 
 def _eval_csv(path: Path) -> None:
-    path.write_text("step,success_last,success_any,mean_return,train_s,wall_s\n"
-                    "0,0.0,0.1,-50,0,1\n500,0.5,0.6,-30,10,20\n1000,0.9,1.0,-10,20,40\n")
+    path.write_text(
+        "step,success_last,success_any,mean_return,train_s,wall_s\n"
+        "0,0.0,0.1,-50,0,1\n500,0.5,0.6,-30,10,20\n1000,0.9,1.0,-10,20,40\n"
+    )
 
 
 def test_curve_is_a_png(tmp_path):

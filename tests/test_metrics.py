@@ -89,8 +89,11 @@ def test_the_first_cpu_probe_curve():
     assert m.steps_to_convergence is None
     assert m.num_evals == 7
     assert m.to_dict() == {
-        "steps_to_90": 9000, "steps_to_convergence": None, "final_success": m.final_success,
-        "ms_per_step": pytest.approx(27 * 60 / 13000 * 1000), "num_evals": 7,
+        "steps_to_90": 9000,
+        "steps_to_convergence": None,
+        "final_success": m.final_success,
+        "ms_per_step": pytest.approx(27 * 60 / 13000 * 1000),
+        "num_evals": 7,
     }
     # Two more evaluations at 0.9 (14K, 15K): final = mean(1.0, 0.9, 0.9) = 0.9333. 13K-15K are
     # 0.033 away, 12K's 1.0 is 0.067 away: converged at 13K.
@@ -110,8 +113,18 @@ def test_ms_per_step():
 
 @pytest.mark.parametrize(
     ("step", "text"),
-    [(8000, "8K"), (62000, "62K"), (950, "950"), (12500, "12.5K"), (0, "0"), (1000, "1K"),
-     (151000, "151K"), (1001, "1.001K"), (2_000_000, "2000K"), (None, "\u2013")],
+    [
+        (8000, "8K"),
+        (62000, "62K"),
+        (950, "950"),
+        (12500, "12.5K"),
+        (0, "0"),
+        (1000, "1K"),
+        (151000, "151K"),
+        (1001, "1.001K"),
+        (2_000_000, "2000K"),
+        (None, "\u2013"),
+    ],
 )
 def test_format_steps(step, text):
     assert format_steps(step) == text

@@ -23,6 +23,7 @@ pytestmark = pytest.mark.slow
 def demo_file(tmp_path_factory) -> Path:
     return record_demo_file(tmp_path_factory.mktemp("demos"))
 
+
 sys.path.insert(0, str(Path(__file__).parent / "train"))
 from tiny_runs import record_demo_file, tiny  # noqa: E402
 

@@ -43,9 +43,18 @@ if TYPE_CHECKING:
 
 #: `--quick`: tiny networks and images, so the whole table takes seconds (for the test suite).
 QUICK_OVERRIDES: dict[str, Any] = {
-    "image_size": 48, "crop_size": 44, "sac.batch_size": 8, "sac.hidden_dim": 32, "curl.batch_size": 8,
-    "encoder.embed_dim": 16, "encoder.tokenizer_filters": 8, "encoder.svea_vit_embed_dim": 16,
-    "encoder.svea_vit_depth": 1, "encoder.svea_vit_heads": 2, "encoder.cnn_filters": 8, "replay_capacity": 500,
+    "image_size": 48,
+    "crop_size": 44,
+    "sac.batch_size": 8,
+    "sac.hidden_dim": 32,
+    "curl.batch_size": 8,
+    "encoder.embed_dim": 16,
+    "encoder.tokenizer_filters": 8,
+    "encoder.svea_vit_embed_dim": 16,
+    "encoder.svea_vit_depth": 1,
+    "encoder.svea_vit_heads": 2,
+    "encoder.cnn_filters": 8,
+    "replay_capacity": 500,
 }
 
 
@@ -195,8 +204,13 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
         t.ratio_to_ferm = t.step_ms / ferm
         t.paper_ms, t.paper_ratio = paper_ms_per_step(t.method), paper_ratio_to_ferm(t.method)
     return {
-        "preset": bench.preset, "task": bench.task, "device": device_name(resolve_device(bench.device)), "repeats": bench.repeats,
-        "warmup": bench.warmup, "overrides": bench.overrides, "torch": torch.__version__,
+        "preset": bench.preset,
+        "task": bench.task,
+        "device": device_name(resolve_device(bench.device)),
+        "repeats": bench.repeats,
+        "warmup": bench.warmup,
+        "overrides": bench.overrides,
+        "torch": torch.__version__,
         "threads": torch.get_num_threads(),
         "rows": [asdict(timings[m]) for m in methods],
     }
@@ -204,6 +218,7 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
 
 def format_table(results: dict[str, Any]) -> str:
     """The results as a Markdown table."""
+
     def num(x: float | None, digits: int = 1) -> str:
         return "–" if x is None else f"{x:.{digits}f}"
 

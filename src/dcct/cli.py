@@ -34,11 +34,19 @@ def cmd_demos(args: argparse.Namespace) -> None:
     if out.exists() and not args.force:
         raise DcctError(f"{out} exists; pass --force to overwrite it or choose another --out")
     started = time.perf_counter()
-    demos = record_demos(args.task, args.episodes, views=args.views, image_size=args.image_size,
-                         first_seed=args.seed, saliency=args.saliency)
+    demos = record_demos(
+        args.task,
+        args.episodes,
+        views=args.views,
+        image_size=args.image_size,
+        first_seed=args.seed,
+        saliency=args.saliency,
+    )
     save_demos(demos, out)
-    print(f"recorded {demos.num_episodes} successful {args.task} demos ({demos.meta['attempts']} tried, "
-          f"seeds {demos.seed.tolist()}) in {time.perf_counter() - started:.1f}s -> {out}")
+    print(
+        f"recorded {demos.num_episodes} successful {args.task} demos ({demos.meta['attempts']} tried, "
+        f"seeds {demos.seed.tolist()}) in {time.perf_counter() - started:.1f}s -> {out}"
+    )
 
 
 def cmd_render(args: argparse.Namespace) -> None:
@@ -65,8 +73,10 @@ def cmd_experts(args: argparse.Namespace) -> None:
         results = evaluate_expert(task, range(args.seed, args.seed + args.episodes))
         wins = sum(r.success for r in results)
         failed = [r.seed for r in results if not r.success]
-        print(f"{task:15s} success {wins}/{len(results)} = {wins / len(results):.0%}  "
-              f"({time.perf_counter() - started:.1f}s; failed seeds: {failed or 'none'})")
+        print(
+            f"{task:15s} success {wins}/{len(results)} = {wins / len(results):.0%}  "
+            f"({time.perf_counter() - started:.1f}s; failed seeds: {failed or 'none'})"
+        )
 
 
 def _overrides(extra: list[str]) -> dict[str, object]:
@@ -83,7 +93,9 @@ def _overrides(extra: list[str]) -> dict[str, object]:
         name, _, value = token[2:].partition("=")
         name = current_name(name.replace("-", "_"))
         if name not in fields:
-            raise DcctError(f"unknown option --{token[2:].split('=')[0]}; `dcct train --help-config` lists every config field")
+            raise DcctError(
+                f"unknown option --{token[2:].split('=')[0]}; `dcct train --help-config` lists every config field"
+            )
         if not value:
             if i + 1 >= len(extra):
                 raise DcctError(f"--{token[2:]} needs a value")
@@ -153,9 +165,11 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
                 raise
             summary = trainer.run()
     m = summary["metrics"]
-    print(f"{run_dir}: {summary['steps']} steps, final success {m.get('final_success', float('nan')):.2f} "
-          f"(last-step rate, mean of the last 3 evaluations), {m.get('ms_per_step', float('nan')):.1f} ms/step on "
-          f"{summary['device']}; see {run_dir}/summary.json, eval.csv, train.csv, videos/, tb/")
+    print(
+        f"{run_dir}: {summary['steps']} steps, final success {m.get('final_success', float('nan')):.2f} "
+        f"(last-step rate, mean of the last 3 evaluations), {m.get('ms_per_step', float('nan')):.1f} ms/step on "
+        f"{summary['device']}; see {run_dir}/summary.json, eval.csv, train.csv, videos/, tb/"
+    )
 
 
 def cmd_eval(args: argparse.Namespace) -> None:
@@ -171,10 +185,13 @@ def cmd_eval(args: argparse.Namespace) -> None:
     if is_policy_file(args.target):
         result, where = evaluate_policy_file(Path(args.target), args.episodes, seed_base, args.video, args.device)
     else:
-        result, where = evaluate_saved_policy(args.target, episodes=args.episodes, seed_base=seed_base,
-                                              video=args.video, device=args.device)
-    print(f"{where}: success {result.success_last:.2f} at the last step, {result.success_any:.2f} at any step, "
-          f"mean return {result.mean_return:.1f}, over {result.episodes} episodes")
+        result, where = evaluate_saved_policy(
+            args.target, episodes=args.episodes, seed_base=seed_base, video=args.video, device=args.device
+        )
+    print(
+        f"{where}: success {result.success_last:.2f} at the last step, {result.success_any:.2f} at any step, "
+        f"mean return {result.mean_return:.1f}, over {result.episodes} episodes"
+    )
 
 
 def cmd_export(args: argparse.Namespace) -> None:
@@ -184,9 +201,11 @@ def cmd_export(args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else (target if target.is_dir() else target.parent) / "policy.safetensors"
     started = time.perf_counter()
     meta = export_policy(target, out)
-    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB in {time.perf_counter() - started:.1f}s): {meta['method']} "
-          f"on {meta['task']}, step {meta['step']}, views {', '.join(meta['views'])}, {meta['image_size']} px "
-          f"cropped to {meta['crop_size']}; load it with dcct.load_policy({str(out)!r}) or `dcct eval {out}`")
+    print(
+        f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB in {time.perf_counter() - started:.1f}s): {meta['method']} "
+        f"on {meta['task']}, step {meta['step']}, views {', '.join(meta['views'])}, {meta['image_size']} px "
+        f"cropped to {meta['crop_size']}; load it with dcct.load_policy({str(out)!r}) or `dcct eval {out}`"
+    )
 
 
 def _eval_robustness(args: argparse.Namespace) -> None:
@@ -199,10 +218,17 @@ def _eval_robustness(args: argparse.Namespace) -> None:
     if Path(args.target).suffix in (".safetensors", ".onnx"):
         raise DcctError("--perturb evaluates a checkpoint; pass the run directory instead of an exported policy")
     names = parse_perturbations(args.perturb)  # a bad name fails before the checkpoint is loaded
-    report = evaluate_robustness(args.target, names, episodes=args.episodes,
-                                 seed_base=EVAL_SEED_BASE if args.seed is None else args.seed, device=args.device)
-    print(f"{report['checkpoint']} ({report['method']} on {report['task']}, step {report['step']}), "
-          f"{report['episodes']} episodes from seed {report['seed_base']}:")
+    report = evaluate_robustness(
+        args.target,
+        names,
+        episodes=args.episodes,
+        seed_base=EVAL_SEED_BASE if args.seed is None else args.seed,
+        device=args.device,
+    )
+    print(
+        f"{report['checkpoint']} ({report['method']} on {report['task']}, step {report['step']}), "
+        f"{report['episodes']} episodes from seed {report['seed_base']}:"
+    )
     print(f"{'perturbation':14s} {'success(last)':>13s} {'success(any)':>12s} {'kept':>6s}")
     clean = report["clean"]
     rows = [("clean", clean, 1.0 if clean["success_last"] > 0 else None)]
@@ -217,7 +243,9 @@ def _task_list(text: str) -> tuple[str, ...]:
     tasks = tuple(t.strip() for t in text.split(",") if t.strip())
     unknown = [t for t in tasks if t not in TASK_NAMES]
     if unknown or not tasks:
-        raise argparse.ArgumentTypeError(f"unknown task {unknown[0] if unknown else text!r}; choose from " + ", ".join(TASK_NAMES))
+        raise argparse.ArgumentTypeError(
+            f"unknown task {unknown[0] if unknown else text!r}; choose from " + ", ".join(TASK_NAMES)
+        )
     return tasks
 
 
@@ -233,8 +261,14 @@ def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
         raise DcctError("name an experiment, e.g. `dcct sweep table1`; `dcct sweep --list` lists them")
     if args.seeds < 1:
         raise DcctError(f"--seeds must be at least 1, got {args.seeds}")
-    spec = SweepSpec(args.experiment, preset=args.preset, seeds=tuple(range(args.seeds)), steps=args.steps,
-                     tasks=args.tasks, overrides=_overrides(extra))
+    spec = SweepSpec(
+        args.experiment,
+        preset=args.preset,
+        seeds=tuple(range(args.seeds)),
+        steps=args.steps,
+        tasks=args.tasks,
+        overrides=_overrides(extra),
+    )
     out = Path(args.out) if args.out else Path("sweeps") / f"{args.experiment}-{args.preset}"
     if args.dry_run:
         for run in plan(spec, args.device):
@@ -245,14 +279,18 @@ def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
         import torch
 
         base = default_resources(torch.cuda.is_available())
-        resources = Resources(base.cpus_per_run if args.cpus_per_run is None else args.cpus_per_run,
-                              base.gpus_per_run if args.gpus_per_run is None else args.gpus_per_run)
+        resources = Resources(
+            base.cpus_per_run if args.cpus_per_run is None else args.cpus_per_run,
+            base.gpus_per_run if args.gpus_per_run is None else args.gpus_per_run,
+        )
         if resources.cpus_per_run <= 0 or resources.gpus_per_run < 0:
             raise DcctError("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
     outcome = run_sweep(spec, out, device=args.device, address=args.address, resources=resources)
     if outcome.failed:
         names = ", ".join(outcome.failed)
-        raise DcctError(f"{len(outcome.failed)} run(s) failed: {names}; see {out}/logs/, fix, and run the same command again")
+        raise DcctError(
+            f"{len(outcome.failed)} run(s) failed: {names}; see {out}/logs/, fix, and run the same command again"
+        )
     print(f"{out}: all runs finished; write the report with `dcct report {out}`")
 
 
@@ -268,9 +306,15 @@ def cmd_bench(args: argparse.Namespace, extra: list[str]) -> None:
 
     overrides = {**(QUICK_OVERRIDES if args.quick else {}), **_overrides(extra)}
     repeats, warmup = (3, 1) if args.quick else (20, 5)
-    bench = BenchConfig(preset=args.preset, task=args.task, methods=parse_methods(args.methods), device=args.device,
-                        repeats=repeats if args.repeats is None else args.repeats,
-                        warmup=warmup if args.warmup is None else args.warmup, overrides=overrides)
+    bench = BenchConfig(
+        preset=args.preset,
+        task=args.task,
+        methods=parse_methods(args.methods),
+        device=args.device,
+        repeats=repeats if args.repeats is None else args.repeats,
+        warmup=warmup if args.warmup is None else args.warmup,
+        overrides=overrides,
+    )
     results = run_bench(bench)
     print(format_table(results))
     if args.out:
@@ -291,10 +335,14 @@ def cmd_floor(args: argparse.Namespace, extra: list[str]) -> None:
             bench = json.loads(Path(args.bench).read_text())
             measured = {r["method"]: r["update_ms"] for r in bench["rows"]}
         except (OSError, ValueError, KeyError, TypeError) as e:
-            raise DcctError(f"--bench {args.bench} is not a `dcct bench --out` JSON file ({e}); write one with dcct bench --out") from None
+            raise DcctError(
+                f"--bench {args.bench} is not a `dcct bench --out` JSON file ({e}); write one with dcct bench --out"
+            ) from None
         if bench.get("preset") != args.preset:
-            raise DcctError(f"--bench {args.bench} was measured at preset {bench.get('preset')!r}, not {args.preset!r}; "
-                            "pass a bench file of the same preset")
+            raise DcctError(
+                f"--bench {args.bench} was measured at preset {bench.get('preset')!r}, not {args.preset!r}; "
+                "pass a bench file of the same preset"
+            )
     methods = parse_methods(args.methods, "dcct floor")
     results = run_floor(args.preset, methods, args.device, args.task, args.count_batch, overrides)
     print(format_floor(results, measured))
@@ -314,7 +362,9 @@ def _per_method_arguments(p: argparse.ArgumentParser, preset: str, verb: str) ->
     """The options `dcct bench` and `dcct floor` share: which preset, task, methods and device."""
     p.add_argument("--preset", choices=("paper", "cpu"), default=preset)
     p.add_argument("--task", choices=TASK_NAMES, default="reach")
-    p.add_argument("--methods", default=None, help=f"comma-separated (default: all pixel methods); ferm is always {verb}")
+    p.add_argument(
+        "--methods", default=None, help=f"comma-separated (default: all pixel methods); ferm is always {verb}"
+    )
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
 
 
@@ -336,8 +386,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", required=True, choices=TASK_NAMES)
     p.add_argument("--episodes", type=int, default=10, help="successful episodes to keep (default 10)")
     p.add_argument("--out", required=True, help="output .npz file")
-    p.add_argument("--views", type=_views, default=None,
-                   help="comma-separated views (default: eye_in_hand,eye_to_hand,saliency)")
+    p.add_argument(
+        "--views", type=_views, default=None, help="comma-separated views (default: eye_in_hand,eye_to_hand,saliency)"
+    )
     p.add_argument("--image-size", type=int, default=100, help="rendered image size in pixels (default 100)")
     p.add_argument("--seed", type=int, default=0, help="first reset seed to try (default 0)")
     p.add_argument("--saliency", default="spectral_residual", help="spectral_residual | fine_grained | none")
@@ -349,9 +400,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output .png file")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--image-size", type=int, default=100)
-    p.add_argument("--perturb", metavar="NAMES", default=None,
-                   help="instead, one row per visual perturbation (comma-separated, or all), clean first; see "
-                   "docs/robustness.md")
+    p.add_argument(
+        "--perturb",
+        metavar="NAMES",
+        default=None,
+        help="instead, one row per visual perturbation (comma-separated, or all), clean first; see docs/robustness.md",
+    )
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("experts", help="measure the scripted experts' success rate (last step) over many seeds")
@@ -361,13 +415,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_experts)
 
     p = sub.add_parser(
-        "train", help="train and evaluate a policy (demos, CURL pretraining, SAC/SVEA)",
+        "train",
+        help="train and evaluate a policy (demos, CURL pretraining, SAC/SVEA)",
         description="Train a policy. Any config field can be set as --field-name value "
         "(nested: --sac.batch-size 64); --help-config lists them all with their defaults.",
     )
     p.add_argument("--task", choices=TASK_NAMES, default=None, help="default reach")
-    p.add_argument("--method", default=None, help="dcct, dcct-2view, ferm, svea-cnn, svea-vit, patch16, patch8, "
-                   "cnn-only, or state-sac (the privileged-state oracle)")
+    p.add_argument(
+        "--method",
+        default=None,
+        help="dcct, dcct-2view, ferm, svea-cnn, svea-vit, patch16, patch8, "
+        "cnn-only, or state-sac (the privileged-state oracle)",
+    )
     p.add_argument("--preset", choices=("paper", "cpu"), default=None, help="paper (faithful, GPU) or cpu (2-core CPU)")
     p.add_argument("--steps", type=int, default=None, help="online env steps")
     p.add_argument("--pretrain-iters", type=int, default=None, help="CURL pretraining iterations")
@@ -381,24 +440,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train, takes_extra=True)
 
     p = sub.add_parser(
-        "sweep", help="run a named experiment's grid (every cell x seed) through Ray; resumable",
+        "sweep",
+        help="run a named experiment's grid (every cell x seed) through Ray; resumable",
         description="Run one of the paper's experiments: every grid cell and seed is a `dcct train` run in "
         "SWEEP_DIR/runs/. Finished runs are skipped and interrupted ones resumed, so repeat the command after a "
         "crash. Extra --field-name value pairs override the config of every run.",
     )
-    p.add_argument("experiment", nargs="?", help="table1, ablation-patching, ablation-transformer, ablation-pretrain, "
-                   "ablation-saliency (--list describes them)")
+    p.add_argument(
+        "experiment",
+        nargs="?",
+        help="table1, ablation-patching, ablation-transformer, ablation-pretrain, "
+        "ablation-saliency (--list describes them)",
+    )
     p.add_argument("--seeds", type=int, default=5, help="seeds per cell, 0..N-1 (default 5)")
     p.add_argument("--preset", choices=("paper", "cpu"), default="paper", help="training preset (default paper)")
     p.add_argument("--steps", type=int, default=None, help="online env steps per run (default: the preset's)")
     p.add_argument("--tasks", type=_task_list, default=None, help="comma-separated subset of the experiment's tasks")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
     p.add_argument("--out", default=None, help="sweep directory (default sweeps/EXPERIMENT-PRESET)")
-    p.add_argument("--address", default=None, help="join this Ray cluster (e.g. auto, or HEAD_IP:6379) instead of "
-                   "starting a local instance")
-    p.add_argument("--cpus-per-run", type=float, default=None, help="CPUs Ray reserves per run (default 1; 2 with a GPU)")
-    p.add_argument("--gpus-per-run", type=float, default=None, help="GPUs per run, fractions allowed (default 0; 0.25 "
-                   "with a GPU)")
+    p.add_argument(
+        "--address",
+        default=None,
+        help="join this Ray cluster (e.g. auto, or HEAD_IP:6379) instead of starting a local instance",
+    )
+    p.add_argument(
+        "--cpus-per-run", type=float, default=None, help="CPUs Ray reserves per run (default 1; 2 with a GPU)"
+    )
+    p.add_argument(
+        "--gpus-per-run", type=float, default=None, help="GPUs per run, fractions allowed (default 0; 0.25 with a GPU)"
+    )
     p.add_argument("--dry-run", action="store_true", help="list the runs and their status, train nothing")
     p.add_argument("--list", action="store_true", help="list the experiments and exit")
     p.set_defaults(func=cmd_sweep, takes_extra=True)
@@ -409,7 +479,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser(
-        "bench", help="time env step, update, training step and CURL iteration of each method, with ratios to ferm",
+        "bench",
+        help="time env step, update, training step and CURL iteration of each method, with ratios to ferm",
         description="Medians after a warm-up, in this one process; CUDA timings are synchronised. Extra "
         "--field-name value pairs override the preset (e.g. --sac.batch-size 256).",
     )
@@ -420,7 +491,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench, takes_extra=True)
 
     p = sub.add_parser(
-        "floor", help="FLOPs of one update per method and the floor they set on this device (FLOPs / matmul peak)",
+        "floor",
+        help="FLOPs of one update per method and the floor they set on this device (FLOPs / matmul peak)",
         description="Counts matmul, conv and attention FLOPs of real updates (torch's FlopCounterMode) at a small batch, "
         "scaled to the preset's batch, and measures the device's matmul peak. Extra --field-name value pairs override "
         "the preset.",
@@ -432,7 +504,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_floor, takes_extra=True)
 
     p = sub.add_parser(
-        "export", help="write a run's deployable policy (encoder, actor, views, sizes, action bounds) to one file",
+        "export",
+        help="write a run's deployable policy (encoder, actor, views, sizes, action bounds) to one file",
         description="Write the policy of a run directory or checkpoint as .safetensors (default: weights and JSON "
         "metadata, nothing executable) or .onnx (needs the onnx extra). Load it with dcct.load_policy(FILE) or "
         "evaluate it with `dcct eval FILE`.",
@@ -444,13 +517,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="evaluate a saved policy (a run directory, a checkpoint or an exported policy)")
     p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT_OR_POLICY")
     p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--seed", type=int, default=None, help="first evaluation seed (default: the training-time eval seeds)")
+    p.add_argument(
+        "--seed", type=int, default=None, help="first evaluation seed (default: the training-time eval seeds)"
+    )
     p.add_argument("--video", action="store_true", help="also write an MP4 of the first episode next to the checkpoint")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
-    p.add_argument("--perturb", metavar="NAMES", default=None,
-                   help="also evaluate under these visual perturbations (comma-separated, or all: color-easy, "
-                   "color-hard, lighting, camera-easy, camera-hard, distractors, texture) on the same seeds; prints a "
-                   "table and writes robustness.json next to the checkpoint")
+    p.add_argument(
+        "--perturb",
+        metavar="NAMES",
+        default=None,
+        help="also evaluate under these visual perturbations (comma-separated, or all: color-easy, "
+        "color-hard, lighting, camera-easy, camera-hard, distractors, texture) on the same seeds; prints a "
+        "table and writes robustness.json next to the checkpoint",
+    )
     p.set_defaults(func=cmd_eval)
     return parser
 

@@ -85,11 +85,15 @@ def update_flops(config: TrainConfig, count_batch: int = 8) -> UpdateFlops:
             for _ in range(period):
                 update()
     scale = batch_size / count_batch / period
-    by_op = {str(op).removeprefix("aten."): n * scale / 1e9 for op, n in counter.get_flop_counts().get("Global", {}).items()}
+    by_op = {
+        str(op).removeprefix("aten."): n * scale / 1e9 for op, n in counter.get_flop_counts().get("Global", {}).items()
+    }
     return UpdateFlops(config.method, counter.get_total_flops() * scale / 1e9, by_op, batch_size, count_batch)
 
 
-def matmul_peak(device: torch.device, dtype: torch.dtype = torch.float32, size: int | None = None, repeats: int = 10) -> float:
+def matmul_peak(
+    device: torch.device, dtype: torch.dtype = torch.float32, size: int | None = None, repeats: int = 10
+) -> float:
     """Measured FLOP/s of a large square matmul on `device` (the mean after 3 warm-ups)."""
     n = size or (8192 if device.type == "cuda" else 2048)
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
@@ -133,8 +137,12 @@ def run_floor(
         torch.backends.cuda.matmul.allow_tf32 = False
         peaks["bf16"] = matmul_peak(dev, torch.bfloat16)
     return {
-        "preset": preset_name, "task": task, "device": device_name(dev), "torch": torch.__version__,
-        "threads": torch.get_num_threads(), "overrides": overrides or {},
+        "preset": preset_name,
+        "task": task,
+        "device": device_name(dev),
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+        "overrides": overrides or {},
         "peak_gflops": {k: v / 1e9 for k, v in peaks.items()},
         "rows": [
             {**asdict(r), **{f"floor_ms_{k}": r.gflop_per_update * 1e9 / p * 1000 for k, p in peaks.items()}}

@@ -70,6 +70,8 @@ def get_pixel_method(name: str, tool: str) -> MethodSpec:
     """Like `get_method`, but refuse an oracle: `tool` (e.g. "dcct bench") works on pixels only."""
     spec = get_method(name)
     if spec.observation != "pixels":
-        raise DcctError(f"{tool} works on pixel methods only; {name} acts on privileged state and renders "
-                        f"nothing (choose from {', '.join(METHODS)})")
+        raise DcctError(
+            f"{tool} works on pixel methods only; {name} acts on privileged state and renders "
+            f"nothing (choose from {', '.join(METHODS)})"
+        )
     return spec

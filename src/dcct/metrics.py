@@ -31,7 +31,9 @@ def _check_success(success: Sequence[float]) -> list[float]:
     values = [float(s) for s in success]
     for i, s in enumerate(values):
         if not 0.0 <= s <= 1.0:  # also rejects NaN
-            raise DcctError(f"success rate {s} at evaluation {i} is outside [0, 1]; pass rates, not percentages or counts")
+            raise DcctError(
+                f"success rate {s} at evaluation {i} is outside [0, 1]; pass rates, not percentages or counts"
+            )
     return values
 
 
@@ -127,9 +129,7 @@ class RunMetrics:
         return asdict(self)
 
 
-def summarize(
-    steps: Sequence[int], success: Sequence[float], train_wall_seconds: float, env_steps: int
-) -> RunMetrics:
+def summarize(steps: Sequence[int], success: Sequence[float], train_wall_seconds: float, env_steps: int) -> RunMetrics:
     """All of Table 1's metrics for one run, with the paper's parameters (0.9, 0.05, last 3)."""
     steps, success = _check_curve(steps, success)
     return RunMetrics(

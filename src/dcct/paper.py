@@ -59,4 +59,3 @@ def paper_ratio_to_ferm(method: str) -> float | None:
     """The paper's ms per step of `method` over FERM's; None for a method the paper does not time."""
     ms = paper_ms_per_step(method)
     return None if ms is None else ms / PAPER_TABLE1[REFERENCE_METHOD].ms_per_step
-

@@ -31,12 +31,14 @@ from dcct.policy_format import METADATA_KEY, SUFFIXES, check_metadata, policy_me
 if TYPE_CHECKING:
     from dcct.train.evaluate import EvalResult
 
+
 def _check_target(out: Path) -> None:
     if out.is_dir():
         raise DcctError(f"--out {out} is a directory; name a file such as {out / 'policy.safetensors'}")
     if out.suffix not in SUFFIXES:
-        raise DcctError(f"--out {out}: unknown policy format {out.suffix or '(no suffix)'!r}; "
-                        "use .safetensors (default) or .onnx")
+        raise DcctError(
+            f"--out {out}: unknown policy format {out.suffix or '(no suffix)'!r}; use .safetensors (default) or .onnx"
+        )
     if not out.parent.is_dir():
         raise DcctError(f"--out {out}: folder {out.parent} does not exist; create it first")
 
@@ -60,14 +62,18 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
 
                 tensors = {f"encoder.{k}": v for k, v in agent.critic.encoder.state_dict().items()}
                 tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
-                save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(tmp),
-                          metadata={METADATA_KEY: json.dumps(meta)})
+                save_file(
+                    {k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()},
+                    str(tmp),
+                    metadata={METADATA_KEY: json.dumps(meta)},
+                )
             os.chmod(tmp, 0o644)  # safetensors writes 0600; a policy file is meant to be shared
             with open(tmp, "rb+") as f:
                 os.fsync(f.fileno())
     except OSError as exc:
-        raise DcctError(f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has "
-                        "space") from None
+        raise DcctError(
+            f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has space"
+        ) from None
     return meta
 
 
@@ -79,8 +85,9 @@ class Policy:
     float32, (4,) or (B, 4), within `action_low`..`action_high`.
     """
 
-    def __init__(self, encoder: torch.nn.Module, actor_trunk: torch.nn.Module, meta: dict[str, Any],
-                 device: torch.device):
+    def __init__(
+        self, encoder: torch.nn.Module, actor_trunk: torch.nn.Module, meta: dict[str, Any], device: torch.device
+    ):
         self.encoder, self.actor_trunk, self.meta, self.device = encoder.eval(), actor_trunk.eval(), meta, device
         self.views: tuple[str, ...] = tuple(meta["views"])
         self.image_size: int = int(meta["image_size"])
@@ -99,8 +106,10 @@ class Policy:
         single = arrays[self.views[0]].ndim == 3
         for v, a in arrays.items():
             if a.dtype != np.uint8 or a.ndim != (3 if single else 4) or a.shape[-2:] != (self.image_size,) * 2:
-                raise DcctError(f"view {v!r} is {a.dtype} {a.shape}; this policy takes uint8 (C, {self.image_size}, "
-                                f"{self.image_size}) images, or a batch of them")
+                raise DcctError(
+                    f"view {v!r} is {a.dtype} {a.shape}; this policy takes uint8 (C, {self.image_size}, "
+                    f"{self.image_size}) images, or a batch of them"
+                )
         batch = {v: torch.from_numpy(np.ascontiguousarray(a)).to(self.device) for v, a in arrays.items()}
         if single:
             batch = {v: t.unsqueeze(0) for v, t in batch.items()}
@@ -130,11 +139,13 @@ def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, An
         tensors = load_file(str(path))
     except (SafetensorError, OSError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DcctError(f"{path} is unreadable, truncated or not a safetensors file ({first}); "
-                        "export it again") from None
+        raise DcctError(
+            f"{path} is unreadable, truncated or not a safetensors file ({first}); export it again"
+        ) from None
     if raw is None:
-        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with "
-                        "`dcct export`")
+        raise DcctError(
+            f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`"
+        )
     try:
         meta = json.loads(raw)
     except json.JSONDecodeError as exc:
@@ -168,16 +179,15 @@ def load_policy(path: str | os.PathLike, device: str = "cpu") -> Any:
     sac = config.sac
     actor = Actor(encoder.feature_dim, int(meta["action_dim"]), sac.hidden_dim, sac.log_std_min, sac.log_std_max)
     try:
-        encoder.load_state_dict({k[len("encoder."):]: v for k, v in tensors.items() if k.startswith("encoder.")})
-        actor.load_state_dict({k[len("actor."):]: v for k, v in tensors.items() if k.startswith("actor.")})
+        encoder.load_state_dict({k[len("encoder.") :]: v for k, v in tensors.items() if k.startswith("encoder.")})
+        actor.load_state_dict({k[len("actor.") :]: v for k, v in tensors.items() if k.startswith("actor.")})
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()[0]
         raise DcctError(f"{path}: its weights do not fit method {config.method} ({first}); export it again") from None
     return Policy(encoder.to(torch_device), actor.trunk.to(torch_device), meta, torch_device)
 
 
-def evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool,
-                          device: str) -> tuple[EvalResult, str]:
+def evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool, device: str) -> tuple[EvalResult, str]:
     """`dcct eval FILE` for a `dcct export` file: the same episodes as a checkpoint's evaluation."""
     from dcct.envs import make_env
     from dcct.train.evaluate import evaluate

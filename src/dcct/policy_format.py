@@ -27,23 +27,34 @@ def policy_metadata(config: Any, step: int, action_dim: int) -> dict[str, Any]:
     if space.shape != (action_dim,):
         raise DcctError(f"the agent acts in {action_dim} dimensions but the Fetch envs' action space is {space.shape}")
     return {
-        "format": FORMAT_NAME, "version": FORMAT_VERSION, "dcct": __version__,
-        "method": config.method, "task": config.task, "step": int(step),
-        "views": list(get_method(config.method).views), "image_size": config.image_size,
-        "crop_size": config.crop_size, "action_dim": action_dim,
-        "action_low": space.low.tolist(), "action_high": space.high.tolist(),
-        "saliency": config.saliency, "observation": "dict of uint8 (C, H, W) images at image_size, one per view",
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "dcct": __version__,
+        "method": config.method,
+        "task": config.task,
+        "step": int(step),
+        "views": list(get_method(config.method).views),
+        "image_size": config.image_size,
+        "crop_size": config.crop_size,
+        "action_dim": action_dim,
+        "action_low": space.low.tolist(),
+        "action_high": space.high.tolist(),
+        "saliency": config.saliency,
+        "observation": "dict of uint8 (C, H, W) images at image_size, one per view",
         "config": config.to_dict(),
     }
 
 
 def check_metadata(meta: Any, path: Path) -> dict[str, Any]:
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with "
-                        "`dcct export`")
+        raise DcctError(
+            f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`"
+        )
     if meta.get("version") != FORMAT_VERSION:
-        raise DcctError(f"{path}: dcct policy format {meta.get('version')} is not supported (this dcct reads "
-                        f"{FORMAT_VERSION}); export it again with this dcct")
+        raise DcctError(
+            f"{path}: dcct policy format {meta.get('version')} is not supported (this dcct reads "
+            f"{FORMAT_VERSION}); export it again with this dcct"
+        )
     return meta
 
 

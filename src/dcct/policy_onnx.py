@@ -61,13 +61,21 @@ def write_onnx(agent: Any, meta: dict[str, Any], path: Path) -> None:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the exporter's notes on axis names are not the user's business
-            program = torch.onnx.export(graph, example, input_names=list(views), output_names=["action"],
-                                        opset_version=OPSET, dynamic_shapes=(tuple({0: batch} for _ in views),),
-                                        dynamo=True, verbose=False)
+            program = torch.onnx.export(
+                graph,
+                example,
+                input_names=list(views),
+                output_names=["action"],
+                opset_version=OPSET,
+                dynamic_shapes=(tuple({0: batch} for _ in views),),
+                dynamo=True,
+                verbose=False,
+            )
     except Exception as exc:  # the exporter raises many types; the method's graph did not convert
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DcctError(f"ONNX export of method {meta['method']} failed ({first}); "
-                        "export .safetensors instead") from None
+        raise DcctError(
+            f"ONNX export of method {meta['method']} failed ({first}); export .safetensors instead"
+        ) from None
     model = program.model_proto
     entry = model.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, json.dumps(meta)

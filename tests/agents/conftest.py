@@ -52,7 +52,10 @@ def random_batch(views: Sequence[str] = TWO_VIEWS, size: int = RENDER, batch: in
     g = torch.Generator().manual_seed(seed)
 
     def images() -> dict[str, torch.Tensor]:
-        return {v: torch.randint(0, 256, (batch, VIEW_CHANNELS[v], size, size), generator=g, dtype=torch.uint8) for v in views}
+        return {
+            v: torch.randint(0, 256, (batch, VIEW_CHANNELS[v], size, size), generator=g, dtype=torch.uint8)
+            for v in views
+        }
 
     return Batch(
         obs=images(),

@@ -39,7 +39,9 @@ def test_own_head_is_a_fresh_copy_trained_by_the_actor_only(tiny_split_encoder, 
     head, critic_head = agent.actor_head, agent.critic.encoder.head
     assert head is not critic_head
     assert not all(torch.equal(a, b) for a, b in zip(head.parameters(), critic_head.parameters(), strict=True))
-    assert {id(p) for p in head.parameters()} <= {id(p) for g in agent.actor_optimizer.param_groups for p in g["params"]}
+    assert {id(p) for p in head.parameters()} <= {
+        id(p) for g in agent.actor_optimizer.param_groups for p in g["params"]
+    }
 
     batch = batch_factory()
     head_before = params(head)

@@ -16,10 +16,10 @@ from dcct.views import TWO_VIEWS
 RENDER, CROP = 12, 8
 
 
-
 def demo_batches(buffer: ReplayBuffer, batch_size: int):
     """What the training loop hands `Curl.pretrain`: batches of demo observations."""
     return lambda: buffer.sample_observations(batch_size, demos_only=True)
+
 
 def test_info_nce_matches_hand_computation():
     g = torch.Generator().manual_seed(0)
@@ -68,7 +68,10 @@ def test_pretrain_steps_encoder_once_per_iteration_and_tracks_key_by_ema(tiny_en
     key_before = copy.deepcopy(agent.critic_target.encoder)
     agent.curl.pretrain(demo_batches(buffer, 8), 1)
     for old, query, key in zip(
-        key_before.parameters(), agent.critic.encoder.parameters(), agent.critic_target.encoder.parameters(), strict=True
+        key_before.parameters(),
+        agent.critic.encoder.parameters(),
+        agent.critic_target.encoder.parameters(),
+        strict=True,
     ):
         torch.testing.assert_close(key, 0.05 * query + 0.95 * old)
 

@@ -81,7 +81,9 @@ def test_update_feeds_the_actor_detached_features(tiny_encoder, batch_factory, m
         grads_before = [p.grad.clone() for p in agent.critic.encoder.parameters()]  # left by the critic loss
         metrics = real_actor_update(features, critic_features, action, is_demo)
         grads_after = [p.grad for p in agent.critic.encoder.parameters()]
-        seen.append((features.requires_grad, all(torch.equal(a, b) for a, b in zip(grads_before, grads_after, strict=True))))
+        seen.append(
+            (features.requires_grad, all(torch.equal(a, b) for a, b in zip(grads_before, grads_after, strict=True)))
+        )
         return metrics
 
     monkeypatch.setattr(agent, "_update_actor_and_alpha", spy)
@@ -183,7 +185,10 @@ def test_critic_layer_norm_puts_a_layer_norm_before_each_hidden_relu(tiny_encode
     kinds = [type(m) for m in normed]
     assert kinds == [nn.Linear, nn.LayerNorm, nn.ReLU, nn.Linear, nn.LayerNorm, nn.ReLU, nn.Linear]
     # the actor is untouched: only the critic is normalised
-    assert not any(isinstance(m, nn.LayerNorm) for m in make(tiny_encoder, SACConfig(hidden_dim=32, critic_layer_norm=True)).actor.trunk)
+    assert not any(
+        isinstance(m, nn.LayerNorm)
+        for m in make(tiny_encoder, SACConfig(hidden_dim=32, critic_layer_norm=True)).actor.trunk
+    )
 
 
 @pytest.mark.parametrize("clip", [False, True])

@@ -10,7 +10,9 @@ from dcct.envs.tasks import STATE_VIEW, state_dim
 
 def test_fit_standardises_and_floors_flat_dimensions():
     g = torch.Generator().manual_seed(0)
-    states = torch.randn(500, 4, generator=g) * torch.tensor([0.05, 2.0, 0.0, 1.0]) + torch.tensor([1.3, -1.0, 0.7, 0.0])
+    states = torch.randn(500, 4, generator=g) * torch.tensor([0.05, 2.0, 0.0, 1.0]) + torch.tensor(
+        [1.3, -1.0, 0.7, 0.0]
+    )
     encoder = StateEncoder(4)
     torch.testing.assert_close(encoder({STATE_VIEW: states}), states.clamp(-CLIP, CLIP))  # identity before fit
     encoder.fit(states)

@@ -14,7 +14,14 @@ CROP = 8
 
 def make(tiny_encoder, clean_weight: float, aug_weight: float) -> SVEAAgent:
     torch.manual_seed(0)
-    return SVEAAgent(tiny_encoder(), 4, CROP, "cpu", SACConfig(hidden_dim=32), SVEAConfig(clean_weight=clean_weight, aug_weight=aug_weight))
+    return SVEAAgent(
+        tiny_encoder(),
+        4,
+        CROP,
+        "cpu",
+        SACConfig(hidden_dim=32),
+        SVEAConfig(clean_weight=clean_weight, aug_weight=aug_weight),
+    )
 
 
 def shifted_and_target(agent: SVEAAgent, batch):
@@ -71,7 +78,9 @@ def test_strong_augmentation_reaches_only_the_critic_obs(tiny_encoder, batch_fac
     monkeypatch.setattr(svea_module, "random_conv", spy)
     metrics = agent.update(batch, step=0)  # critic, actor and targets
     assert len(calls) == 1 and "actor_loss" in metrics
-    assert all(x.dtype == torch.uint8 and x.shape[-1] == CROP for x in calls[0].values()), "conv must act on the shifted obs"
+    assert all(x.dtype == torch.uint8 and x.shape[-1] == CROP for x in calls[0].values()), (
+        "conv must act on the shifted obs"
+    )
 
 
 def test_weak_augmentation_is_a_shift_of_the_centre_crop(tiny_encoder, batch_factory):

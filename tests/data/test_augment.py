@@ -73,8 +73,12 @@ def test_random_shift_is_an_edge_padded_window_shared_by_views():
     padded = F.pad(obs["eye_to_hand"].float(), (2, 2, 2, 2), mode="replicate")
     padded_in_hand = F.pad(obs["eye_in_hand"].float(), (2, 2, 2, 2), mode="replicate")
     for i in range(16):
-        windows = [(dy, dx) for dy in range(5) for dx in range(5)
-                   if torch.equal(padded[i, :, dy : dy + 8, dx : dx + 8], out["eye_to_hand"][i].float())]
+        windows = [
+            (dy, dx)
+            for dy in range(5)
+            for dx in range(5)
+            if torch.equal(padded[i, :, dy : dy + 8, dx : dx + 8], out["eye_to_hand"][i].float())
+        ]
         assert windows, f"sample {i} is not a shifted window of its padded image"
         dy, dx = windows[0]
         assert torch.equal(padded_in_hand[i, :, dy : dy + 8, dx : dx + 8], out["eye_in_hand"][i].float())
@@ -90,7 +94,9 @@ def test_random_conv_matches_a_per_sample_reference():
         assert out[view].shape == x.shape and out[view].dtype == torch.float32
         assert out[view].min() >= 0 and out[view].max() <= 1
         for i in range(4):
-            ref = torch.sigmoid(F.conv2d(F.pad(x[i : i + 1], (1, 1, 1, 1), mode="replicate"), kernels[3 * i : 3 * i + 3]))
+            ref = torch.sigmoid(
+                F.conv2d(F.pad(x[i : i + 1], (1, 1, 1, 1), mode="replicate"), kernels[3 * i : 3 * i + 3])
+            )
             torch.testing.assert_close(out[view][i : i + 1], ref)
     # the saliency map is not a camera image: it passes through, as float in [0, 1]
     torch.testing.assert_close(out["saliency"], obs["saliency"].float() / 255)

@@ -63,8 +63,17 @@ def episodes() -> list[dict[str, np.ndarray]]:
 
 
 def filled(episodes, ratio: float, nstep: int, capacity: int = 120, demo_fraction: float | None = None) -> ReplayBuffer:
-    buffer = ReplayBuffer(state_shapes("reach"), 4, capacity, demo_fraction=demo_fraction, seed=0, nstep=nstep,
-                          discount=GAMMA, obs_dtype=np.float32, hindsight=her(ratio))
+    buffer = ReplayBuffer(
+        state_shapes("reach"),
+        4,
+        capacity,
+        demo_fraction=demo_fraction,
+        seed=0,
+        nstep=nstep,
+        discount=GAMMA,
+        obs_dtype=np.float32,
+        hindsight=her(ratio),
+    )
     for ep in episodes:  # 153 frames into 120 slots: the ring wraps and cuts the first episode
         for t in range(50):
             buffer.add(ep["frames"][t], ep["actions"][t], ep["rewards"][t], ep["frames"][t + 1], False, t == 49)
@@ -92,7 +101,7 @@ def test_relabelled_goals_are_future_achieved_goals_and_rewards_are_recomputed(e
         e, t = locate(episodes, batch.action[row].numpy())
         frames = episodes[e]["frames"]
         goal = obs[row, -3:]
-        futures = np.stack([f[ACHIEVED_VIEW] for f in frames[t + 1:]])
+        futures = np.stack([f[ACHIEVED_VIEW] for f in frames[t + 1 :]])
         assert np.any(np.all(futures == goal, axis=1)), "goal is not achieved later in the same episode"
         m = min(nstep, 50 - t)
         achieved = np.stack([frames[t + k + 1][ACHIEVED_VIEW] for k in range(m)])
@@ -118,8 +127,9 @@ def test_ratio_zero_samples_as_without_hindsight_and_demo_rows_keep_their_goal(e
     buffer.add_demo_episode(frames, demo["actions"], demo["rewards"])
     batch = buffer.sample(64)
     rows = batch.is_demo.numpy()
-    np.testing.assert_array_equal(batch.obs[STATE_VIEW].numpy()[rows, -3:],
-                                  np.broadcast_to(frames[STATE_VIEW][0, -3:], (rows.sum(), 3)))
+    np.testing.assert_array_equal(
+        batch.obs[STATE_VIEW].numpy()[rows, -3:], np.broadcast_to(frames[STATE_VIEW][0, -3:], (rows.sum(), 3))
+    )
     for row in np.flatnonzero(rows):
         _, t = locate(episodes[:1], batch.action[row].numpy())
         assert batch.reward[row, 0].item() == demo["rewards"][t]

@@ -30,13 +30,21 @@ def action_of(episode: int, t: int) -> np.ndarray:
 def add_episode(buffer: ReplayBuffer, episode: int, steps: int = EPISODE, terminated: bool = False) -> None:
     for t in range(steps):
         last = t == steps - 1
-        buffer.add(frame(episode, t), action_of(episode, t), -float(t), frame(episode, t + 1),
-                   terminated=terminated and last, truncated=last and not terminated)
+        buffer.add(
+            frame(episode, t),
+            action_of(episode, t),
+            -float(t),
+            frame(episode, t + 1),
+            terminated=terminated and last,
+            truncated=last and not terminated,
+        )
 
 
 def add_demo(buffer: ReplayBuffer, demo: int, steps: int = 10) -> None:
     frames = [frame(DEMO_MARK, 100 * demo + t) for t in range(steps + 1)]
-    buffer.add_demo_episode(frames, np.stack([action_of(DEMO_MARK, 100 * demo + t) for t in range(steps)]), np.zeros(steps))
+    buffer.add_demo_episode(
+        frames, np.stack([action_of(DEMO_MARK, 100 * demo + t) for t in range(steps)]), np.zeros(steps)
+    )
 
 
 def ids(obs: dict[str, torch.Tensor]) -> tuple[np.ndarray, np.ndarray]:
@@ -63,7 +71,9 @@ def test_next_obs_is_the_following_frame_and_episodes_do_not_mix():
     next_episode, next_t = ids(batch.next_obs)
     np.testing.assert_array_equal(next_episode, episode)
     np.testing.assert_array_equal(next_t, t + 1)
-    np.testing.assert_allclose(batch.action.numpy(), np.stack([action_of(e, s) for e, s in zip(episode, t, strict=True)]))
+    np.testing.assert_allclose(
+        batch.action.numpy(), np.stack([action_of(e, s) for e, s in zip(episode, t, strict=True)])
+    )
     np.testing.assert_array_equal(batch.reward.numpy()[:, 0], -t)
     assert (t == EPISODE - 1).any(), "the last transition of an episode should be sampled"
     for view in SHAPES:  # whole frames, not only the id pixels
@@ -93,7 +103,9 @@ def test_demos_survive_the_ring_wrapping_many_times():
     assert (episode == DEMO_MARK).all() and batch.is_demo.all()
     for i in range(5):
         np.testing.assert_array_equal(batch.obs["eye_in_hand"][i].numpy(), frame(DEMO_MARK, int(t[i]))["eye_in_hand"])
-        np.testing.assert_array_equal(batch.next_obs["saliency"][i].numpy(), frame(DEMO_MARK, int(t[i]) + 1)["saliency"])
+        np.testing.assert_array_equal(
+            batch.next_obs["saliency"][i].numpy(), frame(DEMO_MARK, int(t[i]) + 1)["saliency"]
+        )
     assert set(t % 100) == set(range(10)), "every demo step, and none past its end"
 
 
@@ -127,7 +139,9 @@ def test_add_refuses_an_obs_that_does_not_continue_the_episode():
     with pytest.raises(DcctError, match="previous next_obs"):
         buffer.add(frame(5, 0), action_of(5, 0), -1.0, frame(5, 1), terminated=False, truncated=False)
     with pytest.raises(DcctError, match="uint8"):
-        buffer.add({v: x.astype(np.float32) for v, x in frame(0, 1).items()}, action_of(0, 1), 0.0, frame(0, 2), False, False)
+        buffer.add(
+            {v: x.astype(np.float32) for v, x in frame(0, 1).items()}, action_of(0, 1), 0.0, frame(0, 2), False, False
+        )
 
 
 def test_sampling_an_empty_buffer_raises():
@@ -148,7 +162,9 @@ def test_state_dict_round_trip_resumes_identically():
         b.add(frame(7, 1), action_of(7, 1), 0.0, frame(7, 2), terminated=False, truncated=True)
     first, second = buffer.sample(32), restored.sample(32)
     for view in SHAPES:
-        assert torch.equal(first.obs[view], second.obs[view]) and torch.equal(first.next_obs[view], second.next_obs[view])
+        assert torch.equal(first.obs[view], second.obs[view]) and torch.equal(
+            first.next_obs[view], second.next_obs[view]
+        )
     assert torch.equal(first.action, second.action) and len(buffer) == len(restored)
     with pytest.raises(DcctError, match="capacity"):
         ReplayBuffer(SHAPES, ACTION_DIM, capacity=81).load_state_dict(buffer.state_dict())
@@ -158,10 +174,21 @@ def test_add_demos_takes_a_demo_file_and_only_the_buffer_views():
     from dcct.data.demos import Demos
 
     episodes, steps = 3, 5
-    obs = {v: np.stack([np.stack([frame(DEMO_MARK, 10 * e + t)[v] for t in range(steps + 1)]) for e in range(episodes)])
-           for v in SHAPES}
-    demos = Demos("reach", ALL_VIEWS, SIZE, obs, np.zeros((episodes, steps, ACTION_DIM), np.float32),
-                  np.zeros((episodes, steps), np.float32), np.ones((episodes, steps), bool), np.arange(episodes), {})
+    obs = {
+        v: np.stack([np.stack([frame(DEMO_MARK, 10 * e + t)[v] for t in range(steps + 1)]) for e in range(episodes)])
+        for v in SHAPES
+    }
+    demos = Demos(
+        "reach",
+        ALL_VIEWS,
+        SIZE,
+        obs,
+        np.zeros((episodes, steps, ACTION_DIM), np.float32),
+        np.zeros((episodes, steps), np.float32),
+        np.ones((episodes, steps), bool),
+        np.arange(episodes),
+        {},
+    )
     two_views = {v: SHAPES[v] for v in ("eye_in_hand", "eye_to_hand")}
     buffer = ReplayBuffer(two_views, ACTION_DIM, capacity=10, seed=0)
     buffer.add_demos(demos)
@@ -218,7 +245,9 @@ def test_nstep_does_not_run_into_the_open_episode_or_past_a_terminal_step():
     _, next_t = ids(batch.next_obs)
     first = episode == 1
     np.testing.assert_array_equal(next_t[first], np.minimum(t[first] + 3, 4))
-    np.testing.assert_array_equal(batch.discount.numpy()[first & (t >= 1), 0], 0.0)  # the chain reaches the terminal step
+    np.testing.assert_array_equal(
+        batch.discount.numpy()[first & (t >= 1), 0], 0.0
+    )  # the chain reaches the terminal step
     np.testing.assert_array_equal(batch.not_done.numpy()[first & (t >= 1), 0], 0.0)
     open_ = episode == 2
     np.testing.assert_array_equal(next_t[open_], 2)

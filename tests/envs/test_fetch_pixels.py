@@ -90,7 +90,9 @@ def test_saliency_is_high_on_goal_block_and_gripper(push_env, project_point):
         for name, point in points.items():
             col, row = (int(round(x)) for x in project_point(push_env, "external_camera_0", point))
             local = sal[row - 2 : row + 3, col - 2 : col + 3].mean()
-            assert local > 2.5 * table_level, f"saliency on the {name} ({local:.0f}) is not above the table ({table_level:.0f})"
+            assert local > 2.5 * table_level, (
+                f"saliency on the {name} ({local:.0f}) is not above the table ({table_level:.0f})"
+            )
 
 
 def test_eye_in_hand_sees_the_block_when_above_it(project_point):

@@ -17,11 +17,29 @@ pytestmark = pytest.mark.slow
 
 SIZE = 48
 VIEWS = ("eye_in_hand", "eye_to_hand")
-ACTIONS = [np.array([0.5, -0.3, 0.2, 1.0], np.float32), np.array([-0.2, 0.4, -0.6, -1.0], np.float32),
-           np.array([0.1, 0.1, -0.1, 0.0], np.float32)]
-MODEL_ARRAYS = ("geom_rgba", "mat_rgba", "mat_texid", "tex_data", "light_dir", "light_diffuse", "light_ambient",
-                "light_specular", "light_active", "cam_pos", "cam_quat", "cam_fovy", "geom_pos", "geom_size",
-                "body_mass", "geom_contype")
+ACTIONS = [
+    np.array([0.5, -0.3, 0.2, 1.0], np.float32),
+    np.array([-0.2, 0.4, -0.6, -1.0], np.float32),
+    np.array([0.1, 0.1, -0.1, 0.0], np.float32),
+]
+MODEL_ARRAYS = (
+    "geom_rgba",
+    "mat_rgba",
+    "mat_texid",
+    "tex_data",
+    "light_dir",
+    "light_diffuse",
+    "light_ambient",
+    "light_specular",
+    "light_active",
+    "cam_pos",
+    "cam_quat",
+    "cam_fovy",
+    "geom_pos",
+    "geom_size",
+    "body_mass",
+    "geom_contype",
+)
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +58,12 @@ def perturbed_env():
 
 def physics(env) -> dict[str, np.ndarray]:
     data = env.mujoco_data
-    return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "goal": np.array(env.fetch.goal, copy=True),
-            "mocap_pos": data.mocap_pos.copy()}
+    return {
+        "qpos": data.qpos.copy(),
+        "qvel": data.qvel.copy(),
+        "goal": np.array(env.fetch.goal, copy=True),
+        "mocap_pos": data.mocap_pos.copy(),
+    }
 
 
 def assert_same_physics(a: dict, b: dict) -> None:
@@ -176,15 +198,73 @@ def test_render_perturb_all_writes_a_png(tmp_path, capsys):
 
 def test_eval_perturb_end_to_end(tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(["train", "--task", "reach", "--method", "ferm", "--preset", "cpu", "--image-size", "48",
-                 "--crop-size", "44", "--init-random-steps", "20", "--steps", "40", "--eval-every", "40",
-                 "--eval-episodes", "1", "--log-every", "20", "--checkpoint-every", "40", "--video-every", "0",
-                 "--pretrain-iters", "2", "--curl.batch-size", "8", "--sac.batch-size", "8", "--sac.hidden-dim", "32",
-                 "--encoder.cnn-filters", "8", "--demo-episodes", "1", "--replay-capacity", "500", "--quiet",
-                 "--out", str(run)]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--task",
+                "reach",
+                "--method",
+                "ferm",
+                "--preset",
+                "cpu",
+                "--image-size",
+                "48",
+                "--crop-size",
+                "44",
+                "--init-random-steps",
+                "20",
+                "--steps",
+                "40",
+                "--eval-every",
+                "40",
+                "--eval-episodes",
+                "1",
+                "--log-every",
+                "20",
+                "--checkpoint-every",
+                "40",
+                "--video-every",
+                "0",
+                "--pretrain-iters",
+                "2",
+                "--curl.batch-size",
+                "8",
+                "--sac.batch-size",
+                "8",
+                "--sac.hidden-dim",
+                "32",
+                "--encoder.cnn-filters",
+                "8",
+                "--demo-episodes",
+                "1",
+                "--replay-capacity",
+                "500",
+                "--quiet",
+                "--out",
+                str(run),
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
-    assert main(["eval", str(run), "--episodes", "1", "--seed", "123", "--perturb", "color-hard,distractors",
-                 "--device", "cpu"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                str(run),
+                "--episodes",
+                "1",
+                "--seed",
+                "123",
+                "--perturb",
+                "color-hard,distractors",
+                "--device",
+                "cpu",
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     for label in ("clean", "color-hard", "distractors", "robustness.json"):
         assert label in printed

@@ -57,12 +57,26 @@ def make_sweep(root: Path, runs: list[Run], experiment: str = "table1", sweep_pr
     """Write a sweep directory in `dcct sweep`'s format 1, with `dcct train`-format run directories."""
     root.mkdir(parents=True, exist_ok=True)
     entries = [
-        {"name": r.name, "task": r.task, "method": r.method, "label": r.label or r.method, "seed": r.seed, "overrides": r.overrides}
+        {
+            "name": r.name,
+            "task": r.task,
+            "method": r.method,
+            "label": r.label or r.method,
+            "seed": r.seed,
+            "overrides": r.overrides,
+        }
         for r in runs
     ]
     seeds = sorted({r.seed for r in runs})
-    sweep = {"format": 1, "experiment": experiment, "preset": sweep_preset, "steps": None, "device": "auto",
-             "seeds": seeds, "runs": entries}
+    sweep = {
+        "format": 1,
+        "experiment": experiment,
+        "preset": sweep_preset,
+        "steps": None,
+        "device": "auto",
+        "seeds": seeds,
+        "runs": entries,
+    }
     (root / "sweep.json").write_text(json.dumps(sweep))
     for r in runs:
         if r.success is None:
@@ -79,13 +93,24 @@ def make_sweep(root: Path, runs: list[Run], experiment: str = "table1", sweep_pr
         config.update(versions=versions, device_name=DEVICE)
         (run_dir / "config.json").write_text(json.dumps(config))
         lines = ["step,success_last,success_any,mean_return,train_s,wall_s"]
-        lines += [f"{s},{p},{min(1.0, p + 0.05)},{-10 + p},{s * MS_PER_STEP / 1000},{s * 0.03 + 5}"
-                  for s, p in zip(steps, r.success, strict=True)]
+        lines += [
+            f"{s},{p},{min(1.0, p + 0.05)},{-10 + p},{s * MS_PER_STEP / 1000},{s * 0.03 + 5}"
+            for s, p in zip(steps, r.success, strict=True)
+        ]
         (run_dir / "eval.csv").write_text("\n".join(lines) + "\n")
         if r.finished:
-            summary = {"finished": True, "metrics": {}, "device": DEVICE, "versions": versions,
-                       "timers": {"train_s": steps[-1] * MS_PER_STEP / 1000, "pretrain_s": 1.0, "eval_s": 2.0,
-                                  "wall_s": 600.0}}
+            summary = {
+                "finished": True,
+                "metrics": {},
+                "device": DEVICE,
+                "versions": versions,
+                "timers": {
+                    "train_s": steps[-1] * MS_PER_STEP / 1000,
+                    "pretrain_s": 1.0,
+                    "eval_s": 2.0,
+                    "wall_s": 600.0,
+                },
+            }
             (run_dir / "summary.json").write_text(json.dumps(summary))
     return root
 
@@ -263,7 +288,9 @@ def test_missing_directory(tmp_path):
 
 
 def test_no_sweep_json(tmp_path):
-    with pytest.raises(DcctError, match=r"is not a sweep directory \(no sweep.json\); pass a directory written by `dcct sweep`"):
+    with pytest.raises(
+        DcctError, match=r"is not a sweep directory \(no sweep.json\); pass a directory written by `dcct sweep`"
+    ):
         write_report(tmp_path)
 
 
@@ -328,9 +355,15 @@ def test_robustness_table_from_the_runs_robustness_json(tmp_path):
     root = make_sweep(tmp_path / "sweep", runs)
     rates = {("dcct", 0): (1.0, 0.5), ("dcct", 1): (0.8, 0.4), ("ferm", 0): (0.5, 0.0), ("ferm", 1): (0.5, 0.5)}
     for (method, seed), (clean, hard) in rates.items():
-        data = {"episodes": 20, "seed_base": 2_000_000_000, "method": method, "task": "reach", "step": 5000,
-                "clean": {"success_last": clean, "success_any": clean, "mean_return": -5.0},
-                "perturbations": {"color-hard": {"success_last": hard, "success_any": hard, "mean_return": -9.0}}}
+        data = {
+            "episodes": 20,
+            "seed_base": 2_000_000_000,
+            "method": method,
+            "task": "reach",
+            "step": 5000,
+            "clean": {"success_last": clean, "success_any": clean, "mean_return": -5.0},
+            "perturbations": {"color-hard": {"success_last": hard, "success_any": hard, "mean_return": -9.0}},
+        }
         (root / "runs" / f"reach-{method}-s{seed}" / "robustness.json").write_text(json.dumps(data))
     text = write_report(root).read_text()
     assert "## Robustness" in text

@@ -32,7 +32,9 @@ def test_every_experiment_has_the_grid_of_the_issue():
     assert [(c.task, c.method) for c in cells["ablation-transformer"]] == [("reach", "dcct"), ("reach", "cnn-only")]
     assert [c.overrides["curl.iterations"] for c in cells["ablation-pretrain"]] == [0, 100, 1000, 2000, 4000]
     assert {c.task for c in cells["ablation-pretrain"]} == {"pick_and_place"}
-    assert {c.method for c in cells["ablation-saliency"]} == {"dcct", "dcct-2view"} and len(cells["ablation-saliency"]) == 6
+    assert {c.method for c in cells["ablation-saliency"]} == {"dcct", "dcct-2view"} and len(
+        cells["ablation-saliency"]
+    ) == 6
 
 
 def test_pretrain_ablation_sets_the_iterations_in_each_config():
@@ -66,12 +68,48 @@ def test_a_directory_holding_another_sweep_is_refused(tmp_path):
 
 
 TINY = [
-    "--preset", "cpu", "--steps", "600", "--seeds", "1", "--cpus-per-run", "2",  # 2 CPUs each: one run at a time
-    "--image-size", "48", "--crop-size", "44", "--init-random-steps", "60", "--eval-every", "200",
-    "--eval-episodes", "1", "--log-every", "20", "--checkpoint-every", "100", "--video-every", "0",
-    "--demo-episodes", "2", "--curl.iterations", "4", "--curl.batch-size", "8", "--sac.batch-size", "8",
-    "--sac.hidden-dim", "32", "--encoder.embed-dim", "16", "--encoder.tokenizer-filters", "8",
-    "--encoder.cnn-filters", "8", "--replay-capacity", "1000",
+    "--preset",
+    "cpu",
+    "--steps",
+    "600",
+    "--seeds",
+    "1",
+    "--cpus-per-run",
+    "2",  # 2 CPUs each: one run at a time
+    "--image-size",
+    "48",
+    "--crop-size",
+    "44",
+    "--init-random-steps",
+    "60",
+    "--eval-every",
+    "200",
+    "--eval-episodes",
+    "1",
+    "--log-every",
+    "20",
+    "--checkpoint-every",
+    "100",
+    "--video-every",
+    "0",
+    "--demo-episodes",
+    "2",
+    "--curl.iterations",
+    "4",
+    "--curl.batch-size",
+    "8",
+    "--sac.batch-size",
+    "8",
+    "--sac.hidden-dim",
+    "32",
+    "--encoder.embed-dim",
+    "16",
+    "--encoder.tokenizer-filters",
+    "8",
+    "--encoder.cnn-filters",
+    "8",
+    "--replay-capacity",
+    "1000",
 ]
 
 
@@ -117,14 +155,17 @@ def test_tiny_sweep_through_ray_interrupted_resumed_and_reported(tmp_path):
     assert (done / "summary.json").read_text() == finished_summary
     assert run_status(interrupted) == "finished"
     steps_after = eval_steps(interrupted)
-    assert steps_after == [0, 200, 400, 600] and steps_after[: len(steps_before)] == steps_before  # no gap, no duplicate
+    assert (
+        steps_after == [0, 200, 400, 600] and steps_after[: len(steps_before)] == steps_before
+    )  # no gap, no duplicate
     assert "resumed" in (out / "logs" / f"{interrupted.name}.log").read_text()
 
     again = subprocess.run(sweep_cli(out), capture_output=True, text=True, timeout=120)
     assert again.returncode == 0 and "2 finished, 0 to resume, 0 to start" in again.stdout
 
-    report = subprocess.run([sys.executable, "-m", "dcct.cli", "report", str(out)], capture_output=True, text=True,
-                            timeout=300)
+    report = subprocess.run(
+        [sys.executable, "-m", "dcct.cli", "report", str(out)], capture_output=True, text=True, timeout=300
+    )
     assert report.returncode == 0, report.stderr
     text = (out / "report" / "report.md").read_text()
     assert "| dcct |" in text and "| cnn-only |" in text and "2 finished, 0 unfinished, 0 missing" in text

@@ -45,7 +45,9 @@ VIEW_SETS = [
 
 def random_obs(views, batch=3, size=SIZE, seed=0) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
-    return {v: torch.randint(0, 256, (batch, VIEW_CHANNELS[v], size, size), dtype=torch.uint8, generator=g) for v in views}
+    return {
+        v: torch.randint(0, 256, (batch, VIEW_CHANNELS[v], size, size), dtype=torch.uint8, generator=g) for v in views
+    }
 
 
 def build(kind, views=ALL_VIEWS, config=TINY, size=SIZE, seed=0) -> Encoder:
@@ -166,7 +168,9 @@ def test_paper_tokenizer_matches_cct_3x2():
     assert all((p.kernel_size, p.stride, p.padding) == (3, 2, 1) for p in pools) and len(pools) == 2
 
 
-@pytest.mark.parametrize(("size", "stride", "tokens"), [(84, 1, 441), (84, 2, 121), (56, 1, 196), (56, 2, 49), (64, 2, 64)])
+@pytest.mark.parametrize(
+    ("size", "stride", "tokens"), [(84, 1, 441), (84, 2, 121), (56, 1, 196), (56, 2, 49), (64, 2, 64)]
+)
 def test_token_count_follows_size_and_first_stride(size, stride, tokens):
     config = dataclasses.replace(TINY, first_conv_stride=stride)
     encoder = build("lite_vit", ["eye_to_hand"], config, size)
@@ -273,7 +277,12 @@ def test_presets():
     assert (PAPER.embed_dim, PAPER.depth, PAPER.num_heads, PAPER.mlp_ratio) == (128, 2, 2, 1.0)
     assert (PAPER.tokenizer_layers, PAPER.tokenizer_hidden_filters, PAPER.first_conv_stride) == (2, 128, 1)
     assert (PAPER.fusion, PAPER.feature_dim) == ("flatten", 50)
-    assert (PAPER.svea_vit_patch_size, PAPER.svea_vit_embed_dim, PAPER.svea_vit_depth, PAPER.svea_vit_heads) == (8, 128, 4, 8)
+    assert (PAPER.svea_vit_patch_size, PAPER.svea_vit_embed_dim, PAPER.svea_vit_depth, PAPER.svea_vit_heads) == (
+        8,
+        128,
+        4,
+        8,
+    )
     assert CPU.fusion == "flatten" and CPU.first_conv_stride == 2 and CPU.embed_dim < PAPER.embed_dim
     with pytest.raises(DcctError, match="unknown encoder preset"):
         encoder_preset("gpu")
@@ -343,9 +352,7 @@ def test_tokenizer_is_eq2_conv_relu_maxpool_in_value_and_gradient():
     torch.manual_seed(0)
     tokenizer = ConvTokenizer(3, 28, embed_dim=8, num_layers=2, hidden_filters=4, first_conv_stride=1)
     convs = [copy.deepcopy(m) for m in tokenizer.modules() if isinstance(m, nn.Conv2d)]
-    reference = nn.Sequential(
-        *[layer for conv in convs for layer in (conv, nn.ReLU(), nn.MaxPool2d(3, 2, 1))]
-    )
+    reference = nn.Sequential(*[layer for conv in convs for layer in (conv, nn.ReLU(), nn.MaxPool2d(3, 2, 1))])
     x = torch.rand(5, 3, 28, 28)
     ours = tokenizer(x)
     theirs = reference(x).flatten(2).transpose(1, 2)

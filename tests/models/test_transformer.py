@@ -54,7 +54,9 @@ def test_encoder_is_permutation_equivariant_without_positions():
     torch.testing.assert_close(encoder(x)[:, perm], encoder(x[:, perm]), rtol=1e-4, atol=1e-5)
 
 
-@pytest.mark.parametrize(("size", "layers", "stride", "grid"), [(84, 2, 1, 21), (84, 2, 2, 11), (56, 2, 2, 7), (32, 1, 1, 16), (33, 2, 1, 9)])
+@pytest.mark.parametrize(
+    ("size", "layers", "stride", "grid"), [(84, 2, 1, 21), (84, 2, 2, 11), (56, 2, 2, 7), (32, 1, 1, 16), (33, 2, 1, 9)]
+)
 def test_tokenizer_grid_matches_the_real_output(size, layers, stride, grid):
     assert conv_tokenizer_grid(size, layers, stride) == grid
     tokenizer = ConvTokenizer(1, size, 4, num_layers=layers, hidden_filters=2, first_conv_stride=stride)

@@ -93,7 +93,9 @@ def test_paper_budgets_cover_table_1_and_the_cpu_recipe_is_the_same_for_every_me
     for task in table1_largest:
         recipes = {m: preset("cpu", task, m).to_dict() for m in ("dcct", "dcct-2view", "ferm", "svea-cnn", "svea-vit")}
         learning = {m: {k: v for k, v in r.items() if k not in ("method", "encoder")} for m, r in recipes.items()}
-        assert all(r == learning["dcct"] for r in learning.values()), f"the cpu recipe differs between methods on {task}"
+        assert all(r == learning["dcct"] for r in learning.values()), (
+            f"the cpu recipe differs between methods on {task}"
+        )
 
 
 @pytest.mark.parametrize(
@@ -109,6 +111,8 @@ def test_paper_budgets_cover_table_1_and_the_cpu_recipe_is_the_same_for_every_me
 def test_lever_values_are_checked(overrides, message):
     with pytest.raises(DcctError, match=message):
         preset("cpu").with_overrides(overrides)
+
+
 def test_her_is_off_in_the_paper_preset_and_on_only_for_state_sac_at_cpu():
     assert preset("paper", "push", "state-sac").her_ratio == 0.0
     assert preset("cpu", "push", "state-sac").her_ratio == 0.8
@@ -128,13 +132,15 @@ def test_exploration_replay_and_augmentation_draw_from_independent_streams():
     from dcct.train.loop import Trainer
 
     config = preset("cpu", "reach", "ferm").with_overrides(
-        {"image_size": 48, "crop_size": 44, "replay_capacity": 100, "sac.hidden_dim": 16, "encoder.cnn_filters": 4})
+        {"image_size": 48, "crop_size": 44, "replay_capacity": 100, "sac.hidden_dim": 16, "encoder.cnn_filters": 4}
+    )
     trainer = Trainer(config, Path("unused"), quiet=True)
     explore = trainer.explore_rng.integers(0, 2**62, 8)
     replay = trainer.buffer._rng.integers(0, 2**62, 8)
     assert not np.array_equal(explore, replay), "the replay sampler and exploration share one stream"
-    obs = {v: torch.zeros(64, 3, 48, 48, dtype=torch.uint8) + torch.arange(48, dtype=torch.uint8)
-           for v in ("eye_to_hand",)}
+    obs = {
+        v: torch.zeros(64, 3, 48, 48, dtype=torch.uint8) + torch.arange(48, dtype=torch.uint8) for v in ("eye_to_hand",)
+    }
     first = trainer.agent.augment(obs)["eye_to_hand"]
     torch.manual_seed(123)  # the global stream (policy noise) does not move the crops
     trainer.augment_rng.manual_seed(int(np.random.SeedSequence(config.seed).spawn(4)[3].generate_state(1)[0]))
@@ -150,4 +156,7 @@ def test_svea_weights_keep_their_old_names_as_aliases(tmp_path):
     assert preset("cpu").with_overrides({"svea.beta": 0.2}).svea.aug_weight == 0.2
     from dcct.cli import _overrides
 
-    assert _overrides(["--svea.alpha", "0.4", "--svea.aug-weight=0.6"]) == {"svea.clean_weight": 0.4, "svea.aug_weight": 0.6}
+    assert _overrides(["--svea.alpha", "0.4", "--svea.aug-weight=0.6"]) == {
+        "svea.clean_weight": 0.4,
+        "svea.aug_weight": 0.6,
+    }

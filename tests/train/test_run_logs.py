@@ -101,7 +101,11 @@ def test_run_logger_writes_csvs_and_tensorboard_and_resumes_cleanly(tmp_path):
         assert [r["step"] for r in logger.eval.rows()] == ["1000", "2000"]
         assert [r["step"] for r in logger.train.rows()] == ["1000", "2000"]
         logger.log_eval(3000, {"success": 0.9, "success_any": 1.0})
-    assert [(r["step"], r["success"]) for r in logger.eval.rows()] == [("1000", "0.1"), ("2000", "0.2"), ("3000", "0.9")]
+    assert [(r["step"], r["success"]) for r in logger.eval.rows()] == [
+        ("1000", "0.1"),
+        ("2000", "0.2"),
+        ("3000", "0.9"),
+    ]
     # TensorBoard dropped the first session's step-3000 event (purge_step=2001).
     assert _scalars(run / "tb", "eval/success") == [(1000, 0.1), (2000, 0.2), (3000, 0.9)]
     assert _scalars(run / "tb", "eval/success_any") == [(1000, 0.5), (2000, 0.5), (3000, 1.0)]

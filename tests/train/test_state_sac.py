@@ -26,9 +26,27 @@ from dcct.train.trainers import make_trainer
 pytestmark = pytest.mark.slow
 
 TINY = [
-    "--method", "state-sac", "--preset", "cpu", "--init-random-steps", "60", "--eval-every", "100",
-    "--eval-episodes", "2", "--log-every", "20", "--checkpoint-every", "100", "--sac.hidden-dim", "32",
-    "--sac.batch-size", "16", "--demo-episodes", "2", "--quiet",
+    "--method",
+    "state-sac",
+    "--preset",
+    "cpu",
+    "--init-random-steps",
+    "60",
+    "--eval-every",
+    "100",
+    "--eval-episodes",
+    "2",
+    "--log-every",
+    "20",
+    "--checkpoint-every",
+    "100",
+    "--sac.hidden-dim",
+    "32",
+    "--sac.batch-size",
+    "16",
+    "--demo-episodes",
+    "2",
+    "--quiet",
 ]
 
 
@@ -73,11 +91,20 @@ def test_a_short_run_writes_the_pixel_runs_files_and_learns_from_demos(tmp_path)
 
 
 def test_stop_and_resume_continue_exactly(tmp_path, monkeypatch):
-    config = preset("cpu", "reach", "state-sac").with_overrides({
-        "steps": 240, "init_random_steps": 60, "eval_every": 80, "eval_episodes": 1, "log_every": 20,
-        "checkpoint_every": 1000, "sac.hidden_dim": 32, "sac.batch_size": 16, "demo_episodes": 2,
-        "expert_reset_share": 0.5,
-    })
+    config = preset("cpu", "reach", "state-sac").with_overrides(
+        {
+            "steps": 240,
+            "init_random_steps": 60,
+            "eval_every": 80,
+            "eval_episodes": 1,
+            "log_every": 20,
+            "checkpoint_every": 1000,
+            "sac.hidden_dim": 32,
+            "sac.batch_size": 16,
+            "demo_episodes": 2,
+            "expert_reset_share": 0.5,
+        }
+    )
     reference = tmp_path / "reference"
     reference.mkdir()
     make_trainer(config, reference, quiet=True).run()
@@ -91,25 +118,31 @@ def test_stop_and_resume_continue_exactly(tmp_path, monkeypatch):
     def step_then_maybe_stop(env):
         step_once(env)
         trainer.stop.flag = trainer.step == 130  # mid-episode, between checkpoints
+
     monkeypatch.setattr(trainer, "_env_step_and_update", step_then_maybe_stop)
     with pytest.raises(KeyboardInterrupt):
         trainer.run()
     make_trainer(config, stopped, quiet=True).run(resume=True)
 
     losses = ("step", "updates", "critic_loss", "actor_loss", "alpha", "q1", "target_q", "batch_reward", "bc_loss")
-    assert [[r[k] for k in losses] for r in rows(stopped / "train.csv")] == \
-        [[r[k] for k in losses] for r in rows(reference / "train.csv")]
+    assert [[r[k] for k in losses] for r in rows(stopped / "train.csv")] == [
+        [r[k] for k in losses] for r in rows(reference / "train.csv")
+    ]
     evals = ("step", "success_last", "success_any", "mean_return")
-    assert [[r[k] for k in evals] for r in rows(stopped / "eval.csv")] == \
-        [[r[k] for k in evals] for r in rows(reference / "eval.csv")]
+    assert [[r[k] for k in evals] for r in rows(stopped / "eval.csv")] == [
+        [r[k] for k in evals] for r in rows(reference / "eval.csv")
+    ]
 
 
-@pytest.mark.parametrize("args, message", [
-    (["bench", "--methods", "state-sac", "--quick"], "dcct bench works on pixel methods only"),
-    (["floor", "--methods", "ferm,state-sac"], "dcct floor works on pixel methods only"),
-    (["train", "--method", "ferm", "--her-ratio", "0.8"], "--her-ratio relabels vector goals"),
-    (["train", "--method", "state-sac", "--demos", "x.npz"], "records its own state demos"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["bench", "--methods", "state-sac", "--quick"], "dcct bench works on pixel methods only"),
+        (["floor", "--methods", "ferm,state-sac"], "dcct floor works on pixel methods only"),
+        (["train", "--method", "ferm", "--her-ratio", "0.8"], "--her-ratio relabels vector goals"),
+        (["train", "--method", "state-sac", "--demos", "x.npz"], "records its own state demos"),
+    ],
+)
 def test_pixel_only_tools_refuse_state_sac_in_one_line(args, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert main(args) == 2

@@ -17,6 +17,7 @@ from dcct.methods import METHODS
 
 pytestmark = pytest.mark.slow
 
+
 @pytest.fixture(scope="module")
 def demo_file(tmp_path_factory) -> Path:
     return record_demo_file(tmp_path_factory.mktemp("demos"))
@@ -47,8 +48,11 @@ def test_same_seed_same_losses_and_resume_after_kill_is_exact(demo_file, tmp_pat
     assert main([*args, "--out", str(reference)]) == 0
 
     killed = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "dcct.cli", *args, "--out", str(killed)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dcct.cli", *args, "--out", str(killed)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 300
     while time.time() < deadline:  # kill -9 between the step-200 checkpoint and the end
         if (killed / "eval.csv").exists() and any(r["step"] == "200" for r in rows(killed / "eval.csv")):
@@ -64,13 +68,19 @@ def test_same_seed_same_losses_and_resume_after_kill_is_exact(demo_file, tmp_pat
     assert [int(r["step"]) for r in res_rows] == list(range(20, 301, 20)), "gap or duplicate rows after resume"
     assert [[r[k] for k in losses] for r in res_rows] == [[r[k] for k in losses] for r in ref_rows]
     evals = ("step", "success_last", "success_any", "mean_return")
-    assert [[r[k] for k in evals] for r in rows(killed / "eval.csv")] == [[r[k] for k in evals] for r in rows(reference / "eval.csv")]
+    assert [[r[k] for k in evals] for r in rows(killed / "eval.csv")] == [
+        [r[k] for k in evals] for r in rows(reference / "eval.csv")
+    ]
 
 
 def test_ctrl_c_saves_and_resume_finishes(demo_file, tmp_path):
     out = tmp_path / "interrupted"
-    proc = subprocess.Popen([sys.executable, "-m", "dcct.cli", *tiny(demo_file, "--method", "ferm", "--steps", "400"),
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dcct.cli", *tiny(demo_file, "--method", "ferm", "--steps", "400"), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 300
     while time.time() < deadline and not (out / "train.csv").exists() or len(rows(out / "train.csv")) < 6:
         time.sleep(0.05)
@@ -154,5 +164,7 @@ def test_overlapped_env_is_deterministic_and_a_resume_may_toggle_it(demo_file, t
     assert overlapped != run("plain")
     assert json.loads((tmp_path / "a" / "config.json").read_text())["overlap_env"] is True
     # an execution option, not a learning one: a resume may switch it
-    assert main(["train", "--resume", str(tmp_path / "plain"), "--steps", "300", "--overlap-env", "true", "--quiet"]) == 0
+    assert (
+        main(["train", "--resume", str(tmp_path / "plain"), "--steps", "300", "--overlap-env", "true", "--quiet"]) == 0
+    )
     assert [int(r["step"]) for r in rows(tmp_path / "plain" / "eval.csv")] == [0, 100, 200, 300]

@@ -27,6 +27,7 @@ pytestmark = pytest.mark.slow
 def demo_file(tmp_path_factory) -> Path:
     return record_demo_file(tmp_path_factory.mktemp("demos"))
 
+
 LOSSES = ("step", "updates", "critic_loss", "actor_loss", "alpha", "q1", "target_q")
 
 
@@ -46,7 +47,8 @@ def _checkpoint_step(path: Path) -> int:
 
 
 def test_nan_at_update_n_stops_at_n_and_resume_goes_on_from_the_checkpoint_before(
-        demo_file, reference, tmp_path, monkeypatch, capsys):
+    demo_file, reference, tmp_path, monkeypatch, capsys
+):
     out = tmp_path / "run"
     real_update = SACAgent.update
 
@@ -61,14 +63,17 @@ def test_nan_at_update_n_stops_at_n_and_resume_goes_on_from_the_checkpoint_befor
     monkeypatch.undo()
     err = capsys.readouterr().err.strip().splitlines()[-1:]  # after the progress lines
     # updates start at step 60 (init_random_steps), one per step: the 100th runs in step 159
-    assert err == [f"error: training diverged at step 159 (update 100): critic_loss is nan; the last good checkpoint "
-                   f"is {out / 'checkpoint.pt'} (step 100), `dcct train --resume {out}` continues from it"]
+    assert err == [
+        f"error: training diverged at step 159 (update 100): critic_loss is nan; the last good checkpoint "
+        f"is {out / 'checkpoint.pt'} (step 100), `dcct train --resume {out}` continues from it"
+    ]
     assert _checkpoint_step(out / "checkpoint.pt") == 100, "the poisoned state was never saved"
     assert [int(r["step"]) for r in rows(out / "train.csv")][-1] == 140
 
     assert main(["train", "--resume", str(out), "--quiet"]) == 0
-    assert [[r[k] for k in LOSSES] for r in rows(out / "train.csv")] == \
-        [[r[k] for k in LOSSES] for r in rows(reference / "train.csv")]
+    assert [[r[k] for k in LOSSES] for r in rows(out / "train.csv")] == [
+        [r[k] for k in LOSSES] for r in rows(reference / "train.csv")
+    ]
 
 
 def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(demo_file, reference, tmp_path, capsys):
@@ -126,8 +131,11 @@ def test_an_old_format_checkpoint_is_refused_naming_its_version(tmp_path):
 
 def test_a_second_writer_is_refused_and_a_killed_runs_lock_does_not_block(demo_file, tmp_path):
     out = tmp_path / "run"
-    first = subprocess.Popen([sys.executable, "-m", "dcct.cli", *_ferm(demo_file, out, steps=5000)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = subprocess.Popen(
+        [sys.executable, "-m", "dcct.cli", *_ferm(demo_file, out, steps=5000)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.time() + 300
         while time.time() < deadline and not (out / "checkpoint.pt").exists():
@@ -150,11 +158,14 @@ def _mount_tmpfs(path: Path, options: str) -> bool:
     return done.returncode == 0
 
 
-@pytest.mark.parametrize("options, message", [
-    ("ro,size=1m", "cannot create --out"),
-    ("size=512k", "is not writable (No space left on device)"),
-    ("size=8m", "but this run's checkpoints need about"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ("ro,size=1m", "cannot create --out"),
+        ("size=512k", "is not writable (No space left on device)"),
+        ("size=8m", "but this run's checkpoints need about"),
+    ],
+)
 def test_a_read_only_full_or_small_out_fails_before_training(demo_file, tmp_path, options, message):
     disk = tmp_path / "disk"
     if not _mount_tmpfs(disk, options):
@@ -181,9 +192,13 @@ def test_a_checkpoint_write_that_fails_midway_leaves_the_previous_whole(referenc
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG instead
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    result = subprocess.run([sys.executable, "-m", "dcct.cli", "train", "--resume", str(out), "--steps", "300",
-                             "--quiet"],
-                            capture_output=True, text=True, timeout=600, preexec_fn=limit_file_size)
+    result = subprocess.run(
+        [sys.executable, "-m", "dcct.cli", "train", "--resume", str(out), "--steps", "300", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        preexec_fn=limit_file_size,
+    )
     assert result.returncode == 2, result.stderr
     last = result.stderr.strip().splitlines()[-1]
     assert last.startswith(f"error: could not write checkpoint {out / 'checkpoint.pt'} (File too large)"), last

@@ -9,12 +9,47 @@ from pathlib import Path
 
 IMAGE, CROP = 48, 44  # SVEA's 11-layer CNN needs at least 43 px
 TINY = [
-    "--preset", "cpu", "--image-size", str(IMAGE), "--crop-size", str(CROP), "--init-random-steps", "60",
-    "--eval-every", "100", "--eval-episodes", "1", "--log-every", "20", "--checkpoint-every", "100",
-    "--video-every", "0", "--pretrain-iters", "4", "--curl.batch-size", "8", "--sac.batch-size", "8",
-    "--sac.hidden-dim", "32", "--encoder.embed-dim", "16", "--encoder.tokenizer-filters", "8",
-    "--encoder.svea-vit-embed-dim", "16", "--encoder.svea-vit-depth", "1", "--encoder.svea-vit-heads", "2",
-    "--encoder.cnn-filters", "8", "--replay-capacity", "1000", "--quiet",
+    "--preset",
+    "cpu",
+    "--image-size",
+    str(IMAGE),
+    "--crop-size",
+    str(CROP),
+    "--init-random-steps",
+    "60",
+    "--eval-every",
+    "100",
+    "--eval-episodes",
+    "1",
+    "--log-every",
+    "20",
+    "--checkpoint-every",
+    "100",
+    "--video-every",
+    "0",
+    "--pretrain-iters",
+    "4",
+    "--curl.batch-size",
+    "8",
+    "--sac.batch-size",
+    "8",
+    "--sac.hidden-dim",
+    "32",
+    "--encoder.embed-dim",
+    "16",
+    "--encoder.tokenizer-filters",
+    "8",
+    "--encoder.svea-vit-embed-dim",
+    "16",
+    "--encoder.svea-vit-depth",
+    "1",
+    "--encoder.svea-vit-heads",
+    "2",
+    "--encoder.cnn-filters",
+    "8",
+    "--replay-capacity",
+    "1000",
+    "--quiet",
 ]
 
 
@@ -36,4 +71,6 @@ def rows(path: Path) -> list[dict[str, str]]:
 
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, timeout=600, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, timeout=600, cwd=cwd
+    )

@@ -31,14 +31,25 @@ def make_agent(
     """
     spec = get_method(method)
     if spec.observation != "pixels":
-        raise DcctError(f"{method} acts on Fetch's state vector, not pixels; build it with "
-                        "dcct.agents.state_sac.make_state_agent")
+        raise DcctError(
+            f"{method} acts on Fetch's state vector, not pixels; build it with dcct.agents.state_sac.make_state_agent"
+        )
     if not 0 < crop_size <= obs_image_size:
-        raise DcctError(f"crop size {crop_size} must be between 1 and the rendered size {obs_image_size}; lower the crop size")
+        raise DcctError(
+            f"crop size {crop_size} must be between 1 and the rendered size {obs_image_size}; lower the crop size"
+        )
     encoder = make_encoder(method, crop_size, encoder_config)
     if spec.rl == "svea":
-        return SVEAAgent(encoder, action_dim, crop_size, device, sac_config, svea_config, curl_config,
-                         actor_own_head=spec.actor_own_head)
+        return SVEAAgent(
+            encoder,
+            action_dim,
+            crop_size,
+            device,
+            sac_config,
+            svea_config,
+            curl_config,
+            actor_own_head=spec.actor_own_head,
+        )
     if curl_config is None and spec.pretrain:
         curl_config = CurlConfig()
     return SACAgent(encoder, action_dim, crop_size, device, sac_config, curl_config, actor_own_head=spec.actor_own_head)

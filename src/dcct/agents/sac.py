@@ -100,7 +100,9 @@ class SACConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.actor_warmup_updates, int) or self.actor_warmup_updates < 0:
-            raise DcctError(f"SAC actor_warmup_updates must be a non-negative integer, got {self.actor_warmup_updates!r}")
+            raise DcctError(
+                f"SAC actor_warmup_updates must be a non-negative integer, got {self.actor_warmup_updates!r}"
+            )
         for name in ("batch_size", "actor_update_every", "target_update_every", "hidden_dim"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -123,7 +125,12 @@ class SACConfig:
 
 
 def soft_bellman_target(
-    reward: Tensor, discount: Tensor | float, next_q1: Tensor, next_q2: Tensor, next_log_prob: Tensor, alpha: Tensor | float
+    reward: Tensor,
+    discount: Tensor | float,
+    next_q1: Tensor,
+    next_q2: Tensor,
+    next_log_prob: Tensor,
+    alpha: Tensor | float,
 ) -> Tensor:
     """The soft Bellman target r + discount * (min(Q1*, Q2*)(o', a') - alpha * log pi(a'|o')) (eqs. 3-4).
 
@@ -139,6 +146,7 @@ critic_target = soft_bellman_target
 def mlp(in_dim: int, hidden_dim: int, out_dim: int, layer_norm: bool = False) -> nn.Sequential:
     """Two ReLU hidden layers, orthogonally initialised with zero biases (as in CURL/FERM);
     `layer_norm` puts a LayerNorm before each ReLU (RLPD's critic)."""
+
     def hidden(width_in: int) -> list[nn.Module]:
         return [nn.Linear(width_in, hidden_dim), *([nn.LayerNorm(hidden_dim)] if layer_norm else []), nn.ReLU()]
 
@@ -175,7 +183,9 @@ class Actor(nn.Module):
         log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(log_std) + 1)
         noise = torch.randn_like(mu)
         pre_tanh = mu + noise * log_std.exp()
-        gaussian_log_prob = (-0.5 * noise.pow(2) - log_std).sum(-1, keepdim=True) - 0.5 * math.log(2 * math.pi) * mu.shape[-1]
+        gaussian_log_prob = (-0.5 * noise.pow(2) - log_std).sum(-1, keepdim=True) - 0.5 * math.log(
+            2 * math.pi
+        ) * mu.shape[-1]
         action = torch.tanh(pre_tanh)
         log_prob = gaussian_log_prob - torch.log(F.relu(1 - action.pow(2)) + 1e-6).sum(-1, keepdim=True)
         return PolicyOutput(torch.tanh(mu), action, log_prob, log_std)
@@ -259,9 +269,9 @@ class SACAgent:
         if config.compile:
             self.critic.encoder.compile()
             self.critic_target.encoder.compile()
-        self.actor = Actor(encoder.feature_dim, action_dim, config.hidden_dim, config.log_std_min, config.log_std_max).to(
-            self.device
-        )
+        self.actor = Actor(
+            encoder.feature_dim, action_dim, config.hidden_dim, config.log_std_min, config.log_std_max
+        ).to(self.device)
         self.actor_head: nn.Module | None = None
         if actor_own_head:
             if not isinstance(encoder, SplitEncoder):
@@ -271,7 +281,10 @@ class SACAgent:
         self.log_alpha = torch.tensor(math.log(config.init_temperature), device=self.device, requires_grad=True)
         self.target_entropy = -float(action_dim) if config.target_entropy is None else config.target_entropy
 
-        actor_params = [*self.actor.parameters(), *(self.actor_head.parameters() if self.actor_head is not None else ())]
+        actor_params = [
+            *self.actor.parameters(),
+            *(self.actor_head.parameters() if self.actor_head is not None else ()),
+        ]
         self.actor_optimizer = adam(actor_params, lr=config.actor_lr, betas=(config.actor_beta, 0.999))
         self.critic_optimizer = adam(self.critic.parameters(), lr=config.critic_lr, betas=(config.critic_beta, 0.999))
         self.alpha_optimizer = adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999))
@@ -396,9 +409,17 @@ class SACAgent:
         self.alpha_optimizer.zero_grad(set_to_none=True)
         alpha_loss.backward()
         self.alpha_optimizer.step()
-        return {"actor_loss": actor_loss, "alpha_loss": alpha_loss, "alpha": self.alpha, "entropy": -log_prob.mean(), **bc}
+        return {
+            "actor_loss": actor_loss,
+            "alpha_loss": alpha_loss,
+            "alpha": self.alpha,
+            "entropy": -log_prob.mean(),
+            **bc,
+        }
 
-    def _bc_loss(self, features: Tensor, policy_action: Tensor, action: Tensor, is_demo: Tensor) -> tuple[Tensor, Tensor]:
+    def _bc_loss(
+        self, features: Tensor, policy_action: Tensor, action: Tensor, is_demo: Tensor
+    ) -> tuple[Tensor, Tensor]:
         """Mean squared error to the demo actions over the batch's demo rows (zero where none pass),
         and the share of demo rows that passed the Q-filter. No per-row branching: a mask."""
         mask = is_demo.float().unsqueeze(1)
@@ -447,7 +468,9 @@ class SACAgent:
         self.critic.load_state_dict(state["critic"])
         self.critic_target.load_state_dict(state["critic_target"])
         if (state.get("actor_head") is None) != (self.actor_head is None):
-            raise DcctError("checkpoint and agent disagree on the actor's own head; build the agent with the checkpoint's method")
+            raise DcctError(
+                "checkpoint and agent disagree on the actor's own head; build the agent with the checkpoint's method"
+            )
         if self.actor_head is not None:
             self.actor_head.load_state_dict(state["actor_head"])
         with torch.no_grad():

@@ -37,8 +37,9 @@ class SVEAConfig:
 
     def __post_init__(self) -> None:
         if self.clean_weight < 0 or self.aug_weight < 0 or self.clean_weight + self.aug_weight == 0:
-            raise DcctError(f"SVEA clean_weight {self.clean_weight} and aug_weight {self.aug_weight} must be >= 0 "
-                            "and not both 0")
+            raise DcctError(
+                f"SVEA clean_weight {self.clean_weight} and aug_weight {self.aug_weight} must be >= 0 and not both 0"
+            )
         if not isinstance(self.shift_pad, int) or self.shift_pad < 0:
             raise DcctError(f"SVEA shift_pad must be a non-negative integer, got {self.shift_pad!r}")
 

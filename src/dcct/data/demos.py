@@ -76,9 +76,17 @@ def save_demos(demos: Demos, path: str | os.PathLike) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = _arrays(demos)
-    meta = dict(demos.meta, format=FORMAT_NAME, version=FORMAT_VERSION, task=demos.task,
-                views=list(demos.views), image_size=demos.image_size,
-                episodes=demos.num_episodes, episode_steps=demos.episode_steps, sha256=checksum(arrays))
+    meta = dict(
+        demos.meta,
+        format=FORMAT_NAME,
+        version=FORMAT_VERSION,
+        task=demos.task,
+        views=list(demos.views),
+        image_size=demos.image_size,
+        episodes=demos.num_episodes,
+        episode_steps=demos.episode_steps,
+        sha256=checksum(arrays),
+    )
     with replacing(path) as tmp, open(tmp, "wb") as f:
         np.savez_compressed(f, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays)
         f.flush()
@@ -114,7 +122,9 @@ def load_demos(
     if meta.get("format") != FORMAT_NAME:
         raise fail(f"format is {meta.get('format')!r}, not {FORMAT_NAME!r}")
     if meta.get("version") != FORMAT_VERSION:
-        raise fail(f"format version {meta.get('version')} is not supported (this dcct reads {FORMAT_VERSION}); record it again")
+        raise fail(
+            f"format version {meta.get('version')} is not supported (this dcct reads {FORMAT_VERSION}); record it again"
+        )
     if checksum(contents) != meta.get("sha256"):
         raise fail("checksum mismatch: the contents are corrupted; record it again")
 
@@ -126,9 +136,15 @@ def load_demos(
     if image_size is not None and meta["image_size"] != image_size:
         raise fail(f"holds {meta['image_size']}px images, expected {image_size}px; record demos at that size")
     return Demos(
-        task=meta["task"], views=file_views, image_size=int(meta["image_size"]),
-        obs={v: contents[f"obs_{v}"] for v in file_views}, action=contents["action"], reward=contents["reward"],
-        success=contents["success"], seed=contents["seed"], meta=meta,
+        task=meta["task"],
+        views=file_views,
+        image_size=int(meta["image_size"]),
+        obs={v: contents[f"obs_{v}"] for v in file_views},
+        action=contents["action"],
+        reward=contents["reward"],
+        success=contents["success"],
+        seed=contents["seed"],
+        meta=meta,
     )
 
 
@@ -187,10 +203,13 @@ def expert_episodes(
     return kept, seed - first_seed + 1
 
 
-def _stacked(task: str, keys: tuple[str, ...], image_size: int, kept: list[dict[str, Any]],
-             meta: dict[str, Any]) -> Demos:
+def _stacked(
+    task: str, keys: tuple[str, ...], image_size: int, kept: list[dict[str, Any]], meta: dict[str, Any]
+) -> Demos:
     return Demos(
-        task=task, views=keys, image_size=image_size,
+        task=task,
+        views=keys,
+        image_size=image_size,
         obs={k: np.stack([np.stack(e["frames"][k]) for e in kept]) for k in keys},
         action=np.stack([np.stack(e["actions"]) for e in kept]).astype(np.float32),
         reward=np.array([e["rewards"] for e in kept], np.float32),
@@ -227,10 +246,19 @@ def record_demos(
     finally:
         env.close()
     cameras = env_options.get("cameras", CameraOptions())
-    return _stacked(task, env.views, image_size, kept, dict(
-        saliency=env_options.get("saliency", "spectral_residual"), cameras=asdict(cameras),
-        versions=library_versions(), attempts=attempts, record_seconds=round(time.perf_counter() - started, 2),
-    ))
+    return _stacked(
+        task,
+        env.views,
+        image_size,
+        kept,
+        dict(
+            saliency=env_options.get("saliency", "spectral_residual"),
+            cameras=asdict(cameras),
+            versions=library_versions(),
+            attempts=attempts,
+            record_seconds=round(time.perf_counter() - started, 2),
+        ),
+    )
 
 
 def record_state_demos(task: str, episodes: int = 10, first_seed: int = 0, max_attempts: int | None = None) -> Demos:
@@ -247,6 +275,14 @@ def record_state_demos(task: str, episodes: int = 10, first_seed: int = 0, max_a
         kept, attempts = expert_episodes(env, task, keys, episodes, first_seed, max_attempts or 3 * episodes + 10)
     finally:
         env.close()
-    return _stacked(task, keys, 0, kept, dict(
-        versions=library_versions(), attempts=attempts, record_seconds=round(time.perf_counter() - started, 2),
-    ))
+    return _stacked(
+        task,
+        keys,
+        0,
+        kept,
+        dict(
+            versions=library_versions(),
+            attempts=attempts,
+            record_seconds=round(time.perf_counter() - started, 2),
+        ),
+    )

@@ -33,8 +33,9 @@ def gib(n: float) -> str:
 class FrameStore:
     """Frames in slots, with the transition (action, reward, not_done, valid) that leaves each one."""
 
-    def __init__(self, obs_shapes: ObsShapes, action_dim: int, slots: int, device: torch.device,
-                 dtype: torch.dtype = torch.uint8):
+    def __init__(
+        self, obs_shapes: ObsShapes, action_dim: int, slots: int, device: torch.device, dtype: torch.dtype = torch.uint8
+    ):
         # Images: uninitialised, so a large ring commits no RAM before it fills. State vectors are small,
         # and zeroed so that the n-step and hindsight arithmetic on slots not yet written stays finite.
         alloc = torch.zeros if dtype.is_floating_point else torch.empty

@@ -284,7 +284,12 @@ class ReplayBuffer:
         for view, frames in new.frames.items():
             frames[:n].copy_(old.frames[view])
             copy_into(frames[n:], observations[view])
-        new.action[:n], new.reward[:n], new.not_done[:n], new.valid[:n] = old.action, old.reward, old.not_done, old.valid
+        new.action[:n], new.reward[:n], new.not_done[:n], new.valid[:n] = (
+            old.action,
+            old.reward,
+            old.not_done,
+            old.valid,
+        )
         new.action[n : n + steps] = actions
         new.reward[n : n + steps] = rewards
         new.not_done[n : n + steps] = 1.0
@@ -296,9 +301,13 @@ class ReplayBuffer:
         """Add every episode of a loaded demonstration file (`dcct.data.demos.load_demos`)."""
         missing = [v for v in self.obs_shapes if v not in demos.obs]
         if missing:
-            raise DcctError(f"the demos lack the {missing[0]!r} view; record demos with views {', '.join(self.obs_shapes)}")
+            raise DcctError(
+                f"the demos lack the {missing[0]!r} view; record demos with views {', '.join(self.obs_shapes)}"
+            )
         for episode in range(demos.num_episodes):
-            self.add_demo_episode({v: demos.obs[v][episode] for v in self.obs_shapes}, demos.action[episode], demos.reward[episode])
+            self.add_demo_episode(
+                {v: demos.obs[v][episode] for v in self.obs_shapes}, demos.action[episode], demos.reward[episode]
+            )
 
     # ----------------------------------------------------------------- sampling
 
@@ -349,8 +358,10 @@ class ReplayBuffer:
         row; the stored rewards when None (hindsight relabelling passes its own).
         """
         if reward_at is None:
+
             def reward_at(slots: np.ndarray) -> np.ndarray:
                 return store.reward[slots]
+
         gamma = np.float32(self.discount)
         reward = reward_at(index).astype(np.float32)
         last = index.copy()
@@ -397,6 +408,7 @@ class ReplayBuffer:
 
         is_demo = torch.zeros(batch_size, dtype=torch.bool)
         is_demo[:n_demo] = True
+
         def joined(demo: np.ndarray, online: np.ndarray) -> Tensor:
             return torch.from_numpy(np.concatenate([demo, online]).astype(np.float32)).to(self.device).unsqueeze(1)
 
@@ -441,7 +453,9 @@ class ReplayBuffer:
             n_demo, n_online = batch_size, 0
         else:
             n_demo, n_online = self._split(batch_size)
-        return self._gather_frames([(self._demos, self._draw(self._demos, n_demo)), (self._online, self._draw(self._online, n_online))])
+        return self._gather_frames(
+            [(self._demos, self._draw(self._demos, n_demo)), (self._online, self._draw(self._online, n_online))]
+        )
 
     # ----------------------------------------------------------------- checkpoints
 
@@ -465,7 +479,9 @@ class ReplayBuffer:
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore a `state_dict()`; the buffer must have been built with the same shapes and capacity."""
         if state.get("version") != _STATE_VERSION:
-            raise DcctError(f"replay state has version {state.get('version')!r}, expected {_STATE_VERSION}; it was saved by another dcct")
+            raise DcctError(
+                f"replay state has version {state.get('version')!r}, expected {_STATE_VERSION}; it was saved by another dcct"
+            )
         saved = {v: tuple(s) for v, s in state["obs_shapes"].items()}
         if np.dtype(state.get("obs_dtype", "uint8")) != self.obs_dtype:
             raise DcctError(

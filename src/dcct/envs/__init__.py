@@ -33,7 +33,11 @@ for _spec in TASKS.values():
     if _spec.pixels_id not in gym.registry:  # by name: gym imports the module at gym.make
         gym.register(_spec.pixels_id, entry_point="dcct.envs.fetch_pixels:FetchPixelsEnv", kwargs={"task": _spec.name})
 
-_LAZY = {"CameraOptions": "dcct.envs.cameras", "FetchPixelsEnv": "dcct.envs.fetch_pixels", "make_env": "dcct.envs.fetch_pixels"}
+_LAZY = {
+    "CameraOptions": "dcct.envs.cameras",
+    "FetchPixelsEnv": "dcct.envs.fetch_pixels",
+    "make_env": "dcct.envs.fetch_pixels",
+}
 
 
 def __getattr__(name: str) -> Any:

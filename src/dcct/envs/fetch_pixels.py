@@ -87,10 +87,7 @@ class FetchPixelsEnv(gym.Env):
             self.set_perturbation(perturbation)
 
         self.observation_space = gym.spaces.Dict(
-            {
-                v: gym.spaces.Box(0, 255, (VIEW_CHANNELS[v], image_size, image_size), np.uint8)
-                for v in self.views
-            }
+            {v: gym.spaces.Box(0, 255, (VIEW_CHANNELS[v], image_size, image_size), np.uint8) for v in self.views}
         )
         self.action_space = action_space()
         if seed is not None:

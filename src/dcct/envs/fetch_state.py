@@ -25,6 +25,7 @@ from dcct.errors import DcctError
 
 gym.register_envs(gymnasium_robotics)
 
+
 def state_observation(state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Fetch's observation dict -> {"state": observation ++ desired goal, "achieved_goal"}, float32."""
     return {
@@ -44,7 +45,9 @@ class FetchStateEnv:
     def __init__(self, task: str):
         self.task = get_task(task)
         made = gym.make(self.task.fetch_id)
-        self.max_episode_steps = int(made.spec.max_episode_steps) if made.spec and made.spec.max_episode_steps else EPISODE_STEPS
+        self.max_episode_steps = (
+            int(made.spec.max_episode_steps) if made.spec and made.spec.max_episode_steps else EPISODE_STEPS
+        )
         self.fetch = made.unwrapped
         self.action_space = action_space()
         self._steps = 0
@@ -74,7 +77,9 @@ class FetchStateEnv:
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue this episode exactly (checkpoints resume mid-episode)."""
         return {
-            "task": self.task.name, **physics_snapshot(self.fetch), "steps": self._steps,
+            "task": self.task.name,
+            **physics_snapshot(self.fetch),
+            "steps": self._steps,
             "last_obs": None if self._last_obs is None else {k: v.copy() for k, v in self._last_obs.items()},
         }
 

@@ -135,8 +135,11 @@ class LightingPerturbation(Perturbation):
         head.ambient[:] = rng.uniform(*self.headlight_ambient)
         head.specular[:] = rng.uniform(*self.headlight_specular)
         extras = [
-            (_down_tilted(rng, self.extra_max_tilt_deg), rng.uniform(*self.extra_diffuse),
-             rng.uniform(*self.extra_specular))
+            (
+                _down_tilted(rng, self.extra_max_tilt_deg),
+                rng.uniform(*self.extra_diffuse),
+                rng.uniform(*self.extra_specular),
+            )
             for _ in range(rng.integers(0, self.max_extra_lights + 1))
         ]
         if extras:
@@ -231,8 +234,15 @@ class DistractorPerturbation(Perturbation):
                 size, height = (a, a, b), a + b
             mat = np.zeros(9)
             mujoco.mju_quat2Mat(mat, np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]))
-            geoms.append((getattr(mujoco.mjtGeom, f"mjGEOM_{shape.upper()}"), np.array(size),
-                          np.array([xy[0], xy[1], top + height]), mat, rgba.astype(np.float32)))
+            geoms.append(
+                (
+                    getattr(mujoco.mjtGeom, f"mjGEOM_{shape.upper()}"),
+                    np.array(size),
+                    np.array([xy[0], xy[1], top + height]),
+                    mat,
+                    rgba.astype(np.float32),
+                )
+            )
         if geoms:
             scene.add_scene_edit(lambda mjv_scene: _add_geoms(mjv_scene, geoms))
 
@@ -314,8 +324,18 @@ def parse_perturbations(text: str | Sequence[str]) -> list[str]:
 
 
 # Model arrays a perturbation may change; recorded once, restored before every draw.
-_MODEL_FIELDS = ("geom_rgba", "mat_rgba", "mat_texid", "light_dir", "light_diffuse", "light_ambient",
-                 "light_specular", "cam_pos", "cam_quat", "cam_fovy")
+_MODEL_FIELDS = (
+    "geom_rgba",
+    "mat_rgba",
+    "mat_texid",
+    "light_dir",
+    "light_diffuse",
+    "light_ambient",
+    "light_specular",
+    "cam_pos",
+    "cam_quat",
+    "cam_fovy",
+)
 _HEADLIGHT_FIELDS = ("active", "ambient", "diffuse", "specular")
 
 
@@ -345,8 +365,13 @@ class Perturber:
         geom_name = [_name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(model.ngeom)]
         self.table_geom = geom_body.index("table0")
         self.floor_geom = geom_name.index("floor0")
-        robot = [g for g in range(model.ngeom) if geom_body[g].startswith("robot0:")
-                 and model.body_mocapid[model.geom_bodyid[g]] < 0 and model.geom_rgba[g, 3] > 0]
+        robot = [
+            g
+            for g in range(model.ngeom)
+            if geom_body[g].startswith("robot0:")
+            and model.body_mocapid[model.geom_bodyid[g]] < 0
+            and model.geom_rgba[g, 3] > 0
+        ]
         block = [geom_name.index("object0")] if "object0" in geom_name else []
         self.color_geoms = [self.table_geom, self.floor_geom, *block, *robot]
         self.set(names)
@@ -381,14 +406,17 @@ class Perturber:
         """Fill the model's spare cube texture with `face(size)` images; show it on table and floor."""
         model = self.model
         used = set(model.mat_texid[model.mat_texid >= 0].tolist())
-        spare = [t for t in range(model.ntex) if model.tex_type[t] == mujoco.mjtTexture.mjTEXTURE_CUBE
-                 and t not in used and model.tex_nchannel[t] == 3]
+        spare = [
+            t
+            for t in range(model.ntex)
+            if model.tex_type[t] == mujoco.mjtTexture.mjTEXTURE_CUBE and t not in used and model.tex_nchannel[t] == 3
+        ]
         if not spare:
             raise DcctError("the texture perturbation needs an unused RGB cube texture in the model; this one has none")
         tex = spare[0]
         width = int(model.tex_width[tex])
         start = model.tex_adr[tex]
-        faces = model.tex_data[start: start + 6 * width * width * 3].reshape(6, width, width, 3)  # a view
+        faces = model.tex_data[start : start + 6 * width * width * 3].reshape(6, width, width, 3)  # a view
         for i in range(6):
             faces[i] = face(width)
         for geom in (self.table_geom, self.floor_geom):

@@ -11,8 +11,9 @@ import numpy as np
 from dcct.envs.pictures import view_to_rgb
 
 
-def render_views_figure(task: str, out: str | os.PathLike, seed: int = 0, image_size: int = 100,
-                        expert_steps: tuple[int, ...] = (0, 8, 20)) -> Path:
+def render_views_figure(
+    task: str, out: str | os.PathLike, seed: int = 0, image_size: int = 100, expert_steps: tuple[int, ...] = (0, 8, 20)
+) -> Path:
     """Run the scripted expert and save the views at the given steps, one row per step."""
     import matplotlib
 
@@ -33,8 +34,9 @@ def render_views_figure(task: str, out: str | os.PathLike, seed: int = 0, image_
     env.close()
 
     views = env.views
-    fig, axes = plt.subplots(len(expert_steps), len(views), figsize=(2.6 * len(views), 2.6 * len(expert_steps)),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(expert_steps), len(views), figsize=(2.6 * len(views), 2.6 * len(expert_steps)), squeeze=False
+    )
     for row, step in enumerate(expert_steps):
         for col, view in enumerate(views):
             ax = axes[row, col]
@@ -54,8 +56,9 @@ def render_views_figure(task: str, out: str | os.PathLike, seed: int = 0, image_
     return out
 
 
-def render_perturbations_figure(task: str, out: str | os.PathLike, perturbations: Sequence[str] | str, seed: int = 0,
-                                image_size: int = 100) -> Path:
+def render_perturbations_figure(
+    task: str, out: str | os.PathLike, perturbations: Sequence[str] | str, seed: int = 0, image_size: int = 100
+) -> Path:
     """The reset frame of one seed, clean and under each perturbation: one row each, a column per view."""
     import matplotlib
 

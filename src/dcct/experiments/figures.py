@@ -77,7 +77,9 @@ def curve_figure(sweep: Sweep, task: str, out: Path) -> FigureInfo | None:
     if not drawn:
         return None
     name = TASK_NAMES[task]
-    title = f"{name}: learning curves" if sweep.experiment == "table1" else f"{experiment_title(sweep.experiment)}, {name}"
+    title = (
+        f"{name}: learning curves" if sweep.experiment == "table1" else f"{experiment_title(sweep.experiment)}, {name}"
+    )
     ax.set(title=title, xlabel="env steps", ylabel="success rate, last step (%)", ylim=(-3, 103))
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
@@ -92,10 +94,17 @@ def curve_figure(sweep: Sweep, task: str, out: Path) -> FigureInfo | None:
     return FigureInfo(file, title, caption)
 
 
-def _interval_panel(ax: Any, intervals: Mapping[str, Interval], title: str, xlabel: str, xlim: tuple[float, float]) -> None:
+def _interval_panel(
+    ax: Any, intervals: Mapping[str, Interval], title: str, xlabel: str, xlim: tuple[float, float]
+) -> None:
     names = list(intervals)
     points = np.array([intervals[k].point for k in names])
-    errors = np.array([[intervals[k].point - intervals[k].low for k in names], [intervals[k].high - intervals[k].point for k in names]])
+    errors = np.array(
+        [
+            [intervals[k].point - intervals[k].low for k in names],
+            [intervals[k].high - intervals[k].point for k in names],
+        ]
+    )
     ax.errorbar(points, np.arange(len(names)), xerr=np.clip(errors, 0, None), fmt="o", capsize=4)
     ax.set_yticks(np.arange(len(names)), names)
     ax.set(title=title, xlabel=xlabel, xlim=xlim, ylim=(len(names) - 0.5, -0.5))
@@ -105,11 +114,21 @@ def _interval_panel(ax: Any, intervals: Mapping[str, Interval], title: str, xlab
 def aggregates_figure(iqm: Mapping[str, Interval], poi: Mapping[str, Interval], out: Path) -> FigureInfo:
     panels = 1 + bool(poi)
     fig = Figure(figsize=(4.2 * panels, 0.5 * max(len(iqm), len(poi)) + 1.8))
-    _interval_panel(fig.add_subplot(1, panels, 1), {k: Interval(100 * v.point, 100 * v.low, 100 * v.high) for k, v in iqm.items()},
-                    "IQM of final success", "final success (%)", (-3, 103))
+    _interval_panel(
+        fig.add_subplot(1, panels, 1),
+        {k: Interval(100 * v.point, 100 * v.low, 100 * v.high) for k, v in iqm.items()},
+        "IQM of final success",
+        "final success (%)",
+        (-3, 103),
+    )
     if poi:
-        _interval_panel(fig.add_subplot(1, panels, 2), {f"dcct > {k}": v for k, v in poi.items()},
-                        "Probability of improvement", "P(dcct > other)", (-0.03, 1.03))
+        _interval_panel(
+            fig.add_subplot(1, panels, 2),
+            {f"dcct > {k}": v for k, v in poi.items()},
+            "Probability of improvement",
+            "P(dcct > other)",
+            (-0.03, 1.03),
+        )
     file = "aggregates.png"
     _save(fig, out / file)
     caption = (
@@ -119,7 +138,6 @@ def aggregates_figure(iqm: Mapping[str, Interval], poi: Mapping[str, Interval], 
     return FigureInfo(file, "Aggregates across tasks", caption)
 
 
-
 def iterations_figure(points: Sequence[IterationPoint], out: Path) -> FigureInfo:
     fig = Figure(figsize=(9.6, 3.8))
     ax90, axfin = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
@@ -127,14 +145,24 @@ def iterations_figure(points: Sequence[IterationPoint], out: Path) -> FigureInfo
         mine = [p for p in points if p.task == task]
         its = np.array([p.iterations for p in mine])
         reached = np.array([p.steps_to_90 is not None for p in mine])
-        line = ax90.plot(its[reached], [p.steps_to_90 for p in mine if p.steps_to_90 is not None], "o-", label=TASK_NAMES[task])[0]
+        line = ax90.plot(
+            its[reached], [p.steps_to_90 for p in mine if p.steps_to_90 is not None], "o-", label=TASK_NAMES[task]
+        )[0]
         if (~reached).any():
-            ax90.plot(its[~reached], [p.max_steps for p in mine if p.steps_to_90 is None], "x", color=line.get_color(),
-                      markersize=9, label=f"{TASK_NAMES[task]}: no seed reached 90% (at its last step)")
+            ax90.plot(
+                its[~reached],
+                [p.max_steps for p in mine if p.steps_to_90 is None],
+                "x",
+                color=line.get_color(),
+                markersize=9,
+                label=f"{TASK_NAMES[task]}: no seed reached 90% (at its last step)",
+            )
         means = np.array([p.final_success.mean() for p in mine])
         axfin.plot(its, 100 * means, "o-", color=line.get_color(), label=f"{TASK_NAMES[task]} (mean)")
         seeds_x = np.concatenate([np.full(p.final_success.size, p.iterations) for p in mine])
-        axfin.scatter(seeds_x, 100 * np.concatenate([p.final_success for p in mine]), color=line.get_color(), alpha=0.35, s=14)
+        axfin.scatter(
+            seeds_x, 100 * np.concatenate([p.final_success for p in mine]), color=line.get_color(), alpha=0.35, s=14
+        )
     ticks = sorted({p.iterations for p in points})
     for ax in (ax90, axfin):
         ax.set_xscale("symlog", linthresh=100)  # 0 iterations sits on the linear part
@@ -153,4 +181,3 @@ def iterations_figure(points: Sequence[IterationPoint], out: Path) -> FigureInfo
         "the line the mean over seeds and dots the seeds, no CI band."
     )
     return FigureInfo(file, "Fig. 6: steps to 90% and final success against pretraining iterations", caption)
-

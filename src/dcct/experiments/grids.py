@@ -47,9 +47,7 @@ class Experiment:
         chosen = self.tasks if tasks is None else tuple(tasks)
         unknown = [t for t in chosen if t not in self.tasks]
         if unknown:
-            raise DcctError(
-                f"experiment {self.name} has no task {unknown[0]!r}; choose from " + ", ".join(self.tasks)
-            )
+            raise DcctError(f"experiment {self.name} has no task {unknown[0]!r}; choose from " + ", ".join(self.tasks))
         if not chosen:
             raise DcctError(f"no tasks chosen for experiment {self.name}; pass e.g. --tasks {self.tasks[0]}")
         return [cell for task in chosen for cell in self.cells_for_task(task)]
@@ -60,24 +58,42 @@ def _methods(*methods: str) -> Callable[[str], list[Cell]]:
 
 
 def _pretrain_cells(task: str) -> list[Cell]:
-    return [
-        Cell(task, "dcct", f"{n} iters", {"curl.iterations": n}, slug=f"dcct-pre{n}") for n in PRETRAIN_ITERATIONS
-    ]
+    return [Cell(task, "dcct", f"{n} iters", {"curl.iterations": n}, slug=f"dcct-pre{n}") for n in PRETRAIN_ITERATIONS]
 
 
 EXPERIMENTS: dict[str, Experiment] = {
     e.name: e
     for e in [
-        Experiment("table1", "Table 1: dcct against FERM, SVEA (CNN) and SVEA (ViT) on the three tasks",
-                   ALL_TASKS, _methods("dcct", "ferm", "svea-cnn", "svea-vit")),
-        Experiment("ablation-patching", "Fig. 4: patching method, linear patches of 16 and 8 against the conv tokenizer",
-                   ALL_TASKS, _methods("patch16", "patch8", "dcct")),
-        Experiment("ablation-transformer", "Fig. 5: Transformer against CNN only (dcct's conv section), on Reach",
-                   ("reach",), _methods("dcct", "cnn-only")),
-        Experiment("ablation-pretrain", "Fig. 6: contrastive pretraining iterations, on Pick-and-Place",
-                   ("pick_and_place",), _pretrain_cells),
-        Experiment("ablation-saliency", "Fig. 7: with and without the saliency view, on the three tasks",
-                   ALL_TASKS, _methods("dcct", "dcct-2view")),
+        Experiment(
+            "table1",
+            "Table 1: dcct against FERM, SVEA (CNN) and SVEA (ViT) on the three tasks",
+            ALL_TASKS,
+            _methods("dcct", "ferm", "svea-cnn", "svea-vit"),
+        ),
+        Experiment(
+            "ablation-patching",
+            "Fig. 4: patching method, linear patches of 16 and 8 against the conv tokenizer",
+            ALL_TASKS,
+            _methods("patch16", "patch8", "dcct"),
+        ),
+        Experiment(
+            "ablation-transformer",
+            "Fig. 5: Transformer against CNN only (dcct's conv section), on Reach",
+            ("reach",),
+            _methods("dcct", "cnn-only"),
+        ),
+        Experiment(
+            "ablation-pretrain",
+            "Fig. 6: contrastive pretraining iterations, on Pick-and-Place",
+            ("pick_and_place",),
+            _pretrain_cells,
+        ),
+        Experiment(
+            "ablation-saliency",
+            "Fig. 7: with and without the saliency view, on the three tasks",
+            ALL_TASKS,
+            _methods("dcct", "dcct-2view"),
+        ),
     ]
 }
 

@@ -199,7 +199,9 @@ def _read_sweep_file(sweep_dir: Path) -> tuple[dict[str, Any], list[SweepEntry]]
         raise DcctError(f"{sweep_dir} does not exist or is not a directory; pass a directory written by `dcct sweep`")
     path = sweep_dir / SWEEP_FILE
     if not path.is_file():
-        raise DcctError(f"{sweep_dir} is not a sweep directory (no {SWEEP_FILE}); pass a directory written by `dcct sweep`")
+        raise DcctError(
+            f"{sweep_dir} is not a sweep directory (no {SWEEP_FILE}); pass a directory written by `dcct sweep`"
+        )
     fix = "rewrite it with `dcct sweep`"
     data = _read_json(path, fix)
     if data.get("format") != SWEEP_FORMAT:
@@ -221,7 +223,9 @@ def _read_sweep_file(sweep_dir: Path) -> tuple[dict[str, Any], list[SweepEntry]]
     for e in entries:
         for key in (e.name, (e.task, e.label, e.seed)):
             if key in seen:
-                raise DcctError(f"{path}: runs {seen[key]} and {e.name} are the same run (same name, or task, label and seed); {fix}")
+                raise DcctError(
+                    f"{path}: runs {seen[key]} and {e.name} are the same run (same name, or task, label and seed); {fix}"
+                )
             seen[key] = e.name
     return data, entries
 
@@ -251,10 +255,15 @@ def _read_curve(path: Path) -> Curve | None:
         raise DcctError(f"{path} has a damaged row ({exc}); delete that row or rerun the run") from None
     bad = ~np.isfinite(np.stack(list(cols.values()))).all(axis=0)
     if bad.any():
-        raise DcctError(f"{path}: row {int(np.argmax(bad)) + 1} is damaged (empty or non-finite cells); delete it or rerun the run")
+        raise DcctError(
+            f"{path}: row {int(np.argmax(bad)) + 1} is damaged (empty or non-finite cells); delete it or rerun the run"
+        )
     return Curve(
-        steps=cols["step"].astype(np.int64), success_last=cols["success_last"], success_any=cols["success_any"],
-        train_s=cols["train_s"], wall_s=cols["wall_s"],
+        steps=cols["step"].astype(np.int64),
+        success_last=cols["success_last"],
+        success_any=cols["success_any"],
+        train_s=cols["train_s"],
+        wall_s=cols["wall_s"],
     )
 
 
@@ -271,7 +280,8 @@ def _check_entry(sweep_dir: Path, entry: SweepEntry, config: Mapping[str, Any], 
     for key in ("task", "method", "seed"):
         if config.get(key) != getattr(entry, key):
             raise _mixed(
-                sweep_dir, entry.name,
+                sweep_dir,
+                entry.name,
                 f"has {key} {config.get(key)!r} in {CONFIG_FILE} but {getattr(entry, key)!r} in {SWEEP_FILE}",
             )
 
@@ -281,7 +291,9 @@ def _load_run(sweep_dir: Path, entry: SweepEntry, preset: str) -> RunRecord:
     if not (run_dir / EVAL_FILE).is_file():
         return RunRecord(entry, "missing")
     if not (run_dir / CONFIG_FILE).is_file():
-        raise DcctError(f"run {entry.name}: {run_dir} has {EVAL_FILE} but no {CONFIG_FILE}; delete it and rerun `dcct sweep`")
+        raise DcctError(
+            f"run {entry.name}: {run_dir} has {EVAL_FILE} but no {CONFIG_FILE}; delete it and rerun `dcct sweep`"
+        )
     config = _read_json(run_dir / CONFIG_FILE, f"delete {run_dir} and rerun `dcct sweep`")
     _check_entry(sweep_dir, entry, config, preset)
     summary: dict[str, Any] = {}
@@ -305,8 +317,14 @@ def _load_run(sweep_dir: Path, entry: SweepEntry, preset: str) -> RunRecord:
         if wall_s is None:
             wall_s = float(curve.wall_s[-1])
     return RunRecord(
-        entry, "finished" if finished else "unfinished", curve, metrics, final_any, config,
-        config.get("device_name") or summary.get("device"), config.get("versions") or summary.get("versions") or {},
+        entry,
+        "finished" if finished else "unfinished",
+        curve,
+        metrics,
+        final_any,
+        config,
+        config.get("device_name") or summary.get("device"),
+        config.get("versions") or summary.get("versions") or {},
         float(wall_s) if isinstance(wall_s, (int, float)) else None,
     )
 
@@ -328,7 +346,8 @@ def _check_same_settings(sweep_dir: Path, runs: Sequence[RunRecord]) -> None:
     def settings(run: RunRecord) -> dict[str, Any]:
         config = {k: v for k, v in (run.config or {}).items() if k not in ("versions", "device_name")}
         return {
-            k: v for k, v in _flatten(config).items()
+            k: v
+            for k, v in _flatten(config).items()
             if k not in GRID_KEYS and not any(k == o or k.startswith(o + ".") for o in varied)
         }
 
@@ -343,7 +362,9 @@ def _check_same_settings(sweep_dir: Path, runs: Sequence[RunRecord]) -> None:
             theirs, ours = reference.get(key, absent), mine.get(key, absent)
             if theirs != ours:
                 show = lambda v: "no value" if v is absent else repr(v)  # noqa: E731
-                raise _mixed(sweep_dir, run.name, f"has {key} = {show(ours)} but run {started[0].name} has {show(theirs)}")
+                raise _mixed(
+                    sweep_dir, run.name, f"has {key} = {show(ours)} but run {started[0].name} has {show(theirs)}"
+                )
 
 
 def load_sweep(sweep_dir: Path) -> Sweep:
@@ -357,7 +378,11 @@ def load_sweep(sweep_dir: Path) -> Sweep:
         )
     _check_same_settings(sweep_dir, runs)
     return Sweep(
-        sweep_dir, data["experiment"], data["preset"], data["steps"], str(data.get("device", "auto")),
-        tuple(data["seeds"]), runs,
+        sweep_dir,
+        data["experiment"],
+        data["preset"],
+        data["steps"],
+        str(data.get("device", "auto")),
+        tuple(data["seeds"]),
+        runs,
     )
-

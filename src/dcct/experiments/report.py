@@ -91,8 +91,12 @@ def _header_lines(sweep: Sweep, now: dt.datetime) -> list[str]:
 
 def _our_table(sweep: Sweep) -> list[str]:
     tasks = sweep.tasks
-    header = ["method", *(f"{TASK_NAMES[t]} 90% / conv / final" for t in tasks), "ms/step",
-              "final, any step (" + " / ".join(TASK_NAMES[t] for t in tasks) + ")"]
+    header = [
+        "method",
+        *(f"{TASK_NAMES[t]} 90% / conv / final" for t in tasks),
+        "ms/step",
+        "final, any step (" + " / ".join(TASK_NAMES[t] for t in tasks) + ")",
+    ]
     rows = []
     for label in sweep.labels:
         cells = [table_cell(sweep.group(t, label)) for t in tasks]
@@ -124,7 +128,10 @@ def _paper_table(sweep: Sweep) -> list[str]:
     rows = []
     for label in present:
         row = PAPER_TABLE1[label]
-        cells = [" / ".join([format_steps(row.cells[t][0]), format_steps(row.cells[t][1]), f"{row.cells[t][2]:g}"]) for t in tasks]
+        cells = [
+            " / ".join([format_steps(row.cells[t][0]), format_steps(row.cells[t][1]), f"{row.cells[t][2]:g}"])
+            for t in tasks
+        ]
         rows.append([f"{row.method} ({label})", *cells, f"{row.ms_per_step:g}"])
     header = ["method", *(f"{TASK_NAMES[t]} 90% / conv / final" for t in tasks), "ms/step"]
     return [
@@ -161,7 +168,9 @@ def _aggregate_lines(sweep: Sweep, out: Path) -> list[str]:
     if not matrices:
         return lines + [
             "Skipped: no label has a seed with results on every task with results ("
-            + ", ".join(TASK_NAMES[t] for t in tasks) + "), so there is no score matrix to aggregate. " + " ".join(notes),
+            + ", ".join(TASK_NAMES[t] for t in tasks)
+            + "), so there is no score matrix to aggregate. "
+            + " ".join(notes),
             "",
         ]
     iqm = iqm_intervals(matrices)
@@ -170,8 +179,13 @@ def _aggregate_lines(sweep: Sweep, out: Path) -> list[str]:
         "evaluations, last-step success; so far, for unfinished runs), over each label's seeds with results on every "
         f"task. CIs: {CONFIDENCE:.0%} stratified bootstrap over seeds (rliable, {BOOTSTRAP_REPS} reps).",
         "",
-        *_table(["label", "IQM final success (%)", "95% CI", "seeds"],
-                [[k, f"{100 * v.point:.1f}", f"[{100 * v.low:.1f}, {100 * v.high:.1f}]", matrices[k].shape[0]] for k, v in iqm.items()]),
+        *_table(
+            ["label", "IQM final success (%)", "95% CI", "seeds"],
+            [
+                [k, f"{100 * v.point:.1f}", f"[{100 * v.low:.1f}, {100 * v.high:.1f}]", matrices[k].shape[0]]
+                for k, v in iqm.items()
+            ],
+        ),
         "",
     ]
     lines += [f"- {n}" for n in notes] + ([""] if notes else [])
@@ -180,12 +194,18 @@ def _aggregate_lines(sweep: Sweep, out: Path) -> list[str]:
     if "dcct" in matrices and others:
         poi = improvement_intervals(matrices["dcct"], others)
         lines += [
-            *_table(["comparison", "P(dcct > other)", "95% CI"],
-                    [[f"dcct > {k}", f"{v.point:.2f}", f"[{v.low:.2f}, {v.high:.2f}]"] for k, v in poi.items()]),
+            *_table(
+                ["comparison", "P(dcct > other)", "95% CI"],
+                [[f"dcct > {k}", f"{v.point:.2f}", f"[{v.low:.2f}, {v.high:.2f}]"] for k, v in poi.items()],
+            ),
             "",
         ]
     else:
-        why = "dcct is not among the labels aggregated" if "dcct" not in matrices else "there is no other label to compare dcct with"
+        why = (
+            "dcct is not among the labels aggregated"
+            if "dcct" not in matrices
+            else "there is no other label to compare dcct with"
+        )
         lines += [f"No probability of improvement: {why}.", ""]
     return lines + _image(aggregates_figure(iqm, poi, out))
 
@@ -195,10 +215,19 @@ def _iteration_lines(sweep: Sweep, out: Path) -> list[str]:
     lines = ["## Fig. 6: pretraining iterations", ""]
     if not points:
         return lines + ["No run with results has `curl.iterations` in its config.json.", ""]
-    rows = [[TASK_NAMES[p.task], p.iterations, _steps_with_count(p.steps_to_90, p.reached_90, p.n),
-             f"{_pct(float(p.final_success.mean()))} (n={p.n})"] for p in points]
-    return lines + [*_table(["task", "CURL iterations", "steps to 90%", "final success (%)"], rows), ""] + _image(
-        iterations_figure(points, out)
+    rows = [
+        [
+            TASK_NAMES[p.task],
+            p.iterations,
+            _steps_with_count(p.steps_to_90, p.reached_90, p.n),
+            f"{_pct(float(p.final_success.mean()))} (n={p.n})",
+        ]
+        for p in points
+    ]
+    return (
+        lines
+        + [*_table(["task", "CURL iterations", "steps to 90%", "final success (%)"], rows), ""]
+        + _image(iterations_figure(points, out))
     )
 
 
@@ -206,16 +235,35 @@ def _runs_table(sweep: Sweep) -> list[str]:
     rows = []
     for r in sweep.runs:
         e = r.entry
-        rows.append([
-            e.name, TASK_NAMES[e.task], e.label, e.seed, r.status,
-            "–" if r.steps_done is None else f"{r.steps_done:,}",
-            "–" if r.metrics is None else _pct(r.metrics.final_success),
-            r.device_name or "–", r.versions.get("torch", "–"), r.versions.get("mujoco", "–"),
-            r.versions.get("dcct_commit", "–"), "–" if r.wall_s is None else f"{r.wall_s / 60:.1f}",
-        ])
+        rows.append(
+            [
+                e.name,
+                TASK_NAMES[e.task],
+                e.label,
+                e.seed,
+                r.status,
+                "–" if r.steps_done is None else f"{r.steps_done:,}",
+                "–" if r.metrics is None else _pct(r.metrics.final_success),
+                r.device_name or "–",
+                r.versions.get("torch", "–"),
+                r.versions.get("mujoco", "–"),
+                r.versions.get("dcct_commit", "–"),
+                "–" if r.wall_s is None else f"{r.wall_s / 60:.1f}",
+            ]
+        )
     header = [
-        "run", "task", "label", "seed", "status", "steps done", "final success (%)", "device", "torch", "mujoco",
-        "dcct commit", "wall (min)",
+        "run",
+        "task",
+        "label",
+        "seed",
+        "status",
+        "steps done",
+        "final success (%)",
+        "device",
+        "torch",
+        "mujoco",
+        "dcct commit",
+        "wall (min)",
     ]
     return ["## Runs", "", *_table(header, rows), ""]
 
@@ -234,11 +282,14 @@ def _robustness_lines(sweep: Sweep) -> list[str]:
         return []
     episodes = sorted({d["episodes"] for per_seed in results.values() for d in per_seed})
     return [
-        "## Robustness", "",
+        "## Robustness",
+        "",
         f"Success under visual perturbations (docs/robustness.md), from `dcct eval RUN --perturb ...` on each run's "
         f"final policy, {', '.join(map(str, episodes))} episodes per condition on the same fixed seeds. Kept: mean "
-        "perturbed success over mean clean success. CIs: 95% percentile bootstrap over seeds.", "",
-        *robustness_markdown(robustness_rows(results)), "",
+        "perturbed success over mean clean success. CIs: 95% percentile bootstrap over seeds.",
+        "",
+        *robustness_markdown(robustness_rows(results)),
+        "",
     ]
 
 
@@ -268,4 +319,3 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> Path:
     path = out / REPORT_FILE
     path.write_text(render_report(sweep, out))
     return path
-

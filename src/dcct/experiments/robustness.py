@@ -70,8 +70,15 @@ def robustness_rows(results: Mapping[str, Sequence[dict]]) -> list[RobustnessRow
             continue
         names = list(dict.fromkeys(n for r in per_seed for n in r["perturbations"]))
         clean = np.array([r["clean"]["success_last"] for r in per_seed], dtype=float)
-        rows.append(RobustnessRow(label, "clean", len(per_seed), _interval(np.c_[clean, clean], _mean_perturbed),
-                                  (1.0, 1.0, 1.0) if clean.mean() > 0 else None))
+        rows.append(
+            RobustnessRow(
+                label,
+                "clean",
+                len(per_seed),
+                _interval(np.c_[clean, clean], _mean_perturbed),
+                (1.0, 1.0, 1.0) if clean.mean() > 0 else None,
+            )
+        )
         for name in names:
             having = [r for r in per_seed if name in r["perturbations"]]
             pairs = np.array([[r["clean"]["success_last"], r["perturbations"][name]["success_last"]] for r in having])

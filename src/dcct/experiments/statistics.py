@@ -56,7 +56,11 @@ def table_cell(runs: Sequence[RunRecord]) -> Cell | None:
     s90, reached = _median_step([r.metrics.steps_to_90 for r in runs])
     conv, converged = _median_step([r.metrics.steps_to_convergence for r in runs])
     return Cell(
-        n=len(runs), steps_to_90=s90, reached_90=reached, steps_to_convergence=conv, converged=converged,
+        n=len(runs),
+        steps_to_90=s90,
+        reached_90=reached,
+        steps_to_convergence=conv,
+        converged=converged,
         final_success=float(np.mean([r.metrics.final_success for r in runs])),
         final_success_any=float(np.mean([r.final_success_any for r in runs])),
         unfinished=sum(r.status == "unfinished" for r in runs),
@@ -78,7 +82,9 @@ def _rliable() -> tuple[ModuleType, ModuleType]:
     try:
         from rliable import library, metrics
     except ImportError as exc:
-        raise DcctError(f"rliable is not importable ({exc}); install dcct's pinned dependencies: pip install -e .") from None
+        raise DcctError(
+            f"rliable is not importable ({exc}); install dcct's pinned dependencies: pip install -e ."
+        ) from None
 
     return library, metrics
 
@@ -89,7 +95,10 @@ def _bootstrap(scores: Mapping[str, Any], func: Callable[..., np.ndarray]) -> tu
         # rliable hands arch the seeded RandomState through arch's deprecated `random_state` argument.
         warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
         return rly.get_interval_estimates(
-            scores, func, reps=BOOTSTRAP_REPS, confidence_interval_size=CONFIDENCE,
+            scores,
+            func,
+            reps=BOOTSTRAP_REPS,
+            confidence_interval_size=CONFIDENCE,
             random_state=np.random.RandomState(0),
         )
 
@@ -140,7 +149,6 @@ def improvement_intervals(x: np.ndarray, others: Mapping[str, np.ndarray]) -> di
     return {k: Interval(float(points[k][0]), float(cis[k][0, 0]), float(cis[k][1, 0])) for k in others}
 
 
-
 @dataclass(frozen=True)
 class IterationPoint:
     """One (task, pretraining iterations) point of Fig. 6's second figure."""
@@ -169,9 +177,15 @@ def iteration_points(sweep: Sweep) -> list[IterationPoint]:
     points = []
     for (task, iterations), runs in sorted(groups.items(), key=lambda kv: (list(TASK_NAMES).index(kv[0][0]), kv[0][1])):
         s90, reached = _median_step([r.metrics.steps_to_90 for r in runs])
-        points.append(IterationPoint(
-            task, iterations, len(runs), s90, reached, max(r.steps_done or 0 for r in runs),
-            np.array([r.metrics.final_success for r in runs]),
-        ))
+        points.append(
+            IterationPoint(
+                task,
+                iterations,
+                len(runs),
+                s90,
+                reached,
+                max(r.steps_done or 0 for r in runs),
+                np.array([r.metrics.final_success for r in runs]),
+            )
+        )
     return points
-

@@ -94,8 +94,14 @@ class PlannedRun:
     config: TrainConfig
 
     def entry(self) -> dict[str, Any]:
-        return {"name": self.name, "task": self.task, "method": self.method, "label": self.label,
-                "seed": self.seed, "overrides": self.overrides}
+        return {
+            "name": self.name,
+            "task": self.task,
+            "method": self.method,
+            "label": self.label,
+            "seed": self.seed,
+            "overrides": self.overrides,
+        }
 
 
 def plan(spec: SweepSpec, device: str = "auto") -> list[PlannedRun]:
@@ -107,7 +113,9 @@ def plan(spec: SweepSpec, device: str = "auto") -> list[PlannedRun]:
             if spec.steps is not None:
                 values["steps"] = spec.steps
             config = preset(spec.preset, cell.task, cell.method).with_overrides(values)
-            runs.append(PlannedRun(cell.run_name(seed), cell.task, cell.method, cell.label, seed, cell.overrides, config))
+            runs.append(
+                PlannedRun(cell.run_name(seed), cell.task, cell.method, cell.label, seed, cell.overrides, config)
+            )
     return runs
 
 
@@ -230,8 +238,10 @@ def run_sweep(
     todo = [r for r in runs if status[r.name] != "finished"]
     done_before = [r.name for r in runs if status[r.name] == "finished"]
     resumed = sum(status[r.name] == "interrupted" for r in todo)
-    echo(f"{spec.experiment}: {len(runs)} runs in {out}: {len(done_before)} finished, {resumed} to resume, "
-         f"{len(todo) - resumed} to start")
+    echo(
+        f"{spec.experiment}: {len(runs)} runs in {out}: {len(done_before)} finished, {resumed} to resume, "
+        f"{len(todo) - resumed} to start"
+    )
     outcome = SweepOutcome(done_before, [], {})
     if not todo:
         return outcome
@@ -245,8 +255,10 @@ def run_sweep(
     _start_ray(address)
     try:
         total = ray.cluster_resources()
-        echo(f"ray: {total.get('CPU', 0):g} CPUs, {total.get('GPU', 0):g} GPUs; each run takes "
-             f"{resources.cpus_per_run:g} CPUs and {resources.gpus_per_run:g} GPUs")
+        echo(
+            f"ray: {total.get('CPU', 0):g} CPUs, {total.get('GPU', 0):g} GPUs; each run takes "
+            f"{resources.cpus_per_run:g} CPUs and {resources.gpus_per_run:g} GPUs"
+        )
         if resources.cpus_per_run > total.get("CPU", 0) or resources.gpus_per_run > total.get("GPU", 0):
             raise DcctError(
                 f"no node can hold a run asking for {resources.cpus_per_run:g} CPUs and {resources.gpus_per_run:g} GPUs "
@@ -259,8 +271,12 @@ def run_sweep(
         stop_file = out / STOP_FILE
         stop_file.unlink(missing_ok=True)
         pending = {
-            task.remote(train_argv(r, out, status[r.name], device), str(out / "logs" / f"{r.name}.log"),
-                        resources.threads, str(stop_file.resolve())): r.name
+            task.remote(
+                train_argv(r, out, status[r.name], device),
+                str(out / "logs" / f"{r.name}.log"),
+                resources.threads,
+                str(stop_file.resolve()),
+            ): r.name
             for r in todo
         }
         started = time.perf_counter()
@@ -279,8 +295,10 @@ def run_sweep(
                     echo(f"[{len(outcome.ran)}/{len(todo)}] {name} finished ({minutes:.1f} min into the sweep)")
                 else:
                     outcome.failed[name] = code
-                    echo(f"[{len(outcome.ran)}/{len(todo)}] {name} FAILED with exit status {code}; "
-                         f"see {out / 'logs' / (name + '.log')}")
+                    echo(
+                        f"[{len(outcome.ran)}/{len(todo)}] {name} FAILED with exit status {code}; "
+                        f"see {out / 'logs' / (name + '.log')}"
+                    )
         except KeyboardInterrupt:
             stop_file.touch()  # the running runs checkpoint and return
             for ref in pending:  # the queued ones never start
@@ -320,4 +338,6 @@ def _start_ray(address: str | None) -> None:
     try:
         ray.init(address=address, log_to_driver=False, logging_level="ERROR")
     except ConnectionError as exc:
-        raise DcctError(f"cannot join the Ray cluster at {address} ({exc}); check `ray status` on its head node") from None
+        raise DcctError(
+            f"cannot join the Ray cluster at {address} ({exc}); check `ray status` on its head node"
+        ) from None

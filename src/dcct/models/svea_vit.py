@@ -47,7 +47,9 @@ class SveaViTEncoder(SplitEncoder):
         self.pos_embed = nn.Parameter(torch.zeros(1, self.num_patches + 1, dim))
         nn.init.trunc_normal_(self.cls_token, std=0.02)
         nn.init.trunc_normal_(self.pos_embed, std=0.02)
-        self.transformer = TransformerEncoder(dim, config.svea_vit_depth, config.svea_vit_heads, config.svea_vit_mlp_ratio)
+        self.transformer = TransformerEncoder(
+            dim, config.svea_vit_depth, config.svea_vit_heads, config.svea_vit_mlp_ratio
+        )
         self.head = nn.Sequential(nn.Linear(dim, config.feature_dim), nn.LayerNorm(config.feature_dim), nn.Tanh())
         self.head.apply(init_rl_weights)
 

@@ -82,8 +82,9 @@ def to_safe(value: Any, where: str = "state") -> Any:
     if isinstance(value, list | tuple):
         out = [to_safe(v, f"{where}[{i}]") for i, v in enumerate(value)]
         return out if isinstance(value, list) else tuple(out)
-    raise DcctError(f"{where}: a {type(value).__name__} cannot be saved safely; store tensors, numbers, strings, "
-                    "lists and dicts")
+    raise DcctError(
+        f"{where}: a {type(value).__name__} cannot be saved safely; store tensors, numbers, strings, lists and dicts"
+    )
 
 
 def from_safe(value: Any) -> Any:
@@ -126,7 +127,9 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previou
     """
     path = Path(path)
     if not isinstance(state, dict):
-        raise DcctError(f"checkpoint {path}: state must be a dict, got {type(state).__name__}; pass a dict of named parts")
+        raise DcctError(
+            f"checkpoint {path}: state must be a dict, got {type(state).__name__}; pass a dict of named parts"
+        )
     if META_KEY in state:
         raise DcctError(f"checkpoint {path}: the key {META_KEY!r} is reserved for dcct's marker; rename that entry")
     payload = to_safe(dict(state), "checkpoint")
@@ -226,12 +229,17 @@ def load_checkpoint(path: str | os.PathLike, map_location: Any = "cpu") -> dict[
         if found:  # the file names a Python callable: what a code payload needs
             version = _unsafe_format_version(path)
             if version is not None and version <= LAST_UNSAFE_FORMAT:
-                raise fail(f"was written by dcct 0.1.0 in checkpoint format {version} (commit 2e0653b or earlier), "
-                           "which safe loading cannot read; resume or evaluate it with that dcct, or start a new run",
-                           UnsafeCheckpointError) from None
-            raise fail(f"refused: it holds more than tensors, numbers, strings and containers "
-                       f"(it calls {found.group(1)}), so loading it could run code; "
-                       "load only checkpoints written by dcct", UnsafeCheckpointError) from None
+                raise fail(
+                    f"was written by dcct 0.1.0 in checkpoint format {version} (commit 2e0653b or earlier), "
+                    "which safe loading cannot read; resume or evaluate it with that dcct, or start a new run",
+                    UnsafeCheckpointError,
+                ) from None
+            raise fail(
+                f"refused: it holds more than tensors, numbers, strings and containers "
+                f"(it calls {found.group(1)}), so loading it could run code; "
+                "load only checkpoints written by dcct",
+                UnsafeCheckpointError,
+            ) from None
         raise fail(
             f"unreadable, truncated or corrupted ({type(exc).__name__}: {_reason(text)}); "
             "delete it to start over, or resume from an older run"
@@ -264,8 +272,9 @@ def load_latest(path: str | os.PathLike, map_location: Any = "cpu") -> tuple[dic
             raise
         reason = str(exc).removeprefix(f"checkpoint {path}: ")
         state = load_checkpoint(previous, map_location)
-        print(f"warning: {path} {reason.split(';')[0]}; using the previous checkpoint {previous} instead",
-              file=sys.stderr)
+        print(
+            f"warning: {path} {reason.split(';')[0]}; using the previous checkpoint {previous} instead", file=sys.stderr
+        )
         return state, previous
 
 

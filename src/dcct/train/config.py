@@ -131,10 +131,24 @@ class TrainConfig:
             raise DcctError(f"unknown preset {self.preset!r}; choose from " + ", ".join(PRESETS))
         if self.device not in DEVICES:
             raise DcctError(f"unknown device {self.device!r}; choose from " + ", ".join(DEVICES))
-        non_negative = ("steps", "init_random_steps", "eval_every", "video_every", "demo_episodes",
-                        "bc_pretrain_iterations")
-        positive = ("update_every", "eval_episodes", "log_every", "checkpoint_every", "replay_capacity", "nstep", "threads",
-                    "expert_reset_max_steps")
+        non_negative = (
+            "steps",
+            "init_random_steps",
+            "eval_every",
+            "video_every",
+            "demo_episodes",
+            "bc_pretrain_iterations",
+        )
+        positive = (
+            "update_every",
+            "eval_episodes",
+            "log_every",
+            "checkpoint_every",
+            "replay_capacity",
+            "nstep",
+            "threads",
+            "expert_reset_max_steps",
+        )
         for name in non_negative + positive:
             value = getattr(self, name)
             low = 1 if name in positive else 0
@@ -157,12 +171,16 @@ class TrainConfig:
             raise DcctError(f"{_flag('her_ratio')} must be in [0, 1], got {self.her_ratio}")
         observes_state = get_method(self.method).observation == "state"
         if self.her_ratio > 0 and not observes_state:
-            raise DcctError(f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
-                            "pixels, so it needs --her-ratio 0 (state-sac may use it)")
+            raise DcctError(
+                f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
+                "pixels, so it needs --her-ratio 0 (state-sac may use it)"
+            )
         if observes_state and self.demos is not None:
             raise DcctError(f"method {self.method} records its own state demos; {_flag('demos')} is for pixel methods")
         if self.bc_pretrain_iterations and self.demo_episodes == 0 and self.demos is None:
-            raise DcctError(f"{_flag('bc_pretrain_iterations')} clones the demos; set {_flag('demo_episodes')} to 1 or more")
+            raise DcctError(
+                f"{_flag('bc_pretrain_iterations')} clones the demos; set {_flag('demo_episodes')} to 1 or more"
+            )
         if self.demo_episodes == 0 and self.demos is None and get_method(self.method).pretrain:
             raise DcctError(f"method {self.method} pretrains on demos; set {_flag('demo_episodes')} to 1 or more")
 
@@ -224,10 +242,22 @@ def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
         # batch from the demos (RLPD, SERL), 3-step returns (DrQ-v2), Q-filtered BC on the demo rows
         # at TD3+BC's weight 1/2.5, and half of the early episodes started from expert states.
         return TrainConfig(
-            task=task, method=method, preset="cpu", steps=CPU_STEPS[task_name], image_size=64, crop_size=56,
-            replay_capacity=50_000, eval_every=1000, eval_episodes=20, video_every=5000,
-            demo_fraction=0.5, nstep=3, expert_reset_share=0.5, expert_reset_until=0.5,
-            encoder=CPU, sac=SACConfig(batch_size=64, bc_weight=0.4),
+            task=task,
+            method=method,
+            preset="cpu",
+            steps=CPU_STEPS[task_name],
+            image_size=64,
+            crop_size=56,
+            replay_capacity=50_000,
+            eval_every=1000,
+            eval_episodes=20,
+            video_every=5000,
+            demo_fraction=0.5,
+            nstep=3,
+            expert_reset_share=0.5,
+            expert_reset_until=0.5,
+            encoder=CPU,
+            sac=SACConfig(batch_size=64, bc_weight=0.4),
             curl=CurlConfig(iterations=1000, batch_size=64),
             # The state oracle alone may relabel goals (HER, SB3/Zoo's n_sampled_goal 4): docs/training.md.
             her_ratio=0.8 if get_method(method).observation == "state" else 0.0,

@@ -61,6 +61,7 @@ class DivergenceGuard:
             finite = torch.isfinite(torch.stack(torch._foreach_norm(grads)).sum())
             flag = self._bad_grads.get(name)
             self._bad_grads[name] = ~finite if flag is None else flag | ~finite
+
         return hook
 
     @staticmethod
@@ -83,5 +84,5 @@ class DivergenceGuard:
         for name, is_bad in zip(names, bad, strict=False):
             if is_bad:
                 raise TrainingDiverged(f"training diverged {where}: a gradient norm of {name} is NaN or infinite")
-        if any(bad[len(names):]):
+        if any(bad[len(names) :]):
             raise TrainingDiverged(f"training diverged {where}: a parameter or optimizer state is NaN or infinite")

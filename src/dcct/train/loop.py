@@ -119,15 +119,28 @@ class Trainer:
     def _make_agent(self) -> SACAgent:
         cfg = self.config
         return make_agent(
-            cfg.method, cfg.image_size, cfg.crop_size, self.action_dim, self.device,
-            sac_config=cfg.sac, encoder_config=cfg.encoder, curl_config=cfg.curl, svea_config=cfg.svea,
+            cfg.method,
+            cfg.image_size,
+            cfg.crop_size,
+            self.action_dim,
+            self.device,
+            sac_config=cfg.sac,
+            encoder_config=cfg.encoder,
+            curl_config=cfg.curl,
+            svea_config=cfg.svea,
         )
 
     def _make_buffer(self) -> ReplayBuffer:
         cfg = self.config
         return ReplayBuffer(
-            observation_shapes(self.spec.views, cfg.image_size), self.action_dim, cfg.replay_capacity, self.device,
-            demo_fraction=cfg.demo_fraction, seed=self._streams[2], nstep=cfg.nstep, discount=cfg.sac.discount,
+            observation_shapes(self.spec.views, cfg.image_size),
+            self.action_dim,
+            cfg.replay_capacity,
+            self.device,
+            demo_fraction=cfg.demo_fraction,
+            seed=self._streams[2],
+            nstep=cfg.nstep,
+            discount=cfg.sac.discount,
         )
 
     def load_demo_file(self) -> None:
@@ -148,8 +161,14 @@ class Trainer:
                 demos = load_demos(path, task=cfg.task, image_size=cfg.image_size)
             else:
                 progress.phase("demos", cfg.demo_episodes)
-                demos = record_demos(cfg.task, cfg.demo_episodes, views=ALL_VIEWS, image_size=cfg.image_size,
-                                     first_seed=DEMO_SEED_BASE, saliency=cfg.saliency)
+                demos = record_demos(
+                    cfg.task,
+                    cfg.demo_episodes,
+                    views=ALL_VIEWS,
+                    image_size=cfg.image_size,
+                    first_seed=DEMO_SEED_BASE,
+                    saliency=cfg.saliency,
+                )
                 save_demos(demos, path)
                 progress.advance(cfg.demo_episodes)
         self.buffer.add_demos(demos)
@@ -168,20 +187,27 @@ class Trainer:
             losses = curl.pretrain(lambda: self.buffer.sample_observations(batch_size, demos_only=True), chunk)
             bad = next((i for i, loss in enumerate(losses) if not np.isfinite(loss)), None)
             if bad is not None:
-                raise self._diverged(TrainingDiverged(
-                    f"training diverged in pretraining iteration {len(self.pretrain_losses) + bad + 1}: "
-                    f"curl_loss is {losses[bad]}"))
+                raise self._diverged(
+                    TrainingDiverged(
+                        f"training diverged in pretraining iteration {len(self.pretrain_losses) + bad + 1}: "
+                        f"curl_loss is {losses[bad]}"
+                    )
+                )
             self.pretrain_losses += losses
             progress.advance(len(self.pretrain_losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
         if self.stop.flag:  # no checkpoint inside pretraining: a resume redoes it
-            progress.log(f"stopped during pretraining, before the first checkpoint; --resume {self.run_dir} starts it over")
+            progress.log(
+                f"stopped during pretraining, before the first checkpoint; --resume {self.run_dir} starts it over"
+            )
             raise KeyboardInterrupt
         with open(self.run_dir / "pretrain.csv", "w") as f:
             f.write("iteration,curl_loss\n")
             f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(self.pretrain_losses))
-        progress.log(f"pretraining: {iterations} iterations, CURL loss {self.pretrain_losses[0]:.3f} -> "
-                     f"{np.mean(self.pretrain_losses[-50:]):.3f}")
+        progress.log(
+            f"pretraining: {iterations} iterations, CURL loss {self.pretrain_losses[0]:.3f} -> "
+            f"{np.mean(self.pretrain_losses[-50:]):.3f}"
+        )
 
     def _bc_pretrain(self, progress: RunProgress) -> None:
         """MoDem's seeding: behaviour cloning of the demos by the actor alone, before any env step."""
@@ -196,20 +222,28 @@ class Trainer:
                 progress.advance(len(losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
         if self.stop.flag:
-            progress.log(f"stopped during BC pretraining, before the first checkpoint; --resume {self.run_dir} starts it over")
+            progress.log(
+                f"stopped during BC pretraining, before the first checkpoint; --resume {self.run_dir} starts it over"
+            )
             raise KeyboardInterrupt
         with open(self.run_dir / "bc_pretrain.csv", "w") as f:
             f.write("iteration,bc_loss\n")
             f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
-        progress.log(f"BC pretraining: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}")
+        progress.log(
+            f"BC pretraining: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}"
+        )
 
     # ------------------------------------------------------------------ checkpoints
 
     def state_dict(self, env: FetchPixelsEnv) -> dict[str, Any]:
         return {
             "config": json.dumps(self.config.to_dict()),
-            "counters": {"step": self.step, "episode": self.episode, "updates": self.updates,
-                         "episode_return": self.episode_return},
+            "counters": {
+                "step": self.step,
+                "episode": self.episode,
+                "updates": self.updates,
+                "episode_return": self.episode_return,
+            },
             "phase": self.phase,
             "timers": dict(self.timers),
             "pretrain_losses": list(self.pretrain_losses),
@@ -258,8 +292,9 @@ class Trainer:
     def _diverged(self, exc: TrainingDiverged) -> TrainingDiverged:
         """`exc` with where the run can go on from."""
         if self.saved_step is None:
-            return TrainingDiverged(f"{exc}; no checkpoint was written yet, so `dcct train --resume {self.run_dir}` "
-                                    "starts the run over")
+            return TrainingDiverged(
+                f"{exc}; no checkpoint was written yet, so `dcct train --resume {self.run_dir}` starts the run over"
+            )
         return TrainingDiverged(
             f"{exc}; the last good checkpoint is {self.saved_path} (step {self.saved_step}), "
             f"`dcct train --resume {self.run_dir}` continues from it"
@@ -424,31 +459,35 @@ class Trainer:
 
     def _log_train(self, logger: RunLogger, sps: float) -> None:
         row: dict[str, float] = {k: float(np.mean(v)) for k, v in self.window.items() if k in TRAIN_FIELDS and v}
-        row.update(self.last_episode, updates=self.updates, steps_per_s=sps,
-                   wall_s=self._wall())
+        row.update(self.last_episode, updates=self.updates, steps_per_s=sps, wall_s=self._wall())
         logger.log_train(self.step, row)
         self.window.clear()
 
-    def _maybe_evaluate(self, eval_env: FetchPixelsEnv, logger: RunLogger, progress: RunProgress,
-                        force: bool = False) -> bool:
+    def _maybe_evaluate(
+        self, eval_env: FetchPixelsEnv, logger: RunLogger, progress: RunProgress, force: bool = False
+    ) -> bool:
         cfg = self.config
         due = cfg.eval_every > 0 and (force or self.step % cfg.eval_every == 0 or self.step == cfg.steps)
         if not due:
             return False
         started = time.perf_counter()
-        video_due = self.renders and cfg.video_every > 0 and (
-            self.step % cfg.video_every == 0 or self.step == cfg.steps
+        video_due = (
+            self.renders and cfg.video_every > 0 and (self.step % cfg.video_every == 0 or self.step == cfg.steps)
         )
-        result = evaluate(self.agent, eval_env, cfg.eval_episodes, record_first=video_due,
-                          seed_base=cfg.eval_seed_base)
+        result = evaluate(self.agent, eval_env, cfg.eval_episodes, record_first=video_due, seed_base=cfg.eval_seed_base)
         if video_due:
             write_episode_video(self.run_dir / "videos" / f"eval_{self.step:07d}.mp4", result.frames)
         self.timers["eval_s"] += time.perf_counter() - started
-        logger.log_eval(self.step, {
-            "success_last": result.success_last, "success_any": result.success_any,
-            "mean_return": result.mean_return, "train_s": self.timers["train_s"],
-            "wall_s": self._wall(),
-        })
+        logger.log_eval(
+            self.step,
+            {
+                "success_last": result.success_last,
+                "success_any": result.success_any,
+                "mean_return": result.mean_return,
+                "train_s": self.timers["train_s"],
+                "wall_s": self._wall(),
+            },
+        )
         progress.evaluated(self.step, result.success_last, result.success_any, result.mean_return)
         return True
 
@@ -465,11 +504,18 @@ class Trainer:
         success = [float(r["success_last"]) for r in rows]
         metrics = summarize(steps, success, self.timers["train_s"], max(self.step, 1)).to_dict() if rows else {}
         summary = {
-            "task": self.config.task, "method": self.config.method, "preset": self.config.preset,
-            "seed": self.config.seed, "steps": self.step, "finished": self.step >= self.config.steps,
-            "metrics": metrics, "success_rate_definition": "is_success at the last step of each evaluation episode",
+            "task": self.config.task,
+            "method": self.config.method,
+            "preset": self.config.preset,
+            "seed": self.config.seed,
+            "steps": self.step,
+            "finished": self.step >= self.config.steps,
+            "metrics": metrics,
+            "success_rate_definition": "is_success at the last step of each evaluation episode",
             "final_success_any_step": float(np.mean([float(r["success_any"]) for r in rows[-3:]])) if rows else None,
-            "timers": self.timers, "device": device_name(self.device), "versions": versions(),
+            "timers": self.timers,
+            "device": device_name(self.device),
+            "versions": versions(),
             "pretrain_iterations": len(self.pretrain_losses),
             "config": dataclasses.asdict(self.config),
         }

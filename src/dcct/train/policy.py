@@ -28,8 +28,10 @@ def checkpoint_path(target: str | Path) -> Path:
     target = Path(target)
     path = target / CHECKPOINT_FILE if target.is_dir() else target
     if not (path.is_file() or previous_path(path).is_file()):
-        raise DcctError(f"{target}: no checkpoint found (expected a run directory with {CHECKPOINT_FILE}, a .pt file, "
-                        "or a policy file from `dcct export`)")
+        raise DcctError(
+            f"{target}: no checkpoint found (expected a run directory with {CHECKPOINT_FILE}, a .pt file, "
+            "or a policy file from `dcct export`)"
+        )
     return path
 
 
@@ -46,9 +48,17 @@ def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, Tra
 
         agent: SACAgent = make_state_agent(config.task, action_dim(), torch_device, config.sac)
     else:
-        agent = make_agent(config.method, config.image_size, config.crop_size, action_dim(), torch_device,
-                           sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl,
-                           svea_config=config.svea)
+        agent = make_agent(
+            config.method,
+            config.image_size,
+            config.crop_size,
+            action_dim(),
+            torch_device,
+            sac_config=config.sac,
+            encoder_config=config.encoder,
+            curl_config=config.curl,
+            svea_config=config.svea,
+        )
     try:
         agent.load_state_dict(state["agent"])
     except (RuntimeError, KeyError) as exc:
@@ -57,8 +67,9 @@ def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, Tra
     return agent, config, state["counters"]
 
 
-def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int = EVAL_SEED_BASE,
-                          video: bool = False, device: str = "auto") -> tuple[EvalResult, str]:
+def evaluate_saved_policy(
+    target: str | Path, episodes: int = 20, seed_base: int = EVAL_SEED_BASE, video: bool = False, device: str = "auto"
+) -> tuple[EvalResult, str]:
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
     agent, config, counters = load_policy(target, device)
@@ -69,8 +80,9 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
         env.close()
     path = checkpoint_path(target)
     if video:
-        write_episode_video(path.parent / "videos" / f"eval_cli_step{counters['step']:07d}_seed{seed_base}.mp4",
-                            result.frames)
+        write_episode_video(
+            path.parent / "videos" / f"eval_cli_step{counters['step']:07d}_seed{seed_base}.mp4", result.frames
+        )
     return result, f"{path} ({config.method} on {config.task}, step {counters['step']})"
 
 
@@ -92,8 +104,14 @@ def robustness_path(target: str | Path) -> Path:
     return checkpoint_path(target).parent / ROBUSTNESS_FILE
 
 
-def evaluate_robustness(target: str | Path, perturbations: Sequence[str] | str, episodes: int = 20,
-                        seed_base: int = EVAL_SEED_BASE, device: str = "auto", write: bool = True) -> dict:
+def evaluate_robustness(
+    target: str | Path,
+    perturbations: Sequence[str] | str,
+    episodes: int = 20,
+    seed_base: int = EVAL_SEED_BASE,
+    device: str = "auto",
+    write: bool = True,
+) -> dict:
     """Evaluate a saved policy on the clean env and under each visual perturbation.
 
     Every condition uses the same evaluation seeds (``seed_base + i``), so the episodes differ only
@@ -120,9 +138,16 @@ def evaluate_robustness(target: str | Path, perturbations: Sequence[str] | str, 
             perturbed[name] = rates
     finally:
         env.close()
-    report = {"episodes": episodes, "seed_base": seed_base, "method": config.method, "task": config.task,
-              "step": int(counters["step"]), "checkpoint": str(checkpoint_path(target)),
-              "clean": clean, "perturbations": perturbed}
+    report = {
+        "episodes": episodes,
+        "seed_base": seed_base,
+        "method": config.method,
+        "task": config.task,
+        "step": int(counters["step"]),
+        "checkpoint": str(checkpoint_path(target)),
+        "clean": clean,
+        "perturbations": perturbed,
+    }
     if write:
         robustness_path(target).write_text(json.dumps(report, indent=2) + "\n")
     return report

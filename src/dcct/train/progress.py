@@ -51,8 +51,9 @@ class RunProgress:
         if self._progress is not None:
             if self._task is not None:
                 self._progress.update(self._task, visible=True)
-            self._task = self._progress.add_task(name, total=total, completed=completed, phase=name,
-                                                 success=self._success, sps=0.0)
+            self._task = self._progress.add_task(
+                name, total=total, completed=completed, phase=name, success=self._success, sps=0.0
+            )
         else:
             self.log(f"{name}: {completed}/{total}")
 
@@ -70,8 +71,10 @@ class RunProgress:
         if self._progress is not None and self._task is not None:
             self._progress.update(self._task, success=self._success)
         else:
-            self.log(f"eval step {step}: success {success_last:.2f} (any step {success_any:.2f}), "
-                     f"return {mean_return:.1f}, {self._sps:.1f} steps/s")
+            self.log(
+                f"eval step {step}: success {success_last:.2f} (any step {success_any:.2f}), "
+                f"return {mean_return:.1f}, {self._sps:.1f} steps/s"
+            )
 
     def log(self, message: str) -> None:
         elapsed = time.monotonic() - self._started

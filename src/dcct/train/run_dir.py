@@ -17,8 +17,22 @@ CHECKPOINT_FILE = "checkpoint.pt"
 SUMMARY_FILE = "summary.json"
 EVAL_FIELDS = ("step", "success_last", "success_any", "mean_return", "train_s", "wall_s")
 TRAIN_FIELDS = (
-    "step", "updates", "critic_loss", "actor_loss", "alpha", "entropy", "q1", "target_q", "batch_reward",
-    "bc_loss", "bc_accepted", "curl_loss", "episode_return", "episode_success", "steps_per_s", "wall_s",
+    "step",
+    "updates",
+    "critic_loss",
+    "actor_loss",
+    "alpha",
+    "entropy",
+    "q1",
+    "target_q",
+    "batch_reward",
+    "bc_loss",
+    "bc_accepted",
+    "curl_loss",
+    "episode_return",
+    "episode_success",
+    "steps_per_s",
+    "wall_s",
 )
 
 
@@ -60,7 +74,9 @@ def source_commit() -> str:
 
     src = Path(dcct.__file__).resolve().parent
     try:
-        head = subprocess.run(["git", "-C", str(src), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10)
+        head = subprocess.run(
+            ["git", "-C", str(src), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10
+        )
         if head.returncode != 0:
             return "unknown"
         dirty = subprocess.run(
@@ -85,7 +101,9 @@ def check_new_run_dir(run_dir: Path) -> None:
     if run_dir.exists() and not run_dir.is_dir():
         raise DcctError(f"--out {run_dir} is a file, not a directory; choose another --out")
     if (run_dir / CONFIG_FILE).exists() or (run_dir / CHECKPOINT_FILE).exists():
-        raise DcctError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it, or choose another --out")
+        raise DcctError(
+            f"{run_dir} already holds a run; pass --resume {run_dir} to continue it, or choose another --out"
+        )
     if run_dir.exists() and any(p.name != LOCK_FILE for p in run_dir.iterdir()):
         raise DcctError(f"{run_dir} exists and is not empty; choose another --out")
 

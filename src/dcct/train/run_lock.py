@@ -24,15 +24,18 @@ def run_lock(run_dir: Path) -> Iterator[None]:
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as exc:
-        raise DcctError(f"cannot create the lock file {path} ({exc.strerror}); "
-                        f"check that {run_dir} is writable") from None
+        raise DcctError(
+            f"cannot create the lock file {path} ({exc.strerror}); check that {run_dir} is writable"
+        ) from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
-            raise DcctError(f"{run_dir} is in use by a live dcct run (pid {holder}); wait for it to finish or stop it "
-                            "first (a second writer would corrupt its logs and checkpoints)") from None
+            raise DcctError(
+                f"{run_dir} is in use by a live dcct run (pid {holder}); wait for it to finish or stop it "
+                "first (a second writer would corrupt its logs and checkpoints)"
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         yield

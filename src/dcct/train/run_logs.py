@@ -77,9 +77,7 @@ class CsvLog:
         """Write one row (fields not in `row` stay empty) and flush it to the OS."""
         unknown = [k for k in row if k not in self.fieldnames]
         if unknown:
-            raise DcctError(
-                f"log {self.path}: unknown field {unknown[0]!r}; the fields are {list(self.fieldnames)}"
-            )
+            raise DcctError(f"log {self.path}: unknown field {unknown[0]!r}; the fields are {list(self.fieldnames)}")
         self._writer.writerow(row)
         self._file.flush()
 
@@ -113,7 +111,9 @@ class CsvLog:
     def __enter__(self) -> CsvLog:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.close()
 
 
@@ -190,7 +190,9 @@ class RunLogger:
     def __enter__(self) -> RunLogger:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.close()
 
 

@@ -38,8 +38,16 @@ class StateTrainer(Trainer):
         if cfg.her_ratio > 0:
             hindsight = HindsightGoals(cfg.her_ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
         return ReplayBuffer(
-            state_shapes(cfg.task), self.action_dim, cfg.replay_capacity, self.device, demo_fraction=cfg.demo_fraction,
-            seed=self._streams[2], nstep=cfg.nstep, discount=cfg.sac.discount, obs_dtype=np.float32, hindsight=hindsight,
+            state_shapes(cfg.task),
+            self.action_dim,
+            cfg.replay_capacity,
+            self.device,
+            demo_fraction=cfg.demo_fraction,
+            seed=self._streams[2],
+            nstep=cfg.nstep,
+            discount=cfg.sac.discount,
+            obs_dtype=np.float32,
+            hindsight=hindsight,
         )
 
     def _demos(self, progress: RunProgress) -> None:

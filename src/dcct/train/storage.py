@@ -35,8 +35,9 @@ def check_writable(run_dir: Path) -> None:
             f.flush()
             os.fsync(f.fileno())
     except OSError as exc:
-        raise DcctError(f"--out {run_dir} is not writable ({_why(exc)}); "
-                        "free space there or choose another --out") from None
+        raise DcctError(
+            f"--out {run_dir} is not writable ({_why(exc)}); free space there or choose another --out"
+        ) from None
     finally:
         try:
             probe.unlink(missing_ok=True)

@@ -57,8 +57,13 @@ def write_episode_video(
     with replacing(path, f"{path.stem}.tmp{path.suffix}") as tmp:
         # macro_block_size=1: imageio would otherwise resize frames to multiples of 16.
         writer = imageio.get_writer(
-            tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8,
-            pixelformat="yuv420p", macro_block_size=1,
+            tmp,
+            format="FFMPEG",
+            fps=fps,
+            codec="libx264",
+            quality=8,
+            pixelformat="yuv420p",
+            macro_block_size=1,
         )
         try:
             for picture in pictures:
