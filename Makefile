@@ -29,9 +29,10 @@ run: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# ruff and the import layers (pyproject.toml's [tool.ruff] and [tool.importlinter]).
+# ruff (check and format) and the import layers (pyproject.toml's [tool.ruff] and [tool.importlinter]).
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/lint-imports
 
 # The pure tests only (no MuJoCo, no training run): under a minute.

@@ -167,7 +167,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     paper_repeats, cpu_repeats = (1, 3) if args.quick else (3, 10)
 
     print(
-        f"{'section':15s} {'encoder':30s} {'px':>4s} {'B':>4s} {'tok':>5s} {'Mparams':>8s} {'Mfusion':>8s} {'median s':>9s} {'min s':>8s} {'load':>5s}"
+        f"{'section':15s} {'encoder':30s} {'px':>4s} {'B':>4s} {'tok':>5s} {'Mparams':>8s} {'Mfusion':>8s} "
+        f"{'median s':>9s} {'min s':>8s} {'load':>5s}"
     )
     groups: list[tuple[list[Case], int, int]] = []
     if not args.skip_paper:

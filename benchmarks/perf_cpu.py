@@ -3,7 +3,8 @@ and how the cost grows with batch size, image size and number of views.
 
     MUJOCO_GL=egl python benchmarks/perf_cpu.py                 # about 20 minutes on the 2-core dev box
     MUJOCO_GL=egl python benchmarks/perf_cpu.py --quick         # tiny sizes, a smoke test of the script
-    MUJOCO_GL=egl python benchmarks/perf_cpu.py --only options  # one part: bench, repeat, options, paper, floor, scaling
+    MUJOCO_GL=egl python benchmarks/perf_cpu.py --only options  # one part (bench, repeat, options, paper,
+                                                                # floor, scaling)
 
 Everything runs in this one process, one measurement after another; run it on an idle machine. It
 writes benchmarks/results/perf_<device>.json (every raw result) and docs/results/perf_<device>.md.
@@ -164,7 +165,8 @@ def markdown(results: dict[str, Any]) -> str:
             for method in ("ferm", "dcct", "dcct-2view"):
                 t, f = timing[method], flops[method]
                 lines.append(
-                    f"| {setting} | {method} | {f['gflop_per_update']:.4g} | {t['update_ms']:.1f} | {t['step_ms']:.1f} |"
+                    f"| {setting} | {method} | {f['gflop_per_update']:.4g} | {t['update_ms']:.1f} | "
+                    f"{t['step_ms']:.1f} |"
                 )
         lines.append("")
     lines.append(f"The whole script took {results['seconds'] / 60:.1f} min.")

@@ -68,8 +68,8 @@ def main() -> None:
             "# Robustness of the cpu-preset Reach policies",
             "",
             f"Measured by `python benchmarks/robustness_reach_cpu.py` on {m['cpu']}, {m['cores']} cores, torch "
-            f"{m.get('torch', '?')} on CPU, MuJoCo through Mesa EGL. Each policy is the final checkpoint of a `cpu` preset "
-            "run on FetchReach (docs/results/cpu_reach.md); each condition runs the same "
+            f"{m.get('torch', '?')} on CPU, MuJoCo through Mesa EGL. Each policy is the final checkpoint of a "
+            "`cpu` preset run on FetchReach (docs/results/cpu_reach.md); each condition runs the same "
             f"{args.episodes} fixed evaluation episodes (seeds 2e9 + i) with the mean action on the centre crop; "
             "success is `is_success` at the last step. The perturbations are in docs/robustness.md.",
             "",

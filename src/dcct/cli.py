@@ -493,9 +493,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "floor",
         help="FLOPs of one update per method and the floor they set on this device (FLOPs / matmul peak)",
-        description="Counts matmul, conv and attention FLOPs of real updates (torch's FlopCounterMode) at a small batch, "
-        "scaled to the preset's batch, and measures the device's matmul peak. Extra --field-name value pairs override "
-        "the preset.",
+        description="Counts matmul, conv and attention FLOPs of real updates (torch's FlopCounterMode) at a small "
+        "batch, scaled to the preset's batch, and measures the device's matmul peak. Extra --field-name value pairs "
+        "override the preset.",
     )
     _per_method_arguments(p, preset="paper", verb="counted")
     p.add_argument("--count-batch", type=int, default=8, help="batch the count runs at (the FLOPs are linear in it)")

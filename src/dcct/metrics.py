@@ -44,7 +44,8 @@ def _check_curve(steps: Sequence[int], success: Sequence[float]) -> tuple[list[i
     for i in range(1, len(steps)):
         if steps[i] <= steps[i - 1]:
             raise DcctError(
-                f"evaluation steps must increase, but {steps[i]} follows {steps[i - 1]}; pass the evaluations in order, once each"
+                f"evaluation steps must increase, but {steps[i]} follows {steps[i - 1]}; "
+                "pass the evaluations in order, once each"
             )
     return steps, _check_success(success)
 

@@ -55,7 +55,8 @@ class CurlConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < (0 if name == "iterations" else 1):
                 raise DcctError(
-                    f"CURL {name} must be a {'non-negative' if name == 'iterations' else 'positive'} integer, got {value!r}"
+                    f"CURL {name} must be a {'non-negative' if name == 'iterations' else 'positive'} integer, "
+                    f"got {value!r}"
                 )
         if not 0.0 < self.key_tau <= 1.0:
             raise DcctError(f"CURL key_tau must be in (0, 1], got {self.key_tau!r}")

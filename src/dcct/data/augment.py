@@ -5,8 +5,9 @@ new dict. Crops and shifts are pure indexing (unfold views + one advanced index)
 uint8 and they run on whatever device the images are on. `random_conv` returns float in [0, 1].
 
 One window per sample, shared by all views: the saliency view must be cut with the same window as
-its eye-to-hand source (docs/decisions.md, "Saliency and crops"), and using that window for the eye-in-hand view too keeps one
-rule for every view. All views of one observation must therefore have the same height and width.
+its eye-to-hand source (docs/decisions.md, "Saliency and crops"), and using that window for the
+eye-in-hand view too keeps one rule for every view. All views of one observation must therefore
+have the same height and width.
 """
 
 from __future__ import annotations

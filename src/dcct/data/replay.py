@@ -480,7 +480,8 @@ class ReplayBuffer:
         """Restore a `state_dict()`; the buffer must have been built with the same shapes and capacity."""
         if state.get("version") != _STATE_VERSION:
             raise DcctError(
-                f"replay state has version {state.get('version')!r}, expected {_STATE_VERSION}; it was saved by another dcct"
+                f"replay state has version {state.get('version')!r}, expected {_STATE_VERSION}; "
+                "it was saved by another dcct"
             )
         saved = {v: tuple(s) for v, s in state["obs_shapes"].items()}
         if np.dtype(state.get("obs_dtype", "uint8")) != self.obs_dtype:

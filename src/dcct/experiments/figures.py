@@ -87,7 +87,8 @@ def curve_figure(sweep: Sweep, task: str, out: Path) -> FigureInfo | None:
     _save(fig, out / file)
     caption = (
         f"{title}. Lines: mean success rate (`is_success` at the episode's last step) over seeds, on the eval steps "
-        f"the seeds share; bands: {CONFIDENCE:.0%} stratified bootstrap CIs of that mean (rliable, {BOOTSTRAP_REPS} reps)."
+        f"the seeds share; bands: {CONFIDENCE:.0%} stratified bootstrap CIs of that mean "
+        f"(rliable, {BOOTSTRAP_REPS} reps)."
     )
     if single:
         caption += " Single seed, so a line without a band: " + ", ".join(single) + "."

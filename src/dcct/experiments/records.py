@@ -224,7 +224,8 @@ def _read_sweep_file(sweep_dir: Path) -> tuple[dict[str, Any], list[SweepEntry]]
         for key in (e.name, (e.task, e.label, e.seed)):
             if key in seen:
                 raise DcctError(
-                    f"{path}: runs {seen[key]} and {e.name} are the same run (same name, or task, label and seed); {fix}"
+                    f"{path}: runs {seen[key]} and {e.name} are the same run "
+                    f"(same name, or task, label and seed); {fix}"
                 )
             seen[key] = e.name
     return data, entries
@@ -374,7 +375,8 @@ def load_sweep(sweep_dir: Path) -> Sweep:
     runs = tuple(_load_run(sweep_dir, e, data["preset"]) for e in entries)
     if not any(r.curve is not None for r in runs):
         raise DcctError(
-            f"{sweep_dir} has no runs with results yet; run `dcct sweep ...` first (or wait for a run's first evaluation)"
+            f"{sweep_dir} has no runs with results yet; run `dcct sweep ...` first "
+            "(or wait for a run's first evaluation)"
         )
     _check_same_settings(sweep_dir, runs)
     return Sweep(

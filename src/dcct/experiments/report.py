@@ -76,10 +76,11 @@ def _header_lines(sweep: Sweep, now: dt.datetime) -> list[str]:
         "",
         # The directory's name, not its path: a committed report names no machine's directories.
         f"- Sweep: `{sweep.path.resolve().name}` (run directories under its `runs/`)",
-        f"- Experiment: `{sweep.experiment}`, preset `{sweep.preset}`, steps per run: {steps}, device: `{sweep.device}`",
+        f"- Experiment: `{sweep.experiment}`, preset `{sweep.preset}`, steps per run: {steps}, "
+        f"device: `{sweep.device}`",
         f"- Seeds: {', '.join(map(str, sweep.seeds)) or 'none'}",
-        f"- Runs: {len(sweep.runs)} planned; {sweep.count('finished')} finished, {sweep.count('unfinished')} unfinished, "
-        f"{sweep.count('missing')} missing",
+        f"- Runs: {len(sweep.runs)} planned; {sweep.count('finished')} finished, "
+        f"{sweep.count('unfinished')} unfinished, {sweep.count('missing')} missing",
         f"- Machine(s): {machines}",
         f"- Written: {now.strftime('%Y-%m-%d %H:%M %Z').strip()}",
         "",

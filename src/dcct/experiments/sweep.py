@@ -261,7 +261,8 @@ def run_sweep(
         )
         if resources.cpus_per_run > total.get("CPU", 0) or resources.gpus_per_run > total.get("GPU", 0):
             raise DcctError(
-                f"no node can hold a run asking for {resources.cpus_per_run:g} CPUs and {resources.gpus_per_run:g} GPUs "
+                f"no node can hold a run asking for {resources.cpus_per_run:g} CPUs and "
+                f"{resources.gpus_per_run:g} GPUs "
                 f"(the cluster has {total.get('CPU', 0):g} CPUs, {total.get('GPU', 0):g} GPUs); "
                 "lower --cpus-per-run or --gpus-per-run"
             )

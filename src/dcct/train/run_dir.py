@@ -164,7 +164,7 @@ def check_resume_overrides(saved: TrainConfig, overrides: dict[str, Any]) -> Tra
         if old != new:
             raise DcctError(
                 f"--{name.replace('_', '-')} {value} differs from the run's {old!r}; a resumed run keeps its config "
-                f"(only {', '.join('--' + n.replace('_', '-') for n in RESUME_MAY_CHANGE)} may change); start a new run "
-                "with another --out"
+                f"(only {', '.join('--' + n.replace('_', '-') for n in RESUME_MAY_CHANGE)} may change); "
+                "start a new run with another --out"
             )
     return changed
