@@ -154,9 +154,9 @@ def test_svea_weights_keep_their_old_names_as_aliases(tmp_path):
     config = config_from_dict(old)
     assert (config.svea.clean_weight, config.svea.aug_weight) == (0.3, 0.7)
     assert preset("cpu").with_overrides({"svea.beta": 0.2}).svea.aug_weight == 0.2
-    from dcct.cli import _overrides
+    from dcct.commands import parse_overrides
 
-    assert _overrides(["--svea.alpha", "0.4", "--svea.aug-weight=0.6"]) == {
+    assert parse_overrides(["--svea.alpha", "0.4", "--svea.aug-weight=0.6"]) == {
         "svea.clean_weight": 0.4,
         "svea.aug_weight": 0.6,
     }

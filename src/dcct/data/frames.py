@@ -5,13 +5,21 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
 from torch import Tensor
 
+from dcct.errors import DcctError
+
 ObsShapes = Mapping[str, tuple[int, ...]]
+Storage = Literal["auto", "cpu", "device"]
+
+#: A CPU buffer may take at most this share of the RAM that is available when it is built.
+RAM_SHARE = 0.8
+#: storage="auto" keeps frames on the GPU only when they take at most this share of its free memory.
+GPU_SHARE = 0.5
 
 
 def available_ram_bytes() -> int:
@@ -110,3 +118,30 @@ def copy_into(dst: Tensor, src: np.ndarray) -> None:
         dst.numpy()[...] = src
     else:
         dst.copy_(torch.from_numpy(np.array(src)))
+
+
+def choose_storage(
+    storage: Storage, device: torch.device, ring_bytes: int, frame_bytes: int, capacity: int
+) -> torch.device:
+    """Where a buffer of `capacity` frames (`ring_bytes` in all) keeps them: on the training `device`
+    (a GPU) when `storage` allows and they fit, else in RAM; a clear error when they fit nowhere."""
+    on_gpu = device.type == "cuda"
+    if on_gpu and storage in ("auto", "device"):
+        free, _ = torch.cuda.mem_get_info(device)
+        share = GPU_SHARE if storage == "auto" else RAM_SHARE
+        if ring_bytes <= share * free:
+            return device
+        if storage == "device":
+            raise DcctError(
+                f"replay buffer needs {gib(ring_bytes)} but the GPU has {gib(free)} free; lower "
+                f"--replay-capacity (about {int(share * free // frame_bytes):,} fits) or the image size, "
+                "or keep the buffer in RAM"
+            )
+    available = available_ram_bytes()
+    if ring_bytes > RAM_SHARE * available:
+        raise DcctError(
+            f"replay buffer needs {gib(ring_bytes)} ({capacity:,} frames of {frame_bytes:,} B) but "
+            f"only {gib(available)} of RAM is available; lower --replay-capacity (about "
+            f"{int(RAM_SHARE * available // frame_bytes):,} fits) or the image size"
+        )
+    return torch.device("cpu")

@@ -26,13 +26,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 from torch import Tensor
 
-from dcct.data.frames import FrameStore, ObsShapes, available_ram_bytes, copy_into, gib
+from dcct.data.frames import FrameStore, ObsShapes, Storage, choose_storage, copy_into
 from dcct.data.her import HindsightGoals, future_frames, sparse_reward
 from dcct.errors import DcctError
 from dcct.views import VIEW_CHANNELS, check_views
@@ -41,12 +41,7 @@ if TYPE_CHECKING:
     from dcct.data.demos import Demos
 
 RewardAt = Callable[[np.ndarray], np.ndarray]
-Storage = Literal["auto", "cpu", "device"]
 
-#: A CPU buffer may take at most this share of the RAM that is available when it is built.
-RAM_SHARE = 0.8
-#: storage="auto" keeps frames on the GPU only when they take at most this share of its free memory.
-GPU_SHARE = 0.5
 _STATE_VERSION = 1
 
 
@@ -138,7 +133,7 @@ class ReplayBuffer:
 
         frame_bytes = sum(int(np.prod(s)) for s in self.obs_shapes.values()) * self.obs_dtype.itemsize
         ring_bytes = capacity * (frame_bytes + 4 * action_dim + 4 + 4 + 1)
-        storage_device = self._choose_storage(storage, ring_bytes, frame_bytes)
+        storage_device = choose_storage(storage, self.device, ring_bytes, frame_bytes, capacity)
         self._online = self._store(capacity, storage_device)
         self._demos = self._store(0, storage_device)
         self._head = 0  # next online slot to write
@@ -148,30 +143,6 @@ class ReplayBuffer:
 
     def _store(self, slots: int, device: torch.device) -> FrameStore:
         return FrameStore(self.obs_shapes, self.action_dim, slots, device, self._torch_dtype)
-
-    # ----------------------------------------------------------------- memory
-
-    def _choose_storage(self, storage: Storage, ring_bytes: int, frame_bytes: int) -> torch.device:
-        on_gpu = self.device.type == "cuda"
-        if on_gpu and storage in ("auto", "device"):
-            free, _ = torch.cuda.mem_get_info(self.device)
-            share = GPU_SHARE if storage == "auto" else RAM_SHARE
-            if ring_bytes <= share * free:
-                return self.device
-            if storage == "device":
-                raise DcctError(
-                    f"replay buffer needs {gib(ring_bytes)} but the GPU has {gib(free)} free; lower "
-                    f"--replay-capacity (about {int(share * free // frame_bytes):,} fits) or the image size, "
-                    "or keep the buffer in RAM"
-                )
-        available = available_ram_bytes()
-        if ring_bytes > RAM_SHARE * available:
-            raise DcctError(
-                f"replay buffer needs {gib(ring_bytes)} ({self.capacity:,} frames of {frame_bytes:,} B) but "
-                f"only {gib(available)} of RAM is available; lower --replay-capacity (about "
-                f"{int(RAM_SHARE * available // frame_bytes):,} fits) or the image size"
-            )
-        return torch.device("cpu")
 
     @property
     def storage_device(self) -> torch.device:

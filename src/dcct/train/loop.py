@@ -9,7 +9,6 @@ exit cleanly; a second Ctrl-C stops at once.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 from collections import defaultdict
@@ -29,7 +28,6 @@ from dcct.envs.tasks import EPISODE_STEPS, action_dim
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
 from dcct.methods import get_method
-from dcct.metrics import summarize
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
 from dcct.train.config import TrainConfig
 from dcct.train.evaluate import evaluate
@@ -38,17 +36,17 @@ from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
     CHECKPOINT_FILE,
     EVAL_FIELDS,
-    SUMMARY_FILE,
     TRAIN_FIELDS,
     checkpoint_config_differences,
+    clear_logs,
     device_name,
     resolve_device,
-    versions,
 )
-from dcct.train.run_logs import RunLogger, read_rows
+from dcct.train.run_logs import RunLogger
 from dcct.train.seeds import DEMO_SEED_BASE, seed_everything, train_episode_seed
 from dcct.train.stop import StopRequested
 from dcct.train.storage import check_free_space, check_writable
+from dcct.train.summary import write_summary
 from dcct.train.video import write_episode_video
 from dcct.views import ALL_VIEWS
 
@@ -56,14 +54,11 @@ from dcct.views import ALL_VIEWS
 PRETRAIN_CHUNK = 50
 
 
-def clear_logs(run_dir: Path) -> None:
-    """Remove the logs of a run that never reached its first checkpoint."""
-    import shutil
-
-    for name in ("eval.csv", "train.csv", "pretrain.csv", "bc_pretrain.csv"):
-        (run_dir / name).unlink(missing_ok=True)
-    for name in ("tb", "videos"):
-        shutil.rmtree(run_dir / name, ignore_errors=True)
+def write_losses(path: Path, column: str, losses: list[float]) -> None:
+    """A pretraining loss curve as CSV: iteration, `column`."""
+    with open(path, "w") as f:
+        f.write(f"iteration,{column}\n")
+        f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
 
 
 class Trainer:
@@ -201,9 +196,7 @@ class Trainer:
                 f"stopped during pretraining, before the first checkpoint; --resume {self.run_dir} starts it over"
             )
             raise KeyboardInterrupt
-        with open(self.run_dir / "pretrain.csv", "w") as f:
-            f.write("iteration,curl_loss\n")
-            f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(self.pretrain_losses))
+        write_losses(self.run_dir / "pretrain.csv", "curl_loss", self.pretrain_losses)
         progress.log(
             f"pretraining: {iterations} iterations, CURL loss {self.pretrain_losses[0]:.3f} -> "
             f"{np.mean(self.pretrain_losses[-50:]):.3f}"
@@ -226,9 +219,7 @@ class Trainer:
                 f"stopped during BC pretraining, before the first checkpoint; --resume {self.run_dir} starts it over"
             )
             raise KeyboardInterrupt
-        with open(self.run_dir / "bc_pretrain.csv", "w") as f:
-            f.write("iteration,bc_loss\n")
-            f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
+        write_losses(self.run_dir / "bc_pretrain.csv", "bc_loss", losses)
         progress.log(
             f"BC pretraining: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}"
         )
@@ -499,25 +490,4 @@ class Trainer:
 
     def summary(self) -> dict[str, Any]:
         """Table 1's metrics for this run (docs/metrics.md), written to summary.json."""
-        rows = read_rows(self.run_dir / "eval.csv")
-        steps = [int(r["step"]) for r in rows]
-        success = [float(r["success_last"]) for r in rows]
-        metrics = summarize(steps, success, self.timers["train_s"], max(self.step, 1)).to_dict() if rows else {}
-        summary = {
-            "task": self.config.task,
-            "method": self.config.method,
-            "preset": self.config.preset,
-            "seed": self.config.seed,
-            "steps": self.step,
-            "finished": self.step >= self.config.steps,
-            "metrics": metrics,
-            "success_rate_definition": "is_success at the last step of each evaluation episode",
-            "final_success_any_step": float(np.mean([float(r["success_any"]) for r in rows[-3:]])) if rows else None,
-            "timers": self.timers,
-            "device": device_name(self.device),
-            "versions": versions(),
-            "pretrain_iterations": len(self.pretrain_losses),
-            "config": dataclasses.asdict(self.config),
-        }
-        (self.run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
-        return summary
+        return write_summary(self.run_dir, self.config, self.step, self.timers, len(self.pretrain_losses), self.device)

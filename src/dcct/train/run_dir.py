@@ -168,3 +168,13 @@ def check_resume_overrides(saved: TrainConfig, overrides: dict[str, Any]) -> Tra
                 "start a new run with another --out"
             )
     return changed
+
+
+def clear_logs(run_dir: Path) -> None:
+    """Remove the logs of a run that never reached its first checkpoint."""
+    import shutil
+
+    for name in ("eval.csv", "train.csv", "pretrain.csv", "bc_pretrain.csv"):
+        (run_dir / name).unlink(missing_ok=True)
+    for name in ("tb", "videos"):
+        shutil.rmtree(run_dir / name, ignore_errors=True)

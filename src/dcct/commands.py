@@ -1,0 +1,331 @@
+"""What each `dcct` subcommand does, given its parsed arguments; `dcct.cli` builds the parser.
+
+Every command imports what it needs when it runs, so `dcct --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import time
+from pathlib import Path
+
+from dcct.errors import DcctError
+
+TASK_NAMES = ("reach", "push", "pick_and_place")
+
+
+def cmd_demos(args: argparse.Namespace) -> None:
+    from dcct.data.demos import record_demos, save_demos
+
+    out = Path(args.out)
+    if out.is_dir():
+        raise DcctError(f"--out {out} is a directory; name a file such as {out / 'demos.npz'}")
+    if out.exists() and not args.force:
+        raise DcctError(f"{out} exists; pass --force to overwrite it or choose another --out")
+    started = time.perf_counter()
+    demos = record_demos(
+        args.task,
+        args.episodes,
+        views=args.views,
+        image_size=args.image_size,
+        first_seed=args.seed,
+        saliency=args.saliency,
+    )
+    save_demos(demos, out)
+    print(
+        f"recorded {demos.num_episodes} successful {args.task} demos ({demos.meta['attempts']} tried, "
+        f"seeds {demos.seed.tolist()}) in {time.perf_counter() - started:.1f}s -> {out}"
+    )
+
+
+def cmd_render(args: argparse.Namespace) -> None:
+    from dcct.envs.view_figure import render_perturbations_figure, render_views_figure
+
+    if Path(args.out).is_dir():
+        raise DcctError(f"--out {args.out} is a directory; name a file such as {Path(args.out) / 'views.png'}")
+
+    if args.perturb is not None:
+        out = render_perturbations_figure(args.task, args.out, args.perturb, seed=args.seed, image_size=args.image_size)
+    else:
+        out = render_views_figure(args.task, args.out, seed=args.seed, image_size=args.image_size)
+    print(f"wrote {out}")
+
+
+def cmd_experts(args: argparse.Namespace) -> None:
+    from dcct.envs.experts import evaluate_expert
+
+    if args.episodes < 1:
+        raise DcctError(f"--episodes must be at least 1, got {args.episodes}")
+    tasks = TASK_NAMES if args.task == "all" else (args.task,)
+    for task in tasks:
+        started = time.perf_counter()
+        results = evaluate_expert(task, range(args.seed, args.seed + args.episodes))
+        wins = sum(r.success for r in results)
+        failed = [r.seed for r in results if not r.success]
+        print(
+            f"{task:15s} success {wins}/{len(results)} = {wins / len(results):.0%}  "
+            f"({time.perf_counter() - started:.1f}s; failed seeds: {failed or 'none'})"
+        )
+
+
+def parse_overrides(extra: list[str]) -> dict[str, object]:
+    """`--field-name value` pairs (dotted for nested sections: --sac.batch-size 64) -> typed overrides."""
+    from dcct.train.config import all_fields, current_name, parse_value
+
+    fields = all_fields()
+    out: dict[str, object] = {}
+    i = 0
+    while i < len(extra):
+        token = extra[i]
+        if not token.startswith("--"):
+            raise DcctError(f"unexpected argument {token!r}; config fields are given as --field-name value")
+        name, _, value = token[2:].partition("=")
+        name = current_name(name.replace("-", "_"))
+        if name not in fields:
+            raise DcctError(
+                f"unknown option --{token[2:].split('=')[0]}; `dcct train --help-config` lists every config field"
+            )
+        if not value:
+            if i + 1 >= len(extra):
+                raise DcctError(f"--{token[2:]} needs a value")
+            value = extra[i + 1]
+            i += 1
+        out[name] = parse_value(value, fields[name], name)
+        i += 1
+    return out
+
+
+def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
+    from dcct.train.config import config_from_dict, describe_fields, load_config_file, preset
+    from dcct.train.run_dir import (
+        check_new_run_dir,
+        check_resume_overrides,
+        default_run_dir,
+        load_run_config,
+        prepare_new_run,
+    )
+    from dcct.train.run_lock import run_lock
+    from dcct.train.storage import make_run_dir
+    from dcct.train.trainers import make_trainer
+
+    if args.help_config:
+        print(describe_fields())
+        return
+    overrides = parse_overrides(extra)
+    for name in ("task", "method", "steps", "seed", "device"):
+        if getattr(args, name) is not None:
+            overrides[name] = getattr(args, name)
+    if args.pretrain_iters is not None:
+        overrides["curl.iterations"] = args.pretrain_iters
+
+    if args.resume:
+        run_dir = Path(args.resume)
+        if args.out and Path(args.out) != run_dir:
+            raise DcctError("--out and --resume name different directories; give only --resume RUN_DIR")
+        if args.config or args.preset:
+            raise DcctError("--config and --preset cannot change a resumed run; give only --resume RUN_DIR")
+        config = check_resume_overrides(load_run_config(run_dir), overrides)
+        trainer = make_trainer(config, run_dir, quiet=args.quiet)
+        with run_lock(run_dir):
+            trainer.check_storage()
+            summary = trainer.run(resume=True)
+    else:
+        file_values = load_config_file(args.config) if args.config else {}
+        name = args.preset or file_values.get("preset", "paper")
+        task = overrides.get("task", file_values.get("task", "reach"))
+        method = overrides.get("method", file_values.get("method", "dcct"))
+        config = preset(str(name), str(task), str(method))
+        if file_values:
+            config = config_from_dict({**config.to_dict(), **file_values, "preset": name})
+        config = config.with_overrides(overrides)
+        run_dir = Path(args.out) if args.out else default_run_dir(config)
+        trainer = make_trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
+        trainer.load_demo_file()
+        check_new_run_dir(run_dir)
+        created = not run_dir.exists()
+        make_run_dir(run_dir)
+        with run_lock(run_dir):
+            try:
+                trainer.check_storage()
+                prepare_new_run(run_dir, config, trainer.device)  # checks again, now under the lock
+            except DcctError:
+                if created:  # leave nothing behind for input that was refused
+                    shutil.rmtree(run_dir, ignore_errors=True)
+                raise
+            summary = trainer.run()
+    m = summary["metrics"]
+    print(
+        f"{run_dir}: {summary['steps']} steps, final success {m.get('final_success', float('nan')):.2f} "
+        f"(last-step rate, mean of the last 3 evaluations), {m.get('ms_per_step', float('nan')):.1f} ms/step on "
+        f"{summary['device']}; see {run_dir}/summary.json, eval.csv, train.csv, videos/, tb/"
+    )
+
+
+def cmd_eval(args: argparse.Namespace) -> None:
+    from dcct.policy_file import evaluate_policy_file
+    from dcct.policy_format import is_policy_file
+    from dcct.train.evaluate import EVAL_SEED_BASE
+    from dcct.train.policy import evaluate_saved_policy
+
+    if args.perturb is not None:
+        _eval_robustness(args)
+        return
+    seed_base = EVAL_SEED_BASE if args.seed is None else args.seed
+    if is_policy_file(args.target):
+        result, where = evaluate_policy_file(Path(args.target), args.episodes, seed_base, args.video, args.device)
+    else:
+        result, where = evaluate_saved_policy(
+            args.target, episodes=args.episodes, seed_base=seed_base, video=args.video, device=args.device
+        )
+    print(
+        f"{where}: success {result.success_last:.2f} at the last step, {result.success_any:.2f} at any step, "
+        f"mean return {result.mean_return:.1f}, over {result.episodes} episodes"
+    )
+
+
+def cmd_export(args: argparse.Namespace) -> None:
+    from dcct.policy_file import export_policy
+
+    target = Path(args.run_dir)
+    out = Path(args.out) if args.out else (target if target.is_dir() else target.parent) / "policy.safetensors"
+    started = time.perf_counter()
+    meta = export_policy(target, out)
+    print(
+        f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB in {time.perf_counter() - started:.1f}s): {meta['method']} "
+        f"on {meta['task']}, step {meta['step']}, views {', '.join(meta['views'])}, {meta['image_size']} px "
+        f"cropped to {meta['crop_size']}; load it with dcct.load_policy({str(out)!r}) or `dcct eval {out}`"
+    )
+
+
+def _eval_robustness(args: argparse.Namespace) -> None:
+    from dcct.envs.perturb import parse_perturbations
+    from dcct.train.evaluate import EVAL_SEED_BASE
+    from dcct.train.policy import evaluate_robustness, robustness_path
+
+    if args.video:
+        raise DcctError("--video and --perturb cannot be combined; run `dcct eval --video` without --perturb")
+    if Path(args.target).suffix in (".safetensors", ".onnx"):
+        raise DcctError("--perturb evaluates a checkpoint; pass the run directory instead of an exported policy")
+    names = parse_perturbations(args.perturb)  # a bad name fails before the checkpoint is loaded
+    report = evaluate_robustness(
+        args.target,
+        names,
+        episodes=args.episodes,
+        seed_base=EVAL_SEED_BASE if args.seed is None else args.seed,
+        device=args.device,
+    )
+    print(
+        f"{report['checkpoint']} ({report['method']} on {report['task']}, step {report['step']}), "
+        f"{report['episodes']} episodes from seed {report['seed_base']}:"
+    )
+    print(f"{'perturbation':14s} {'success(last)':>13s} {'success(any)':>12s} {'kept':>6s}")
+    clean = report["clean"]
+    rows = [("clean", clean, 1.0 if clean["success_last"] > 0 else None)]
+    rows += [(name, rates, rates["kept"]) for name, rates in report["perturbations"].items()]
+    for name, rates, kept in rows:
+        kept_text = "n/a" if kept is None else f"{kept:.2f}"
+        print(f"{name:14s} {rates['success_last']:13.2f} {rates['success_any']:12.2f} {kept_text:>6s}")
+    print(f"wrote {robustness_path(args.target)}")
+
+
+def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
+    from dcct.experiments.grids import EXPERIMENTS
+    from dcct.experiments.sweep import Resources, SweepSpec, default_resources, plan, run_status, run_sweep
+
+    if args.list:
+        for experiment in EXPERIMENTS.values():
+            print(f"{experiment.name:22s} {experiment.description} (tasks: {', '.join(experiment.tasks)})")
+        return
+    if args.experiment is None:
+        raise DcctError("name an experiment, e.g. `dcct sweep table1`; `dcct sweep --list` lists them")
+    if args.seeds < 1:
+        raise DcctError(f"--seeds must be at least 1, got {args.seeds}")
+    spec = SweepSpec(
+        args.experiment,
+        preset=args.preset,
+        seeds=tuple(range(args.seeds)),
+        steps=args.steps,
+        tasks=args.tasks,
+        overrides=parse_overrides(extra),
+    )
+    out = Path(args.out) if args.out else Path("sweeps") / f"{args.experiment}-{args.preset}"
+    if args.dry_run:
+        for run in plan(spec, args.device):
+            print(f"{run.name:32s} {run_status(out / 'runs' / run.name):12s} {run.task} {run.label} seed {run.seed}")
+        return
+    resources = None
+    if args.cpus_per_run is not None or args.gpus_per_run is not None:
+        import torch
+
+        base = default_resources(torch.cuda.is_available())
+        resources = Resources(
+            base.cpus_per_run if args.cpus_per_run is None else args.cpus_per_run,
+            base.gpus_per_run if args.gpus_per_run is None else args.gpus_per_run,
+        )
+        if resources.cpus_per_run <= 0 or resources.gpus_per_run < 0:
+            raise DcctError("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
+    outcome = run_sweep(spec, out, device=args.device, address=args.address, resources=resources)
+    if outcome.failed:
+        names = ", ".join(outcome.failed)
+        raise DcctError(
+            f"{len(outcome.failed)} run(s) failed: {names}; see {out}/logs/, fix, and run the same command again"
+        )
+    print(f"{out}: all runs finished; write the report with `dcct report {out}`")
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    from dcct.experiments.report import write_report
+
+    path = write_report(Path(args.sweep_dir), Path(args.out) if args.out else None)
+    print(f"wrote {path}")
+
+
+def cmd_bench(args: argparse.Namespace, extra: list[str]) -> None:
+    from dcct.bench import QUICK_OVERRIDES, BenchConfig, format_table, parse_methods, run_bench, write_results
+
+    overrides = {**(QUICK_OVERRIDES if args.quick else {}), **parse_overrides(extra)}
+    repeats, warmup = (3, 1) if args.quick else (20, 5)
+    bench = BenchConfig(
+        preset=args.preset,
+        task=args.task,
+        methods=parse_methods(args.methods),
+        device=args.device,
+        repeats=repeats if args.repeats is None else args.repeats,
+        warmup=warmup if args.warmup is None else args.warmup,
+        overrides=overrides,
+    )
+    results = run_bench(bench)
+    print(format_table(results))
+    if args.out:
+        write_results(results, Path(args.out))
+        print(f"wrote {args.out}")
+
+
+def cmd_floor(args: argparse.Namespace, extra: list[str]) -> None:
+    import json
+
+    from dcct.bench import QUICK_OVERRIDES, parse_methods, write_results
+    from dcct.flops import format_floor, run_floor
+
+    overrides = {**(QUICK_OVERRIDES if args.quick else {}), **parse_overrides(extra)}
+    measured = None
+    if args.bench:
+        try:
+            bench = json.loads(Path(args.bench).read_text())
+            measured = {r["method"]: r["update_ms"] for r in bench["rows"]}
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise DcctError(
+                f"--bench {args.bench} is not a `dcct bench --out` JSON file ({e}); write one with dcct bench --out"
+            ) from None
+        if bench.get("preset") != args.preset:
+            raise DcctError(
+                f"--bench {args.bench} was measured at preset {bench.get('preset')!r}, not {args.preset!r}; "
+                "pass a bench file of the same preset"
+            )
+    methods = parse_methods(args.methods, "dcct floor")
+    results = run_floor(args.preset, methods, args.device, args.task, args.count_batch, overrides)
+    print(format_floor(results, measured))
+    if args.out:
+        write_results(results, Path(args.out))
+        print(f"wrote {args.out}")
