@@ -17,6 +17,7 @@ def test_help_lists_the_subcommands():
         assert command in result.stdout
 
 
+@pytest.mark.slow
 def test_demos_then_render(tmp_path):
     out = tmp_path / "reach.npz"
     assert main(["demos", "--task", "reach", "--episodes", "1", "--image-size", "40", "--out", str(out)]) == 0
@@ -31,7 +32,9 @@ def test_existing_demo_file_is_not_overwritten(tmp_path):
     out.write_bytes(b"precious")
     result = run_cli("demos", "--task", "reach", "--out", str(out))
     assert result.returncode == 2
-    assert result.stderr.strip().splitlines() == [f"error: {out} exists; pass --force to overwrite it or choose another --out"]
+    assert result.stderr.strip().splitlines() == [
+        f"error: {out} exists; pass --force to overwrite it or choose another --out"
+    ]
     assert out.read_bytes() == b"precious"
 
 
@@ -44,8 +47,9 @@ def test_existing_demo_file_is_not_overwritten(tmp_path):
     ],
 )
 def test_bad_input_exits_non_zero_with_one_clear_line(tmp_path, args, message):
-    result = subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True,
-                            cwd=tmp_path, timeout=300)
+    result = subprocess.run(
+        [sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, cwd=tmp_path, timeout=300
+    )
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr

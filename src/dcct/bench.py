@@ -32,21 +32,29 @@ import numpy as np
 import torch
 
 from dcct.errors import DcctError
+from dcct.files import write_text_whole
 from dcct.methods import METHODS, get_method, get_pixel_method
+from dcct.paper import paper_ms_per_step, paper_ratio_to_ferm
 from dcct.train.config import TrainConfig, preset
 from dcct.train.run_dir import device_name, resolve_device
 
 if TYPE_CHECKING:
     from dcct.train.loop import Trainer
 
-#: The paper's Table 1, ms per step (its hardware), for the methods it reports.
-PAPER_MS_PER_STEP: dict[str, float] = {"ferm": 32.2, "svea-cnn": 102.3, "svea-vit": 128.6, "dcct": 91.4}
-
 #: `--quick`: tiny networks and images, so the whole table takes seconds (for the test suite).
 QUICK_OVERRIDES: dict[str, Any] = {
-    "image_size": 48, "crop_size": 44, "sac.batch_size": 8, "sac.hidden_dim": 32, "curl.batch_size": 8,
-    "encoder.embed_dim": 16, "encoder.tokenizer_filters": 8, "encoder.svea_vit_embed_dim": 16,
-    "encoder.svea_vit_depth": 1, "encoder.svea_vit_heads": 2, "encoder.cnn_filters": 8, "replay_capacity": 500,
+    "image_size": 48,
+    "crop_size": 44,
+    "sac.batch_size": 8,
+    "sac.hidden_dim": 32,
+    "curl.batch_size": 8,
+    "encoder.embed_dim": 16,
+    "encoder.tokenizer_filters": 8,
+    "encoder.svea_vit_embed_dim": 16,
+    "encoder.svea_vit_depth": 1,
+    "encoder.svea_vit_heads": 2,
+    "encoder.cnn_filters": 8,
+    "replay_capacity": 500,
 }
 
 
@@ -155,7 +163,7 @@ def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming
         rng = np.random.default_rng(0)
 
         def env_step() -> None:
-            _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+            _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
             if truncated:
                 env.reset(seed=1)
 
@@ -194,12 +202,15 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
     ferm = timings["ferm"].step_ms
     for t in timings.values():
         t.ratio_to_ferm = t.step_ms / ferm
-        if t.method in PAPER_MS_PER_STEP:
-            t.paper_ms = PAPER_MS_PER_STEP[t.method]
-            t.paper_ratio = PAPER_MS_PER_STEP[t.method] / PAPER_MS_PER_STEP["ferm"]
+        t.paper_ms, t.paper_ratio = paper_ms_per_step(t.method), paper_ratio_to_ferm(t.method)
     return {
-        "preset": bench.preset, "task": bench.task, "device": device_name(resolve_device(bench.device)), "repeats": bench.repeats,
-        "warmup": bench.warmup, "overrides": bench.overrides, "torch": torch.__version__,
+        "preset": bench.preset,
+        "task": bench.task,
+        "device": device_name(resolve_device(bench.device)),
+        "repeats": bench.repeats,
+        "warmup": bench.warmup,
+        "overrides": bench.overrides,
+        "torch": torch.__version__,
         "threads": torch.get_num_threads(),
         "rows": [asdict(timings[m]) for m in methods],
     }
@@ -207,6 +218,7 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
 
 def format_table(results: dict[str, Any]) -> str:
     """The results as a Markdown table."""
+
     def num(x: float | None, digits: int = 1) -> str:
         return "–" if x is None else f"{x:.{digits}f}"
 
@@ -230,9 +242,7 @@ def format_table(results: dict[str, Any]) -> str:
 
 def write_results(results: dict[str, Any], path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(results, indent=2) + "\n")
-    os.replace(tmp, path)
+    write_text_whole(path, json.dumps(results, indent=2) + "\n")
 
 
 def parse_methods(text: str | None, tool: str = "dcct bench") -> tuple[str, ...]:

@@ -19,43 +19,28 @@ import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
-from dcct import __version__
 from dcct.errors import DcctError
+from dcct.files import replacing
+from dcct.policy_format import METADATA_KEY, SUFFIXES, check_metadata, policy_metadata
 
-FORMAT_NAME = "dcct-policy"
-FORMAT_VERSION = 1
-METADATA_KEY = "dcct_policy"
-SUFFIXES = (".safetensors", ".onnx")
-
-
-def policy_metadata(config: Any, step: int) -> dict[str, Any]:
-    """What a policy file says about its policy (JSON-able)."""
-    from dcct.methods import get_method
-
-    return {
-        "format": FORMAT_NAME, "version": FORMAT_VERSION, "dcct": __version__,
-        "method": config.method, "task": config.task, "step": int(step),
-        "views": list(get_method(config.method).views), "image_size": config.image_size,
-        "crop_size": config.crop_size, "action_dim": 4, "action_low": [-1.0] * 4, "action_high": [1.0] * 4,
-        "saliency": config.saliency, "observation": "dict of uint8 (C, H, W) images at image_size, one per view",
-        "config": config.to_dict(),
-    }
+if TYPE_CHECKING:
+    from dcct.train.evaluate import EvalResult
 
 
-def _atomic_target(out: Path) -> Path:
+def _check_target(out: Path) -> None:
     if out.is_dir():
         raise DcctError(f"--out {out} is a directory; name a file such as {out / 'policy.safetensors'}")
     if out.suffix not in SUFFIXES:
-        raise DcctError(f"--out {out}: unknown policy format {out.suffix or '(no suffix)'!r}; "
-                        "use .safetensors (default) or .onnx")
+        raise DcctError(
+            f"--out {out}: unknown policy format {out.suffix or '(no suffix)'!r}; use .safetensors (default) or .onnx"
+        )
     if not out.parent.is_dir():
         raise DcctError(f"--out {out}: folder {out.parent} does not exist; create it first")
-    return out.with_name(out.name + ".tmp")
 
 
 def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str, Any]:
@@ -63,42 +48,32 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
     from dcct.train.policy import load_policy as load_checkpoint_policy
 
     out = Path(out)
-    tmp = _atomic_target(out)
+    _check_target(out)
     agent, config, counters = load_checkpoint_policy(target, device="cpu")
-    meta = policy_metadata(config, counters["step"])
+    meta = policy_metadata(config, counters["step"], agent.action_dim)
     try:
-        if out.suffix == ".onnx":
-            from dcct.policy_onnx import write_onnx
+        with replacing(out) as tmp:
+            if out.suffix == ".onnx":
+                from dcct.policy_onnx import write_onnx
 
-            write_onnx(agent, meta, tmp)
-        else:
-            from safetensors.torch import save_file
+                write_onnx(agent, meta, tmp)
+            else:
+                from safetensors.torch import save_file
 
-            tensors = {f"encoder.{k}": v for k, v in agent.critic.encoder.state_dict().items()}
-            tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
-            save_file({k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()}, str(tmp),
-                      metadata={METADATA_KEY: json.dumps(meta)})
-        os.chmod(tmp, 0o644)  # safetensors writes 0600; a policy file is meant to be shared
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, out)
+                tensors = {f"encoder.{k}": v for k, v in agent.critic.encoder.state_dict().items()}
+                tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
+                save_file(
+                    {k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()},
+                    str(tmp),
+                    metadata={METADATA_KEY: json.dumps(meta)},
+                )
+            os.chmod(tmp, 0o644)  # safetensors writes 0600; a policy file is meant to be shared
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise DcctError(f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has "
-                        "space") from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return meta
-
-
-def check_metadata(meta: Any, path: Path) -> dict[str, Any]:
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with "
-                        "`dcct export`")
-    if meta.get("version") != FORMAT_VERSION:
-        raise DcctError(f"{path}: dcct policy format {meta.get('version')} is not supported (this dcct reads "
-                        f"{FORMAT_VERSION}); export it again with this dcct")
+        raise DcctError(
+            f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has space"
+        ) from None
     return meta
 
 
@@ -110,8 +85,9 @@ class Policy:
     float32, (4,) or (B, 4), within `action_low`..`action_high`.
     """
 
-    def __init__(self, encoder: torch.nn.Module, actor_trunk: torch.nn.Module, meta: dict[str, Any],
-                 device: torch.device):
+    def __init__(
+        self, encoder: torch.nn.Module, actor_trunk: torch.nn.Module, meta: dict[str, Any], device: torch.device
+    ):
         self.encoder, self.actor_trunk, self.meta, self.device = encoder.eval(), actor_trunk.eval(), meta, device
         self.views: tuple[str, ...] = tuple(meta["views"])
         self.image_size: int = int(meta["image_size"])
@@ -130,8 +106,10 @@ class Policy:
         single = arrays[self.views[0]].ndim == 3
         for v, a in arrays.items():
             if a.dtype != np.uint8 or a.ndim != (3 if single else 4) or a.shape[-2:] != (self.image_size,) * 2:
-                raise DcctError(f"view {v!r} is {a.dtype} {a.shape}; this policy takes uint8 (C, {self.image_size}, "
-                                f"{self.image_size}) images, or a batch of them")
+                raise DcctError(
+                    f"view {v!r} is {a.dtype} {a.shape}; this policy takes uint8 (C, {self.image_size}, "
+                    f"{self.image_size}) images, or a batch of them"
+                )
         batch = {v: torch.from_numpy(np.ascontiguousarray(a)).to(self.device) for v, a in arrays.items()}
         if single:
             batch = {v: t.unsqueeze(0) for v, t in batch.items()}
@@ -161,11 +139,13 @@ def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, An
         tensors = load_file(str(path))
     except (SafetensorError, OSError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DcctError(f"{path} is unreadable, truncated or not a safetensors file ({first}); "
-                        "export it again") from None
+        raise DcctError(
+            f"{path} is unreadable, truncated or not a safetensors file ({first}); export it again"
+        ) from None
     if raw is None:
-        raise DcctError(f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with "
-                        "`dcct export`")
+        raise DcctError(
+            f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`"
+        )
     try:
         meta = json.loads(raw)
     except json.JSONDecodeError as exc:
@@ -199,9 +179,30 @@ def load_policy(path: str | os.PathLike, device: str = "cpu") -> Any:
     sac = config.sac
     actor = Actor(encoder.feature_dim, int(meta["action_dim"]), sac.hidden_dim, sac.log_std_min, sac.log_std_max)
     try:
-        encoder.load_state_dict({k[len("encoder."):]: v for k, v in tensors.items() if k.startswith("encoder.")})
-        actor.load_state_dict({k[len("actor."):]: v for k, v in tensors.items() if k.startswith("actor.")})
+        encoder.load_state_dict({k[len("encoder.") :]: v for k, v in tensors.items() if k.startswith("encoder.")})
+        actor.load_state_dict({k[len("actor.") :]: v for k, v in tensors.items() if k.startswith("actor.")})
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()[0]
         raise DcctError(f"{path}: its weights do not fit method {config.method} ({first}); export it again") from None
     return Policy(encoder.to(torch_device), actor.trunk.to(torch_device), meta, torch_device)
+
+
+def evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool, device: str) -> tuple[EvalResult, str]:
+    """`dcct eval FILE` for a `dcct export` file: the same episodes as a checkpoint's evaluation."""
+    from dcct.envs import make_env
+    from dcct.train.evaluate import evaluate
+    from dcct.train.video import write_episode_video
+    from dcct.views import ALL_VIEWS
+
+    if episodes < 1:
+        raise DcctError(f"--episodes must be at least 1, got {episodes}")
+    policy = load_policy(path, device="cpu" if path.suffix == ".onnx" else device)
+    meta = policy.meta
+    env = make_env(meta["task"], views=ALL_VIEWS, image_size=meta["image_size"], saliency=meta["saliency"])
+    try:
+        result = evaluate(policy, env, episodes, record_first=video, seed_base=seed_base)
+    finally:
+        env.close()
+    if video:
+        write_episode_video(path.parent / "videos" / f"eval_cli_{path.stem}_seed{seed_base}.mp4", result.frames)
+    return result, f"{path} ({meta['method']} on {meta['task']}, step {meta['step']}, exported)"

@@ -7,18 +7,26 @@ import pytest
 
 from dcct.data.her import HindsightGoals, future_frames, sparse_reward
 from dcct.data.replay import ReplayBuffer
-from dcct.envs.fetch_state import ACHIEVED_VIEW, GOAL_DIM, STATE_VIEW, SUCCESS_THRESHOLD, FetchStateEnv, state_shapes
+from dcct.envs.tasks import ACHIEVED_VIEW, GOAL_DIM, STATE_VIEW, SUCCESS_THRESHOLD, state_shapes
 from dcct.errors import DcctError
 
 GAMMA = 0.9
+
+
+def state_env(task: str):
+    """Fetch's state env, imported here: the pure tests of this file run without MuJoCo."""
+    from dcct.envs.fetch_state import FetchStateEnv
+
+    return FetchStateEnv(task)
 
 
 def her(ratio: float) -> HindsightGoals:
     return HindsightGoals(ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
 
 
+@pytest.mark.slow
 def test_sparse_reward_is_fetchs_compute_reward():
-    env = FetchStateEnv("push")
+    env = state_env("push")
     rng = np.random.default_rng(0)
     achieved = rng.uniform(1.2, 1.4, (500, 3))
     goal = achieved + rng.normal(0, 0.05, (500, 3))  # half near the 0.05 m radius
@@ -38,7 +46,7 @@ def test_future_frames_stay_after_the_frame_and_inside_the_episode():
 @pytest.fixture(scope="module")
 def episodes() -> list[dict[str, np.ndarray]]:
     """Three 50-step Reach episodes of random actions (the achieved goal is the gripper, so it moves)."""
-    env = FetchStateEnv("reach")
+    env = state_env("reach")
     rng = np.random.default_rng(0)
     out = []
     for seed in range(3):
@@ -55,8 +63,17 @@ def episodes() -> list[dict[str, np.ndarray]]:
 
 
 def filled(episodes, ratio: float, nstep: int, capacity: int = 120, demo_fraction: float | None = None) -> ReplayBuffer:
-    buffer = ReplayBuffer(state_shapes("reach"), 4, capacity, demo_fraction=demo_fraction, seed=0, nstep=nstep,
-                          discount=GAMMA, obs_dtype=np.float32, hindsight=her(ratio))
+    buffer = ReplayBuffer(
+        state_shapes("reach"),
+        4,
+        capacity,
+        demo_fraction=demo_fraction,
+        seed=0,
+        nstep=nstep,
+        discount=GAMMA,
+        obs_dtype=np.float32,
+        hindsight=her(ratio),
+    )
     for ep in episodes:  # 153 frames into 120 slots: the ring wraps and cuts the first episode
         for t in range(50):
             buffer.add(ep["frames"][t], ep["actions"][t], ep["rewards"][t], ep["frames"][t + 1], False, t == 49)
@@ -72,10 +89,11 @@ def locate(episodes, action: np.ndarray) -> tuple[int, int]:
     raise AssertionError("transition not found")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("nstep", [1, 3])
 def test_relabelled_goals_are_future_achieved_goals_and_rewards_are_recomputed(episodes, nstep):
     buffer = filled(episodes, ratio=1.0, nstep=nstep)
-    env = FetchStateEnv("reach")
+    env = state_env("reach")
     batch = buffer.sample(256)
     obs, next_obs = batch.obs[STATE_VIEW].numpy(), batch.next_obs[STATE_VIEW].numpy()
     np.testing.assert_array_equal(obs[:, -3:], next_obs[:, -3:])  # o and o' pursue the same goal
@@ -83,7 +101,7 @@ def test_relabelled_goals_are_future_achieved_goals_and_rewards_are_recomputed(e
         e, t = locate(episodes, batch.action[row].numpy())
         frames = episodes[e]["frames"]
         goal = obs[row, -3:]
-        futures = np.stack([f[ACHIEVED_VIEW] for f in frames[t + 1:]])
+        futures = np.stack([f[ACHIEVED_VIEW] for f in frames[t + 1 :]])
         assert np.any(np.all(futures == goal, axis=1)), "goal is not achieved later in the same episode"
         m = min(nstep, 50 - t)
         achieved = np.stack([frames[t + k + 1][ACHIEVED_VIEW] for k in range(m)])
@@ -93,6 +111,7 @@ def test_relabelled_goals_are_future_achieved_goals_and_rewards_are_recomputed(e
         np.testing.assert_array_equal(next_obs[row, :-3], frames[t + m][STATE_VIEW][:-3])
 
 
+@pytest.mark.slow
 def test_ratio_zero_samples_as_without_hindsight_and_demo_rows_keep_their_goal(episodes):
     plain = ReplayBuffer(state_shapes("reach"), 4, 120, seed=0, nstep=3, discount=GAMMA, obs_dtype=np.float32)
     off = filled(episodes, ratio=0.0, nstep=3)
@@ -108,8 +127,9 @@ def test_ratio_zero_samples_as_without_hindsight_and_demo_rows_keep_their_goal(e
     buffer.add_demo_episode(frames, demo["actions"], demo["rewards"])
     batch = buffer.sample(64)
     rows = batch.is_demo.numpy()
-    np.testing.assert_array_equal(batch.obs[STATE_VIEW].numpy()[rows, -3:],
-                                  np.broadcast_to(frames[STATE_VIEW][0, -3:], (rows.sum(), 3)))
+    np.testing.assert_array_equal(
+        batch.obs[STATE_VIEW].numpy()[rows, -3:], np.broadcast_to(frames[STATE_VIEW][0, -3:], (rows.sum(), 3))
+    )
     for row in np.flatnonzero(rows):
         _, t = locate(episodes[:1], batch.action[row].numpy())
         assert batch.reward[row, 0].item() == demo["rewards"][t]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import signal
 import subprocess
@@ -11,39 +10,17 @@ import time
 from pathlib import Path
 
 import pytest
+from tiny_runs import cli, record_demo_file, rows, tiny
 
 from dcct.cli import main
-from dcct.data.demos import record_demos, save_demos
 from dcct.methods import METHODS
 
-IMAGE, CROP = 48, 44  # SVEA's 11-layer CNN needs at least 43 px
-TINY = [
-    "--preset", "cpu", "--image-size", str(IMAGE), "--crop-size", str(CROP), "--init-random-steps", "60",
-    "--eval-every", "100", "--eval-episodes", "1", "--log-every", "20", "--checkpoint-every", "100",
-    "--video-every", "0", "--pretrain-iters", "4", "--curl.batch-size", "8", "--sac.batch-size", "8",
-    "--sac.hidden-dim", "32", "--encoder.embed-dim", "16", "--encoder.tokenizer-filters", "8",
-    "--encoder.svea-vit-embed-dim", "16", "--encoder.svea-vit-depth", "1", "--encoder.svea-vit-heads", "2",
-    "--encoder.cnn-filters", "8", "--replay-capacity", "1000", "--quiet",
-]
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
 def demo_file(tmp_path_factory) -> Path:
-    demos = record_demos("reach", episodes=2, image_size=IMAGE, first_seed=3_000_000_000)
-    return save_demos(demos, tmp_path_factory.mktemp("demos") / "reach.npz")
-
-
-def tiny(demo_file: Path, *extra: str) -> list[str]:
-    return ["train", "--task", "reach", *TINY, "--demos", str(demo_file), *extra]
-
-
-def rows(path: Path) -> list[dict[str, str]]:
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, timeout=600, cwd=cwd)
+    return record_demo_file(tmp_path_factory.mktemp("demos"))
 
 
 @pytest.mark.parametrize("method", list(METHODS))
@@ -71,8 +48,11 @@ def test_same_seed_same_losses_and_resume_after_kill_is_exact(demo_file, tmp_pat
     assert main([*args, "--out", str(reference)]) == 0
 
     killed = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "dcct.cli", *args, "--out", str(killed)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dcct.cli", *args, "--out", str(killed)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 300
     while time.time() < deadline:  # kill -9 between the step-200 checkpoint and the end
         if (killed / "eval.csv").exists() and any(r["step"] == "200" for r in rows(killed / "eval.csv")):
@@ -88,13 +68,19 @@ def test_same_seed_same_losses_and_resume_after_kill_is_exact(demo_file, tmp_pat
     assert [int(r["step"]) for r in res_rows] == list(range(20, 301, 20)), "gap or duplicate rows after resume"
     assert [[r[k] for k in losses] for r in res_rows] == [[r[k] for k in losses] for r in ref_rows]
     evals = ("step", "success_last", "success_any", "mean_return")
-    assert [[r[k] for k in evals] for r in rows(killed / "eval.csv")] == [[r[k] for k in evals] for r in rows(reference / "eval.csv")]
+    assert [[r[k] for k in evals] for r in rows(killed / "eval.csv")] == [
+        [r[k] for k in evals] for r in rows(reference / "eval.csv")
+    ]
 
 
 def test_ctrl_c_saves_and_resume_finishes(demo_file, tmp_path):
     out = tmp_path / "interrupted"
-    proc = subprocess.Popen([sys.executable, "-m", "dcct.cli", *tiny(demo_file, "--method", "ferm", "--steps", "400"),
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dcct.cli", *tiny(demo_file, "--method", "ferm", "--steps", "400"), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 300
     while time.time() < deadline and not (out / "train.csv").exists() or len(rows(out / "train.csv")) < 6:
         time.sleep(0.05)
@@ -178,5 +164,7 @@ def test_overlapped_env_is_deterministic_and_a_resume_may_toggle_it(demo_file, t
     assert overlapped != run("plain")
     assert json.loads((tmp_path / "a" / "config.json").read_text())["overlap_env"] is True
     # an execution option, not a learning one: a resume may switch it
-    assert main(["train", "--resume", str(tmp_path / "plain"), "--steps", "300", "--overlap-env", "true", "--quiet"]) == 0
+    assert (
+        main(["train", "--resume", str(tmp_path / "plain"), "--steps", "300", "--overlap-env", "true", "--quiet"]) == 0
+    )
     assert [int(r["step"]) for r in rows(tmp_path / "plain" / "eval.csv")] == [0, 100, 200, 300]

@@ -7,6 +7,7 @@ overrides (`--eval-every 500`, `--sac.batch-size 64`, `--encoder.embed-dim 32`).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import types
 import typing
@@ -94,9 +95,9 @@ class TrainConfig:
     MLP barely tells apart: without it, a run's policy was the same action in every state."""
 
     threads: int = 1
-    """torch intra-op threads of this run (execution only). 1 by default: on the 2-core machine two
-    threads alone are 1.4x faster, but beside one other run they collapse 3-4x, while two one-thread
-    runs side by side each keep their speed (docs/performance.md). Use 2 for a run alone."""
+    """torch intra-op threads of this run (execution only). 1 by default: on a 2-core machine two
+    threads alone are faster, but beside one other run they collapse, while two one-thread runs side
+    by side each keep their speed (docs/performance.md, "Threads"). Use 2 for a run alone."""
     overlap_env: bool = False
     """Step the env (physics, rendering, saliency) in a worker thread while the update runs. Each update
     then samples the buffer without the transition being stepped (a one-step lag), so it is off by
@@ -133,10 +134,25 @@ class TrainConfig:
             raise DcctError(f"unknown preset {self.preset!r}; choose from " + ", ".join(PRESETS))
         if self.device not in DEVICES:
             raise DcctError(f"unknown device {self.device!r}; choose from " + ", ".join(DEVICES))
-        non_negative = ("steps", "init_random_steps", "eval_every", "video_every", "demo_episodes",
-                        "bc_pretrain_iterations")
-        positive = ("update_every", "updates_per_step", "eval_episodes", "log_every", "checkpoint_every", "replay_capacity", "nstep", "threads",
-                    "expert_reset_max_steps")
+        non_negative = (
+            "steps",
+            "init_random_steps",
+            "eval_every",
+            "video_every",
+            "demo_episodes",
+            "bc_pretrain_iterations",
+        )
+        positive = (
+            "update_every",
+            "updates_per_step",
+            "eval_episodes",
+            "log_every",
+            "checkpoint_every",
+            "replay_capacity",
+            "nstep",
+            "threads",
+            "expert_reset_max_steps",
+        )
         for name in non_negative + positive:
             value = getattr(self, name)
             low = 1 if name in positive else 0
@@ -159,12 +175,16 @@ class TrainConfig:
             raise DcctError(f"{_flag('her_ratio')} must be in [0, 1], got {self.her_ratio}")
         observes_state = get_method(self.method).observation == "state"
         if self.her_ratio > 0 and not observes_state:
-            raise DcctError(f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
-                            "pixels, so it needs --her-ratio 0 (state-sac may use it)")
+            raise DcctError(
+                f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
+                "pixels, so it needs --her-ratio 0 (state-sac may use it)"
+            )
         if observes_state and self.demos is not None:
             raise DcctError(f"method {self.method} records its own state demos; {_flag('demos')} is for pixel methods")
         if self.bc_pretrain_iterations and self.demo_episodes == 0 and self.demos is None:
-            raise DcctError(f"{_flag('bc_pretrain_iterations')} clones the demos; set {_flag('demo_episodes')} to 1 or more")
+            raise DcctError(
+                f"{_flag('bc_pretrain_iterations')} clones the demos; set {_flag('demo_episodes')} to 1 or more"
+            )
         if self.demo_episodes == 0 and self.demos is None and get_method(self.method).pretrain:
             raise DcctError(f"method {self.method} pretrains on demos; set {_flag('demo_episodes')} to 1 or more")
 
@@ -177,11 +197,34 @@ class TrainConfig:
 
     def with_overrides(self, overrides: dict[str, Any]) -> TrainConfig:
         """A copy with dotted-name overrides applied, e.g. {"sac.batch_size": 64, "steps": 500}."""
-        return _replace(self, overrides)
+        return _replace(self, {current_name(k): v for k, v in overrides.items()})
 
 
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
+
+
+#: Fields that were renamed, old dotted name -> new. Old config files and `--svea.alpha` still work.
+RENAMED_FIELDS = {"svea.alpha": "svea.clean_weight", "svea.beta": "svea.aug_weight"}
+
+
+def current_name(dotted: str) -> str:
+    """The field's name now, for a dotted name that may be an old one (`RENAMED_FIELDS`)."""
+    return RENAMED_FIELDS.get(dotted, dotted)
+
+
+def _renamed(data: dict[str, Any]) -> dict[str, Any]:
+    """A nested config dict with old field names moved to the new ones (a new name already set wins)."""
+    data = dict(data)
+    for old, new in RENAMED_FIELDS.items():
+        section, old_leaf = old.split(".")
+        new_leaf = new.split(".")[1]  # every rename stays within its section
+        fields = data.get(section)
+        if isinstance(fields, dict) and old_leaf in fields:
+            fields = dict(fields)
+            fields.setdefault(new_leaf, fields.pop(old_leaf))
+            data[section] = fields
+    return data
 
 
 #: The paper preset's online steps per task: at least 1.2x the largest step count Table 1 reports
@@ -203,10 +246,22 @@ def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
         # batch from the demos (RLPD, SERL), 3-step returns (DrQ-v2), Q-filtered BC on the demo rows
         # at TD3+BC's weight 1/2.5, and half of the early episodes started from expert states.
         return TrainConfig(
-            task=task, method=method, preset="cpu", steps=CPU_STEPS[task_name], image_size=64, crop_size=56,
-            replay_capacity=50_000, eval_every=1000, eval_episodes=20, video_every=5000,
-            demo_fraction=0.5, nstep=3, expert_reset_share=0.5, expert_reset_until=0.5,
-            encoder=CPU, sac=SACConfig(batch_size=64, bc_weight=0.4),
+            task=task,
+            method=method,
+            preset="cpu",
+            steps=CPU_STEPS[task_name],
+            image_size=64,
+            crop_size=56,
+            replay_capacity=50_000,
+            eval_every=1000,
+            eval_episodes=20,
+            video_every=5000,
+            demo_fraction=0.5,
+            nstep=3,
+            expert_reset_share=0.5,
+            expert_reset_until=0.5,
+            encoder=CPU,
+            sac=SACConfig(batch_size=64, bc_weight=0.4),
             curl=CurlConfig(iterations=1000, batch_size=64),
             # The state oracle alone may relabel goals (HER, SB3/Zoo's n_sampled_goal 4): docs/training.md.
             her_ratio=0.8 if get_method(method).observation == "state" else 0.0,
@@ -291,9 +346,9 @@ def _replace(config: Any, overrides: dict[str, Any]) -> Any:
 
 def config_from_dict(data: dict[str, Any]) -> TrainConfig:
     """Build a config from a (possibly partial) nested dict, e.g. a saved config.json."""
-    data = dict(data)
+    data = _renamed(data)
     base = preset(data.get("preset", "paper"), data.get("task", "reach"), data.get("method", "dcct"))
-    return _replace(base, data)
+    return _replace(base, {current_name(k): v for k, v in data.items()})
 
 
 def load_config_file(path: str | Path) -> dict[str, Any]:
@@ -321,7 +376,7 @@ def save_config(config: TrainConfig, path: str | Path, extra: dict[str, Any] | N
 
 def describe_fields() -> str:
     """One line per config field: dotted name, type, default (paper preset) and docstring."""
-    docs = _field_docs()
+    docs = field_docs()
     lines = []
     default = TrainConfig().to_dict()
     for name, tp in all_fields().items():
@@ -333,7 +388,7 @@ def describe_fields() -> str:
     return "\n".join(lines)
 
 
-def _field_docs() -> dict[str, str]:
+def field_docs() -> dict[str, str]:
     """Field docstrings (the string literal after each field), read from the source."""
     import ast
     import inspect
@@ -343,7 +398,7 @@ def _field_docs() -> dict[str, str]:
     for prefix, cls in classes.items():
         tree = ast.parse(inspect.getsource(cls))
         body = tree.body[0].body  # type: ignore[attr-defined]
-        for node, nxt in zip(body, body[1:]):
+        for node, nxt in itertools.pairwise(body):
             if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
                 out[prefix + node.target.id] = " ".join(str(nxt.value.value).split())  # type: ignore[attr-defined]
     return out

@@ -9,29 +9,24 @@ exit cleanly; a second Ctrl-C stops at once.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import random
-import signal
 import time
 from collections import defaultdict
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from dcct.agents.curl import pretrain
-from dcct.agents.sac import SACAgent, make_agent
+from dcct.agents.factory import make_agent
+from dcct.agents.sac import SACAgent
 from dcct.data.demos import Demos, load_demos, record_demos, save_demos
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.envs import make_env
-from dcct.envs.fetch_pixels import EPISODE_STEPS, FetchPixelsEnv
+from dcct.envs.fetch_pixels import FetchPixelsEnv
+from dcct.envs.tasks import EPISODE_STEPS, action_dim
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
-from dcct.experiments.metrics import summarize
 from dcct.methods import get_method
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
 from dcct.train.config import TrainConfig
@@ -39,65 +34,31 @@ from dcct.train.evaluate import evaluate
 from dcct.train.guard import DivergenceGuard, TrainingDiverged, float_tensors
 from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
-    CHECKPOINT_FILE, EVAL_FIELDS, SUMMARY_FILE, TRAIN_FIELDS, checkpoint_config_differences, device_name, resolve_device,
-    versions,
+    CHECKPOINT_FILE,
+    EVAL_FIELDS,
+    TRAIN_FIELDS,
+    checkpoint_config_differences,
+    clear_logs,
+    device_name,
+    resolve_device,
 )
-from dcct.train.run_logs import RunLogger, read_rows
+from dcct.train.run_logs import RunLogger
+from dcct.train.seeds import DEMO_SEED_BASE, seed_everything, train_episode_seed
+from dcct.train.stop import StopRequested
 from dcct.train.storage import check_free_space, check_writable
+from dcct.train.summary import write_summary
 from dcct.train.video import write_episode_video
 from dcct.views import ALL_VIEWS
 
-#: Demos are recorded from seeds DEMO_SEED_BASE, DEMO_SEED_BASE + 1, ... (the same for every run).
-DEMO_SEED_BASE = 3_000_000_000
 #: Chunk of pretraining iterations between progress updates and interrupt checks.
 PRETRAIN_CHUNK = 50
 
 
-def train_episode_seed(run_seed: int, episode: int) -> int:
-    """Reset seed of training episode `episode` of a run: disjoint from eval and demo seeds."""
-    return 1_000_000 * (run_seed + 1) + episode
-
-
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % 2**32)
-    torch.manual_seed(seed)
-
-
-def clear_logs(run_dir: Path) -> None:
-    """Remove the logs of a run that never reached its first checkpoint."""
-    import shutil
-
-    for name in ("eval.csv", "train.csv", "pretrain.csv", "bc_pretrain.csv"):
-        (run_dir / name).unlink(missing_ok=True)
-    for name in ("tb", "videos"):
-        shutil.rmtree(run_dir / name, ignore_errors=True)
-
-
-class StopRequested:
-    """Turns the first SIGINT/SIGTERM into a flag the loop checks at step boundaries."""
-
-    def __init__(self) -> None:
-        self.flag = False
-
-    @contextmanager
-    def installed(self) -> Iterator[None]:
-        def handler(signum: int, frame: Any) -> None:
-            if self.flag:  # second signal: stop now
-                raise KeyboardInterrupt
-            self.flag = True
-
-        stop_signals = (signal.SIGINT, signal.SIGTERM)
-        previous = {s: signal.signal(s, handler) for s in stop_signals}
-        # A launcher may hand us these signals blocked (Ray's workers block them in the mask a
-        # subprocess inherits); unblock them, or Ctrl-C and `dcct sweep`'s stop would never arrive.
-        previous_mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, stop_signals)
-        try:
-            yield
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
-            for s, h in previous.items():
-                signal.signal(s, h)
+def write_losses(path: Path, column: str, losses: list[float]) -> None:
+    """A pretraining loss curve as CSV: iteration, `column`."""
+    with open(path, "w") as f:
+        f.write(f"iteration,{column}\n")
+        f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
 
 
 class Trainer:
@@ -114,6 +75,7 @@ class Trainer:
         self.spec = get_method(config.method)
         self.stop = StopRequested()
         self.env_options = dict(views=self.spec.views, image_size=config.image_size, saliency=config.saliency)
+        self.action_dim = action_dim()  # the envs' action space: the agent and the buffer exist before any env
         torch.set_num_threads(config.threads)  # before any compute
         seed_everything(config.seed)  # before the networks are initialised
 
@@ -152,15 +114,28 @@ class Trainer:
     def _make_agent(self) -> SACAgent:
         cfg = self.config
         return make_agent(
-            cfg.method, cfg.image_size, cfg.crop_size, 4, self.device,
-            sac_config=cfg.sac, encoder_config=cfg.encoder, curl_config=cfg.curl, svea_config=cfg.svea,
+            cfg.method,
+            cfg.image_size,
+            cfg.crop_size,
+            self.action_dim,
+            self.device,
+            sac_config=cfg.sac,
+            encoder_config=cfg.encoder,
+            curl_config=cfg.curl,
+            svea_config=cfg.svea,
         )
 
     def _make_buffer(self) -> ReplayBuffer:
         cfg = self.config
         return ReplayBuffer(
-            observation_shapes(self.spec.views, cfg.image_size), 4, cfg.replay_capacity, self.device,
-            demo_fraction=cfg.demo_fraction, seed=self._streams[2], nstep=cfg.nstep, discount=cfg.sac.discount,
+            observation_shapes(self.spec.views, cfg.image_size),
+            self.action_dim,
+            cfg.replay_capacity,
+            self.device,
+            demo_fraction=cfg.demo_fraction,
+            seed=self._streams[2],
+            nstep=cfg.nstep,
+            discount=cfg.sac.discount,
         )
 
     def load_demo_file(self) -> None:
@@ -181,8 +156,14 @@ class Trainer:
                 demos = load_demos(path, task=cfg.task, image_size=cfg.image_size)
             else:
                 progress.phase("demos", cfg.demo_episodes)
-                demos = record_demos(cfg.task, cfg.demo_episodes, views=ALL_VIEWS, image_size=cfg.image_size,
-                                     first_seed=DEMO_SEED_BASE, saliency=cfg.saliency)
+                demos = record_demos(
+                    cfg.task,
+                    cfg.demo_episodes,
+                    views=ALL_VIEWS,
+                    image_size=cfg.image_size,
+                    first_seed=DEMO_SEED_BASE,
+                    saliency=cfg.saliency,
+                )
                 save_demos(demos, path)
                 progress.advance(cfg.demo_episodes)
         self.buffer.add_demos(demos)
@@ -191,27 +172,35 @@ class Trainer:
         iterations = self.config.curl.iterations if self.spec.pretrain else 0
         if iterations == 0:
             return
+        curl = self.agent.curl
+        assert curl is not None, "make_agent gives every method that pretrains a CURL module"
+        batch_size = self.config.curl.batch_size
         progress.phase("pretraining", iterations)
         started = time.perf_counter()
         while len(self.pretrain_losses) < iterations and not self.stop.flag:
             chunk = min(PRETRAIN_CHUNK, iterations - len(self.pretrain_losses))
-            losses = pretrain(self.agent, self.buffer, iterations=chunk)
+            losses = curl.pretrain(lambda: self.buffer.sample_observations(batch_size, demos_only=True), chunk)
             bad = next((i for i, loss in enumerate(losses) if not np.isfinite(loss)), None)
             if bad is not None:
-                raise self._diverged(TrainingDiverged(
-                    f"training diverged in pretraining iteration {len(self.pretrain_losses) + bad + 1}: "
-                    f"curl_loss is {losses[bad]}"))
+                raise self._diverged(
+                    TrainingDiverged(
+                        f"training diverged in pretraining iteration {len(self.pretrain_losses) + bad + 1}: "
+                        f"curl_loss is {losses[bad]}"
+                    )
+                )
             self.pretrain_losses += losses
             progress.advance(len(self.pretrain_losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
         if self.stop.flag:  # no checkpoint inside pretraining: a resume redoes it
-            progress.log(f"stopped during pretraining, before the first checkpoint; --resume {self.run_dir} starts it over")
+            progress.log(
+                f"stopped during pretraining, before the first checkpoint; --resume {self.run_dir} starts it over"
+            )
             raise KeyboardInterrupt
-        with open(self.run_dir / "pretrain.csv", "w") as f:
-            f.write("iteration,curl_loss\n")
-            f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(self.pretrain_losses))
-        progress.log(f"pretraining: {iterations} iterations, CURL loss {self.pretrain_losses[0]:.3f} -> "
-                     f"{np.mean(self.pretrain_losses[-50:]):.3f}")
+        write_losses(self.run_dir / "pretrain.csv", "curl_loss", self.pretrain_losses)
+        progress.log(
+            f"pretraining: {iterations} iterations, CURL loss {self.pretrain_losses[0]:.3f} -> "
+            f"{np.mean(self.pretrain_losses[-50:]):.3f}"
+        )
 
     def _bc_pretrain(self, progress: RunProgress) -> None:
         """MoDem's seeding: behaviour cloning of the demos by the actor alone, before any env step."""
@@ -226,20 +215,26 @@ class Trainer:
                 progress.advance(len(losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
         if self.stop.flag:
-            progress.log(f"stopped during BC pretraining, before the first checkpoint; --resume {self.run_dir} starts it over")
+            progress.log(
+                f"stopped during BC pretraining, before the first checkpoint; --resume {self.run_dir} starts it over"
+            )
             raise KeyboardInterrupt
-        with open(self.run_dir / "bc_pretrain.csv", "w") as f:
-            f.write("iteration,bc_loss\n")
-            f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
-        progress.log(f"BC pretraining: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}")
+        write_losses(self.run_dir / "bc_pretrain.csv", "bc_loss", losses)
+        progress.log(
+            f"BC pretraining: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}"
+        )
 
     # ------------------------------------------------------------------ checkpoints
 
     def state_dict(self, env: FetchPixelsEnv) -> dict[str, Any]:
         return {
             "config": json.dumps(self.config.to_dict()),
-            "counters": {"step": self.step, "episode": self.episode, "updates": self.updates,
-                         "episode_return": self.episode_return},
+            "counters": {
+                "step": self.step,
+                "episode": self.episode,
+                "updates": self.updates,
+                "episode_return": self.episode_return,
+            },
             "phase": self.phase,
             "timers": dict(self.timers),
             "pretrain_losses": list(self.pretrain_losses),
@@ -288,8 +283,9 @@ class Trainer:
     def _diverged(self, exc: TrainingDiverged) -> TrainingDiverged:
         """`exc` with where the run can go on from."""
         if self.saved_step is None:
-            return TrainingDiverged(f"{exc}; no checkpoint was written yet, so `dcct train --resume {self.run_dir}` "
-                                    "starts the run over")
+            return TrainingDiverged(
+                f"{exc}; no checkpoint was written yet, so `dcct train --resume {self.run_dir}` starts the run over"
+            )
         return TrainingDiverged(
             f"{exc}; the last good checkpoint is {self.saved_path} (step {self.saved_step}), "
             f"`dcct train --resume {self.run_dir}` continues from it"
@@ -305,7 +301,7 @@ class Trainer:
         """About how big this run's last checkpoint will be: the replay frames it will hold, plus the
         networks with their targets and Adam moments (three times the weights)."""
         cfg = self.config
-        per_slot = sum(int(np.prod(s)) for s in self.buffer.obs_shapes.values()) + 4 * 4 + 4 + 4 + 1
+        per_slot = sum(int(np.prod(s)) for s in self.buffer.obs_shapes.values()) + 4 * self.action_dim + 4 + 4 + 1
         online = min(cfg.replay_capacity, cfg.steps + cfg.steps // EPISODE_STEPS + 1)
         demos = cfg.demo_episodes * (EPISODE_STEPS + 1)
         weights = sum(t.numel() * t.element_size() for t in float_tensors(self.agent.state_dict()))
@@ -401,7 +397,7 @@ class Trainer:
         cfg = self.config
         assert self.obs is not None
         if self.step < cfg.init_random_steps:
-            action = self.explore_rng.uniform(-1.0, 1.0, 4).astype(np.float32)
+            action = self.explore_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
         else:
             action = self.agent.act(self.obs, eval_mode=False)
         updates = self.step + 1 >= cfg.init_random_steps and (self.step + 1) % cfg.update_every == 0
@@ -455,31 +451,35 @@ class Trainer:
 
     def _log_train(self, logger: RunLogger, sps: float) -> None:
         row: dict[str, float] = {k: float(np.mean(v)) for k, v in self.window.items() if k in TRAIN_FIELDS and v}
-        row.update(self.last_episode, updates=self.updates, steps_per_s=sps,
-                   wall_s=self._wall())
+        row.update(self.last_episode, updates=self.updates, steps_per_s=sps, wall_s=self._wall())
         logger.log_train(self.step, row)
         self.window.clear()
 
-    def _maybe_evaluate(self, eval_env: FetchPixelsEnv, logger: RunLogger, progress: RunProgress,
-                        force: bool = False) -> bool:
+    def _maybe_evaluate(
+        self, eval_env: FetchPixelsEnv, logger: RunLogger, progress: RunProgress, force: bool = False
+    ) -> bool:
         cfg = self.config
         due = cfg.eval_every > 0 and (force or self.step % cfg.eval_every == 0 or self.step == cfg.steps)
         if not due:
             return False
         started = time.perf_counter()
-        video_due = self.renders and cfg.video_every > 0 and (
-            self.step % cfg.video_every == 0 or self.step == cfg.steps
+        video_due = (
+            self.renders and cfg.video_every > 0 and (self.step % cfg.video_every == 0 or self.step == cfg.steps)
         )
-        result = evaluate(self.agent, eval_env, cfg.eval_episodes, record_first=video_due,
-                          seed_base=cfg.eval_seed_base)
+        result = evaluate(self.agent, eval_env, cfg.eval_episodes, record_first=video_due, seed_base=cfg.eval_seed_base)
         if video_due:
             write_episode_video(self.run_dir / "videos" / f"eval_{self.step:07d}.mp4", result.frames)
         self.timers["eval_s"] += time.perf_counter() - started
-        logger.log_eval(self.step, {
-            "success_last": result.success_last, "success_any": result.success_any,
-            "mean_return": result.mean_return, "train_s": self.timers["train_s"],
-            "wall_s": self._wall(),
-        })
+        logger.log_eval(
+            self.step,
+            {
+                "success_last": result.success_last,
+                "success_any": result.success_any,
+                "mean_return": result.mean_return,
+                "train_s": self.timers["train_s"],
+                "wall_s": self._wall(),
+            },
+        )
         progress.evaluated(self.step, result.success_last, result.success_any, result.mean_return)
         return True
 
@@ -491,18 +491,4 @@ class Trainer:
 
     def summary(self) -> dict[str, Any]:
         """Table 1's metrics for this run (docs/metrics.md), written to summary.json."""
-        rows = read_rows(self.run_dir / "eval.csv")
-        steps = [int(r["step"]) for r in rows]
-        success = [float(r["success_last"]) for r in rows]
-        metrics = summarize(steps, success, self.timers["train_s"], max(self.step, 1)).to_dict() if rows else {}
-        summary = {
-            "task": self.config.task, "method": self.config.method, "preset": self.config.preset,
-            "seed": self.config.seed, "steps": self.step, "finished": self.step >= self.config.steps,
-            "metrics": metrics, "success_rate_definition": "is_success at the last step of each evaluation episode",
-            "final_success_any_step": float(np.mean([float(r["success_any"]) for r in rows[-3:]])) if rows else None,
-            "timers": self.timers, "device": device_name(self.device), "versions": versions(),
-            "pretrain_iterations": len(self.pretrain_losses),
-            "config": dataclasses.asdict(self.config),
-        }
-        (self.run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
-        return summary
+        return write_summary(self.run_dir, self.config, self.step, self.timers, len(self.pretrain_losses), self.device)

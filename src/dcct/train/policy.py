@@ -6,9 +6,11 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from dcct.agents.sac import SACAgent, make_agent
+from dcct.agents.factory import make_agent
+from dcct.agents.sac import SACAgent
 from dcct.envs import FetchPixelsEnv, make_env
 from dcct.envs.fetch_state import FetchStateEnv
+from dcct.envs.tasks import action_dim
 from dcct.errors import DcctError
 from dcct.methods import get_method, get_pixel_method
 from dcct.train.checkpoint import load_latest, previous_path
@@ -26,15 +28,11 @@ def checkpoint_path(target: str | Path) -> Path:
     target = Path(target)
     path = target / CHECKPOINT_FILE if target.is_dir() else target
     if not (path.is_file() or previous_path(path).is_file()):
-        raise DcctError(f"{target}: no checkpoint found (expected a run directory with {CHECKPOINT_FILE}, a .pt file, "
-                        "or a policy file from `dcct export`)")
+        raise DcctError(
+            f"{target}: no checkpoint found (expected a run directory with {CHECKPOINT_FILE}, a .pt file, "
+            "or a policy file from `dcct export`)"
+        )
     return path
-
-
-def is_policy_file(target: str | Path) -> bool:
-    from dcct.policy_file import SUFFIXES
-
-    return Path(target).suffix in SUFFIXES
 
 
 def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, TrainConfig, dict]:
@@ -48,11 +46,19 @@ def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, Tra
     if get_method(config.method).observation == "state":
         from dcct.agents.state_sac import make_state_agent
 
-        agent: SACAgent = make_state_agent(config.task, 4, torch_device, config.sac)
+        agent: SACAgent = make_state_agent(config.task, action_dim(), torch_device, config.sac)
     else:
-        agent = make_agent(config.method, config.image_size, config.crop_size, 4, torch_device,
-                           sac_config=config.sac, encoder_config=config.encoder, curl_config=config.curl,
-                           svea_config=config.svea)
+        agent = make_agent(
+            config.method,
+            config.image_size,
+            config.crop_size,
+            action_dim(),
+            torch_device,
+            sac_config=config.sac,
+            encoder_config=config.encoder,
+            curl_config=config.curl,
+            svea_config=config.svea,
+        )
     try:
         agent.load_state_dict(state["agent"])
     except (RuntimeError, KeyError) as exc:
@@ -61,12 +67,11 @@ def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, Tra
     return agent, config, state["counters"]
 
 
-def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int = EVAL_SEED_BASE,
-                          video: bool = False, device: str = "auto") -> tuple[EvalResult, str]:
+def evaluate_saved_policy(
+    target: str | Path, episodes: int = 20, seed_base: int = EVAL_SEED_BASE, video: bool = False, device: str = "auto"
+) -> tuple[EvalResult, str]:
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
-    if is_policy_file(target):
-        return _evaluate_policy_file(Path(target), episodes, seed_base, video, device)
     agent, config, counters = load_policy(target, device)
     env = _eval_env(config, video)
     try:
@@ -75,8 +80,9 @@ def evaluate_saved_policy(target: str | Path, episodes: int = 20, seed_base: int
         env.close()
     path = checkpoint_path(target)
     if video:
-        write_episode_video(path.parent / "videos" / f"eval_cli_step{counters['step']:07d}_seed{seed_base}.mp4",
-                            result.frames)
+        write_episode_video(
+            path.parent / "videos" / f"eval_cli_step{counters['step']:07d}_seed{seed_base}.mp4", result.frames
+        )
     return result, f"{path} ({config.method} on {config.task}, step {counters['step']})"
 
 
@@ -89,23 +95,6 @@ def _eval_env(config: TrainConfig, video: bool = False) -> FetchPixelsEnv | Fetc
     return make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
 
 
-def _evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool,
-                          device: str) -> tuple[EvalResult, str]:
-    """`dcct eval FILE` for a `dcct export` file: the same episodes as a checkpoint's evaluation."""
-    from dcct.policy_file import load_policy as load_policy_file
-
-    policy = load_policy_file(path, device="cpu" if path.suffix == ".onnx" else device)
-    meta = policy.meta
-    env = make_env(meta["task"], views=ALL_VIEWS, image_size=meta["image_size"], saliency=meta["saliency"])
-    try:
-        result = evaluate(policy, env, episodes, record_first=video, seed_base=seed_base)
-    finally:
-        env.close()
-    if video:
-        write_episode_video(path.parent / "videos" / f"eval_cli_{path.stem}_seed{seed_base}.mp4", result.frames)
-    return result, f"{path} ({meta['method']} on {meta['task']}, step {meta['step']}, exported)"
-
-
 def _rates(result: EvalResult) -> dict[str, float]:
     return {"success_last": result.success_last, "success_any": result.success_any, "mean_return": result.mean_return}
 
@@ -115,8 +104,14 @@ def robustness_path(target: str | Path) -> Path:
     return checkpoint_path(target).parent / ROBUSTNESS_FILE
 
 
-def evaluate_robustness(target: str | Path, perturbations: Sequence[str] | str, episodes: int = 20,
-                        seed_base: int = EVAL_SEED_BASE, device: str = "auto", write: bool = True) -> dict:
+def evaluate_robustness(
+    target: str | Path,
+    perturbations: Sequence[str] | str,
+    episodes: int = 20,
+    seed_base: int = EVAL_SEED_BASE,
+    device: str = "auto",
+    write: bool = True,
+) -> dict:
     """Evaluate a saved policy on the clean env and under each visual perturbation.
 
     Every condition uses the same evaluation seeds (``seed_base + i``), so the episodes differ only
@@ -143,9 +138,16 @@ def evaluate_robustness(target: str | Path, perturbations: Sequence[str] | str, 
             perturbed[name] = rates
     finally:
         env.close()
-    report = {"episodes": episodes, "seed_base": seed_base, "method": config.method, "task": config.task,
-              "step": int(counters["step"]), "checkpoint": str(checkpoint_path(target)),
-              "clean": clean, "perturbations": perturbed}
+    report = {
+        "episodes": episodes,
+        "seed_base": seed_base,
+        "method": config.method,
+        "task": config.task,
+        "step": int(counters["step"]),
+        "checkpoint": str(checkpoint_path(target)),
+        "clean": clean,
+        "perturbations": perturbed,
+    }
     if write:
         robustness_path(target).write_text(json.dumps(report, indent=2) + "\n")
     return report

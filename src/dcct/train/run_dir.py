@@ -17,8 +17,22 @@ CHECKPOINT_FILE = "checkpoint.pt"
 SUMMARY_FILE = "summary.json"
 EVAL_FIELDS = ("step", "success_last", "success_any", "mean_return", "train_s", "wall_s")
 TRAIN_FIELDS = (
-    "step", "updates", "critic_loss", "actor_loss", "alpha", "entropy", "q1", "target_q", "batch_reward",
-    "bc_loss", "bc_accepted", "curl_loss", "episode_return", "episode_success", "steps_per_s", "wall_s",
+    "step",
+    "updates",
+    "critic_loss",
+    "actor_loss",
+    "alpha",
+    "entropy",
+    "q1",
+    "target_q",
+    "batch_reward",
+    "bc_loss",
+    "bc_accepted",
+    "curl_loss",
+    "episode_return",
+    "episode_success",
+    "steps_per_s",
+    "wall_s",
 )
 
 
@@ -34,18 +48,21 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def cpu_name() -> str:
+    """The CPU's model name (/proc/cpuinfo), or what `platform` knows of it elsewhere."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or "CPU"
+
+
 def device_name(device: torch.device) -> str:
     if device.type == "cuda":
         return torch.cuda.get_device_name(device)
-    import platform
-
-    cpu = platform.processor() or "CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return f"cpu ({cpu}, {torch.get_num_threads()} threads)"
+    return f"cpu ({cpu_name()}, {torch.get_num_threads()} threads)"
 
 
 def source_commit() -> str:
@@ -57,7 +74,9 @@ def source_commit() -> str:
 
     src = Path(dcct.__file__).resolve().parent
     try:
-        head = subprocess.run(["git", "-C", str(src), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10)
+        head = subprocess.run(
+            ["git", "-C", str(src), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10
+        )
         if head.returncode != 0:
             return "unknown"
         dirty = subprocess.run(
@@ -82,7 +101,9 @@ def check_new_run_dir(run_dir: Path) -> None:
     if run_dir.exists() and not run_dir.is_dir():
         raise DcctError(f"--out {run_dir} is a file, not a directory; choose another --out")
     if (run_dir / CONFIG_FILE).exists() or (run_dir / CHECKPOINT_FILE).exists():
-        raise DcctError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it, or choose another --out")
+        raise DcctError(
+            f"{run_dir} already holds a run; pass --resume {run_dir} to continue it, or choose another --out"
+        )
     if run_dir.exists() and any(p.name != LOCK_FILE for p in run_dir.iterdir()):
         raise DcctError(f"{run_dir} exists and is not empty; choose another --out")
 
@@ -143,7 +164,17 @@ def check_resume_overrides(saved: TrainConfig, overrides: dict[str, Any]) -> Tra
         if old != new:
             raise DcctError(
                 f"--{name.replace('_', '-')} {value} differs from the run's {old!r}; a resumed run keeps its config "
-                f"(only {', '.join('--' + n.replace('_', '-') for n in RESUME_MAY_CHANGE)} may change); start a new run "
-                "with another --out"
+                f"(only {', '.join('--' + n.replace('_', '-') for n in RESUME_MAY_CHANGE)} may change); "
+                "start a new run with another --out"
             )
     return changed
+
+
+def clear_logs(run_dir: Path) -> None:
+    """Remove the logs of a run that never reached its first checkpoint."""
+    import shutil
+
+    for name in ("eval.csv", "train.csv", "pretrain.csv", "bc_pretrain.csv"):
+        (run_dir / name).unlink(missing_ok=True)
+    for name in ("tb", "videos"):
+        shutil.rmtree(run_dir / name, ignore_errors=True)

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from dcct.errors import DcctError
-from dcct.experiments.metrics import (
+from dcct.metrics import (
     RunMetrics,
     final_success,
     format_steps,
@@ -75,22 +75,25 @@ def test_ties_are_inclusive():
     assert steps_to_convergence([1, 2, 3, 4], [0.5, 0.949, 1.0, 1.0], last=2) == 3
 
 
-def test_design_md_probe_curve():
+def test_the_first_cpu_probe_curve():
     steps = [3000, 6000, 9000, 10000, 11000, 12000, 13000]
     success = [0.4, 0.7, 0.9, 0.7, 0.4, 1.0, 0.9]
     # steps to 90%: 9K is the first evaluation with success >= 0.9.
     # final: mean(0.4, 1.0, 0.9) = 2.3 / 3 = 0.7667.
     # convergence: the last evaluation, 0.9, is |0.9 - 0.7667| = 0.133 > 0.05 from final, so no
     # suffix of the curve stays in the band [0.7167, 0.8167]: not converged (None, "–" in a table).
-    # That matches design.md's reading of this probe: "not yet stable after 9K".
+    # That matches the probe's own reading (docs/decisions.md): "not yet stable after 9K".
     m = summarize(steps, success, train_wall_seconds=27 * 60, env_steps=13000)
     assert m.steps_to_90 == 9000
     assert m.final_success == pytest.approx(0.7667, abs=1e-4)
     assert m.steps_to_convergence is None
     assert m.num_evals == 7
     assert m.to_dict() == {
-        "steps_to_90": 9000, "steps_to_convergence": None, "final_success": m.final_success,
-        "ms_per_step": pytest.approx(27 * 60 / 13000 * 1000), "num_evals": 7,
+        "steps_to_90": 9000,
+        "steps_to_convergence": None,
+        "final_success": m.final_success,
+        "ms_per_step": pytest.approx(27 * 60 / 13000 * 1000),
+        "num_evals": 7,
     }
     # Two more evaluations at 0.9 (14K, 15K): final = mean(1.0, 0.9, 0.9) = 0.9333. 13K-15K are
     # 0.033 away, 12K's 1.0 is 0.067 away: converged at 13K.
@@ -110,8 +113,18 @@ def test_ms_per_step():
 
 @pytest.mark.parametrize(
     ("step", "text"),
-    [(8000, "8K"), (62000, "62K"), (950, "950"), (12500, "12.5K"), (0, "0"), (1000, "1K"),
-     (151000, "151K"), (1001, "1.001K"), (2_000_000, "2000K"), (None, "\u2013")],
+    [
+        (8000, "8K"),
+        (62000, "62K"),
+        (950, "950"),
+        (12500, "12.5K"),
+        (0, "0"),
+        (1000, "1K"),
+        (151000, "151K"),
+        (1001, "1.001K"),
+        (2_000_000, "2000K"),
+        (None, "\u2013"),
+    ],
 )
 def test_format_steps(step, text):
     assert format_steps(step) == text
