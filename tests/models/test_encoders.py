@@ -202,13 +202,13 @@ def test_conv_tokenizer_encoders_have_no_positional_embedding(kind):
 @pytest.mark.parametrize(("kind", "patch"), [("patch_vit16", 16), ("patch_vit8", 8)])
 def test_patch_vits_have_a_learnable_positional_embedding_per_view(kind, patch):
     encoder = build(kind)
-    assert sorted(_free_parameters(encoder)) == sorted(f"streams.{v}.embedding.pos_embed" for v in ALL_VIEWS)
+    assert sorted(_free_parameters(encoder)) == sorted(f"streams.{v}.tokenizer.pos_embed" for v in ALL_VIEWS)
     tokens = (SIZE // patch) ** 2
     for stream in encoder.streams.values():
-        assert stream.embedding.pos_embed.shape == (1, tokens, TINY.embed_dim)
+        assert stream.tokenizer.pos_embed.shape == (1, tokens, TINY.embed_dim)
         assert stream.num_tokens == tokens
     encoder(random_obs(ALL_VIEWS)).sum().backward()
-    assert all(s.embedding.pos_embed.grad.abs().sum() > 0 for s in encoder.streams.values())
+    assert all(s.tokenizer.pos_embed.grad.abs().sum() > 0 for s in encoder.streams.values())
 
 
 def test_svea_vit_has_cls_token_and_positions_for_every_patch():
@@ -383,3 +383,15 @@ def test_output_does_not_depend_on_input_memory_layout(kind):
 def test_conv_tokens_come_out_contiguous():
     tokenizer = ConvTokenizer(3, 28, embed_dim=8, num_layers=2, hidden_filters=4)
     assert tokenizer(torch.rand(2, 3, 28, 28)).is_contiguous()
+
+
+def test_one_stream_class_for_conv_and_patch_tokens_and_old_patch_checkpoints_load():
+    lite, patch = build("lite_vit"), build("patch_vit8")
+    assert {type(s) for s in lite.streams.values()} == {type(s) for s in patch.streams.values()}
+    # a state dict from before the merge named the patch embedding `embedding`
+    old = {k.replace(".tokenizer.", ".embedding."): v.clone() for k, v in patch.state_dict().items()}
+    assert any(".embedding." in k for k in old)
+    fresh = build("patch_vit8")
+    fresh.load_state_dict(old)
+    for key, value in patch.state_dict().items():
+        assert torch.equal(fresh.state_dict()[key], value)

@@ -12,13 +12,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import torch
-from torch import nn
-
 from dcct.models.config import EncoderConfig
 from dcct.models.fusion import LateFusionEncoder
 from dcct.models.tokenizer import ConvTokenizer
-from dcct.models.transformer import TransformerEncoder
+from dcct.models.transformer import TokenTransformerStream, TransformerEncoder
 from dcct.views import VIEW_CHANNELS, check_views
 
 
@@ -33,27 +30,13 @@ def _tokenizer(view: str, image_size: int, config: EncoderConfig) -> ConvTokeniz
     )
 
 
-class ConvTransformerStream(nn.Module):
-    """One view's lite ViT stream: conv tokenizer -> Transformer; (B, C, H, W) -> (B, N, embed_dim)."""
-
-    def __init__(self, tokenizer: ConvTokenizer, transformer: TransformerEncoder) -> None:
-        super().__init__()
-        self.tokenizer = tokenizer
-        self.transformer = transformer
-        self.num_tokens = tokenizer.num_tokens
-        self.token_dim = tokenizer.token_dim
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.transformer(self.tokenizer(x))
-
-
 class LiteViTEncoder(LateFusionEncoder):
     """dcct's multi-view lite ViT (CCT without positional embedding and SeqPool), fused late."""
 
     def __init__(self, views: Sequence[str], image_size: int, config: EncoderConfig) -> None:
         views = check_views(views)
         streams = {
-            v: ConvTransformerStream(
+            v: TokenTransformerStream(
                 _tokenizer(v, image_size, config),
                 TransformerEncoder(config.embed_dim, config.depth, config.num_heads, config.mlp_ratio),
             )

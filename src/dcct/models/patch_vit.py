@@ -18,7 +18,7 @@ from torch import nn
 from dcct.errors import DcctError
 from dcct.models.config import EncoderConfig
 from dcct.models.fusion import LateFusionEncoder
-from dcct.models.transformer import TransformerEncoder
+from dcct.models.transformer import TokenTransformerStream, TransformerEncoder
 from dcct.views import VIEW_CHANNELS, check_views
 
 
@@ -43,27 +43,13 @@ class PatchEmbedding(nn.Module):
         return self.proj(x).flatten(2).transpose(1, 2) + self.pos_embed
 
 
-class PatchTransformerStream(nn.Module):
-    """One view's patch ViT stream: patch embedding -> Transformer; (B, C, H, W) -> (B, N, embed_dim)."""
-
-    def __init__(self, embedding: PatchEmbedding, transformer: TransformerEncoder) -> None:
-        super().__init__()
-        self.embedding = embedding
-        self.transformer = transformer
-        self.num_tokens = embedding.num_tokens
-        self.token_dim = embedding.token_dim
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.transformer(self.embedding(x))
-
-
 class PatchViTEncoder(LateFusionEncoder):
     """Ablation: per-view patch ViTs (patch `patch_size`, learnable positions), fused late like dcct."""
 
     def __init__(self, views: Sequence[str], image_size: int, config: EncoderConfig, patch_size: int) -> None:
         views = check_views(views)
         streams = {
-            v: PatchTransformerStream(
+            v: TokenTransformerStream(
                 PatchEmbedding(VIEW_CHANNELS[v], image_size, patch_size, config.embed_dim),
                 TransformerEncoder(config.embed_dim, config.depth, config.num_heads, config.mlp_ratio),
             )

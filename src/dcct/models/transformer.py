@@ -73,3 +73,31 @@ def init_transformer_weights(m: nn.Module) -> None:
     elif isinstance(m, nn.LayerNorm):
         nn.init.ones_(m.weight)
         nn.init.zeros_(m.bias)
+
+
+class TokenTransformerStream(nn.Module):
+    """One view's stream of every per-view ViT in dcct: tokens, then the Transformer;
+    (B, C, H, W) -> (B, N, embed_dim).
+
+    tokenizer: (B, C, H, W) -> (B, N, embed_dim), with `num_tokens` and `token_dim` attributes: the
+        lite ViT's conv tokenizer, or the patching ablation's linear patch embedding.
+    """
+
+    def __init__(self, tokenizer: nn.Module, transformer: TransformerEncoder) -> None:
+        super().__init__()
+        self.tokenizer = tokenizer
+        self.transformer = transformer
+        self.num_tokens: int = tokenizer.num_tokens
+        self.token_dim: int = tokenizer.token_dim
+        self._register_load_state_dict_pre_hook(_rename_patch_embedding)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.transformer(self.tokenizer(x))
+
+
+def _rename_patch_embedding(state_dict: dict, prefix: str, *args: object) -> None:
+    """Checkpoints written before the two stream classes became one named the patch ViT's
+    tokenizer `embedding`."""
+    old = prefix + "embedding."
+    for key in [k for k in state_dict if k.startswith(old)]:
+        state_dict[prefix + "tokenizer." + key[len(old) :]] = state_dict.pop(key)
