@@ -73,3 +73,11 @@ def test_fast_test_modules_do_not_import_mujoco():
         "    spec.loader.exec_module(module)\n"
     )
     assert _loaded_in_subprocess(code) == []
+
+
+def test_the_registry_names_what_the_code_builds():
+    from dcct.models.config import ENCODER_PRESETS
+    from dcct.registry import PRESETS, TABLE1_TASKS, TASK_NAMES
+
+    assert tuple(ENCODER_PRESETS) == PRESETS
+    assert sorted(TABLE1_TASKS) == sorted(TASK_NAMES)

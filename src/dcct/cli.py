@@ -9,7 +9,6 @@ from typing import NoReturn
 
 from dcct import __version__
 from dcct.commands import (
-    TASK_NAMES,
     cmd_bench,
     cmd_demos,
     cmd_eval,
@@ -22,6 +21,7 @@ from dcct.commands import (
     cmd_train,
 )
 from dcct.errors import DcctError
+from dcct.registry import DEVICES, PRESETS, TASK_NAMES
 
 
 def _views(text: str) -> tuple[str, ...]:
@@ -52,12 +52,12 @@ class _Parser(argparse.ArgumentParser):
 
 def _per_method_arguments(p: argparse.ArgumentParser, preset: str, verb: str) -> None:
     """The options `dcct bench` and `dcct floor` share: which preset, task, methods and device."""
-    p.add_argument("--preset", choices=("paper", "cpu"), default=preset)
+    p.add_argument("--preset", choices=PRESETS, default=preset)
     p.add_argument("--task", choices=TASK_NAMES, default="reach")
     p.add_argument(
         "--methods", default=None, help=f"comma-separated (default: all pixel methods); ferm is always {verb}"
     )
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--device", choices=DEVICES, default="auto")
 
 
 def _quick_and_out_arguments(p: argparse.ArgumentParser, quick_help: str) -> None:
@@ -119,11 +119,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="dcct, dcct-2view, ferm, svea-cnn, svea-vit, patch16, patch8, "
         "cnn-only, or state-sac (the privileged-state oracle)",
     )
-    p.add_argument("--preset", choices=("paper", "cpu"), default=None, help="paper (faithful, GPU) or cpu (2-core CPU)")
+    p.add_argument("--preset", choices=PRESETS, default=None, help="paper (faithful, GPU) or cpu (2-core CPU)")
     p.add_argument("--steps", type=int, default=None, help="online env steps")
     p.add_argument("--pretrain-iters", type=int, default=None, help="CURL pretraining iterations")
     p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default=None)
+    p.add_argument("--device", choices=DEVICES, default=None)
     p.add_argument("--out", default=None, help="run directory (default runs/TASK-METHOD-PRESET-sSEED)")
     p.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue a run from its last checkpoint")
     p.add_argument("--config", default=None, help="a JSON config file (e.g. a run's config.json)")
@@ -145,10 +145,10 @@ def build_parser() -> argparse.ArgumentParser:
         "ablation-saliency (--list describes them)",
     )
     p.add_argument("--seeds", type=int, default=5, help="seeds per cell, 0..N-1 (default 5)")
-    p.add_argument("--preset", choices=("paper", "cpu"), default="paper", help="training preset (default paper)")
+    p.add_argument("--preset", choices=PRESETS, default="paper", help="training preset (default paper)")
     p.add_argument("--steps", type=int, default=None, help="online env steps per run (default: the preset's)")
     p.add_argument("--tasks", type=_task_list, default=None, help="comma-separated subset of the experiment's tasks")
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--device", choices=DEVICES, default="auto")
     p.add_argument("--out", default=None, help="sweep directory (default sweeps/EXPERIMENT-PRESET)")
     p.add_argument(
         "--address",
@@ -213,7 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=int, default=None, help="first evaluation seed (default: the training-time eval seeds)"
     )
     p.add_argument("--video", action="store_true", help="also write an MP4 of the first episode next to the checkpoint")
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--device", choices=DEVICES, default="auto")
     p.add_argument(
         "--perturb",
         metavar="NAMES",

@@ -11,8 +11,7 @@ import time
 from pathlib import Path
 
 from dcct.errors import DcctError
-
-TASK_NAMES = ("reach", "push", "pick_and_place")
+from dcct.registry import TASK_NAMES
 
 
 def cmd_demos(args: argparse.Namespace) -> None:

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from dcct.errors import DcctError
+from dcct.registry import TASK_NAMES
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,7 @@ TASKS: dict[str, TaskSpec] = {
     "push": TaskSpec("push", "FetchPush-v4", True, "dcct/FetchPushPixels-v0"),
     "pick_and_place": TaskSpec("pick_and_place", "FetchPickAndPlace-v4", True, "dcct/FetchPickAndPlacePixels-v0"),
 }
+assert set(TASKS) == set(TASK_NAMES), "a TaskSpec for every task name in dcct.registry"
 
 
 def get_task(name: str) -> TaskSpec:

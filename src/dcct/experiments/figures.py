@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from dcct.experiments.records import TASK_NAMES, Sweep
+from dcct.experiments.records import Sweep
 from dcct.experiments.statistics import (
     BOOTSTRAP_REPS,
     CONFIDENCE,
@@ -21,6 +21,7 @@ from dcct.experiments.statistics import (
     aligned_success,
     curve_band,
 )
+from dcct.registry import TASKS
 
 #: Figure titles, after the paper, of each experiment `dcct sweep` runs.
 EXPERIMENT_TITLES: dict[str, str] = {
@@ -76,7 +77,7 @@ def curve_figure(sweep: Sweep, task: str, out: Path) -> FigureInfo | None:
         drawn += 1
     if not drawn:
         return None
-    name = TASK_NAMES[task]
+    name = TASKS[task]
     title = (
         f"{name}: learning curves" if sweep.experiment == "table1" else f"{experiment_title(sweep.experiment)}, {name}"
     )
@@ -147,7 +148,7 @@ def iterations_figure(points: Sequence[IterationPoint], out: Path) -> FigureInfo
         its = np.array([p.iterations for p in mine])
         reached = np.array([p.steps_to_90 is not None for p in mine])
         line = ax90.plot(
-            its[reached], [p.steps_to_90 for p in mine if p.steps_to_90 is not None], "o-", label=TASK_NAMES[task]
+            its[reached], [p.steps_to_90 for p in mine if p.steps_to_90 is not None], "o-", label=TASKS[task]
         )[0]
         if (~reached).any():
             ax90.plot(
@@ -156,10 +157,10 @@ def iterations_figure(points: Sequence[IterationPoint], out: Path) -> FigureInfo
                 "x",
                 color=line.get_color(),
                 markersize=9,
-                label=f"{TASK_NAMES[task]}: no seed reached 90% (at its last step)",
+                label=f"{TASKS[task]}: no seed reached 90% (at its last step)",
             )
         means = np.array([p.final_success.mean() for p in mine])
-        axfin.plot(its, 100 * means, "o-", color=line.get_color(), label=f"{TASK_NAMES[task]} (mean)")
+        axfin.plot(its, 100 * means, "o-", color=line.get_color(), label=f"{TASKS[task]} (mean)")
         seeds_x = np.concatenate([np.full(p.final_success.size, p.iterations) for p in mine])
         axfin.scatter(
             seeds_x, 100 * np.concatenate([p.final_success for p in mine]), color=line.get_color(), alpha=0.35, s=14

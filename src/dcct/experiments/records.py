@@ -26,14 +26,13 @@ import numpy as np
 from dcct.errors import DcctError
 from dcct.experiments.sweep import SWEEP_FILE, SWEEP_FORMAT
 from dcct.metrics import RunMetrics, final_success, summarize
+from dcct.registry import TABLE1_TASKS, TASKS
 from dcct.train.run_dir import CONFIG_FILE, SUMMARY_FILE
 from dcct.train.run_dir import EVAL_FIELDS as EVAL_COLUMNS
 from dcct.train.run_logs import read_rows
 
 EVAL_FILE = "eval.csv"
 
-#: The tasks in the column order of the paper's Table 1, with their display names.
-TASK_NAMES: dict[str, str] = {"reach": "Reach", "pick_and_place": "Pick-and-Place", "push": "Push"}
 
 #: Config keys that differ between the runs of one sweep by design (the grid and the run's place).
 GRID_KEYS = ("task", "method", "seed", "device", "steps", "demos")
@@ -138,7 +137,7 @@ class Sweep:
     def tasks(self) -> list[str]:
         """The tasks sweep.json lists, in the paper's column order."""
         listed = {r.entry.task for r in self.runs}
-        return [t for t in TASK_NAMES if t in listed]
+        return [t for t in TABLE1_TASKS if t in listed]
 
     @property
     def labels(self) -> list[str]:
@@ -189,8 +188,8 @@ def _parse_entry(raw: Any, index: int, path: Path) -> SweepEntry:
     name = raw["name"]
     if not name or "/" in name or name in (".", ".."):
         raise DcctError(f"{path}: runs[{index}] has the bad run name {name!r}; {fix}")
-    if raw["task"] not in TASK_NAMES:
-        raise DcctError(f"{path}: run {name} has the unknown task {raw['task']!r}; use one of " + ", ".join(TASK_NAMES))
+    if raw["task"] not in TASKS:
+        raise DcctError(f"{path}: run {name} has the unknown task {raw['task']!r}; use one of " + ", ".join(TASKS))
     return SweepEntry(name, raw["task"], raw["method"], raw["label"], raw["seed"], dict(raw["overrides"]))
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from dcct.errors import DcctError
 from dcct.experiments.figures import FigureInfo, aggregates_figure, curve_figure, experiment_title, iterations_figure
-from dcct.experiments.records import TASK_NAMES, Sweep, load_sweep
+from dcct.experiments.records import Sweep, load_sweep
 from dcct.experiments.statistics import (
     BOOTSTRAP_REPS,
     CONFIDENCE,
@@ -31,6 +31,7 @@ from dcct.experiments.statistics import (
 )
 from dcct.metrics import format_steps
 from dcct.paper import PAPER_TABLE1
+from dcct.registry import TASKS
 
 REPORT_FILE = "report.md"
 
@@ -94,9 +95,9 @@ def _our_table(sweep: Sweep) -> list[str]:
     tasks = sweep.tasks
     header = [
         "method",
-        *(f"{TASK_NAMES[t]} 90% / conv / final" for t in tasks),
+        *(f"{TASKS[t]} 90% / conv / final" for t in tasks),
         "ms/step",
-        "final, any step (" + " / ".join(TASK_NAMES[t] for t in tasks) + ")",
+        "final, any step (" + " / ".join(TASKS[t] for t in tasks) + ")",
     ]
     rows = []
     for label in sweep.labels:
@@ -134,7 +135,7 @@ def _paper_table(sweep: Sweep) -> list[str]:
             for t in tasks
         ]
         rows.append([f"{row.method} ({label})", *cells, f"{row.ms_per_step:g}"])
-    header = ["method", *(f"{TASK_NAMES[t]} 90% / conv / final" for t in tasks), "ms/step"]
+    header = ["method", *(f"{TASKS[t]} 90% / conv / final" for t in tasks), "ms/step"]
     return [
         "### The paper's Table 1",
         "",
@@ -150,7 +151,7 @@ def _aggregate_matrices(sweep: Sweep, tasks: Sequence[str]) -> tuple[dict[str, n
     matrices: dict[str, np.ndarray] = {}
     notes = []
     for label in sweep.labels:
-        lacking = [TASK_NAMES[t] for t in tasks if not sweep.group(t, label)]
+        lacking = [TASKS[t] for t in tasks if not sweep.group(t, label)]
         if lacking:
             notes.append(f"{label}: left out, no results on {', '.join(lacking)}.")
             continue
@@ -169,14 +170,14 @@ def _aggregate_lines(sweep: Sweep, out: Path) -> list[str]:
     if not matrices:
         return lines + [
             "Skipped: no label has a seed with results on every task with results ("
-            + ", ".join(TASK_NAMES[t] for t in tasks)
+            + ", ".join(TASKS[t] for t in tasks)
             + "), so there is no score matrix to aggregate. "
             + " ".join(notes),
             "",
         ]
     iqm = iqm_intervals(matrices)
     lines += [
-        f"Tasks: {', '.join(TASK_NAMES[t] for t in tasks)}. Score per run: final success (mean of the last 3 "
+        f"Tasks: {', '.join(TASKS[t] for t in tasks)}. Score per run: final success (mean of the last 3 "
         "evaluations, last-step success; so far, for unfinished runs), over each label's seeds with results on every "
         f"task. CIs: {CONFIDENCE:.0%} stratified bootstrap over seeds (rliable, {BOOTSTRAP_REPS} reps).",
         "",
@@ -218,7 +219,7 @@ def _iteration_lines(sweep: Sweep, out: Path) -> list[str]:
         return lines + ["No run with results has `curl.iterations` in its config.json.", ""]
     rows = [
         [
-            TASK_NAMES[p.task],
+            TASKS[p.task],
             p.iterations,
             _steps_with_count(p.steps_to_90, p.reached_90, p.n),
             f"{_pct(float(p.final_success.mean()))} (n={p.n})",
@@ -239,7 +240,7 @@ def _runs_table(sweep: Sweep) -> list[str]:
         rows.append(
             [
                 e.name,
-                TASK_NAMES[e.task],
+                TASKS[e.task],
                 e.label,
                 e.seed,
                 r.status,
@@ -277,7 +278,7 @@ def _robustness_lines(sweep: Sweep) -> list[str]:
     for r in sweep.runs:
         data = read_robustness(sweep.path / "runs" / r.name)
         if data is not None:
-            name = r.entry.label if len(sweep.tasks) == 1 else f"{r.entry.label} ({TASK_NAMES[r.entry.task]})"
+            name = r.entry.label if len(sweep.tasks) == 1 else f"{r.entry.label} ({TASKS[r.entry.task]})"
             results.setdefault(name, []).append(data)
     if not results:
         return []

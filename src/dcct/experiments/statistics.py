@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from dcct.errors import DcctError
-from dcct.experiments.records import TASK_NAMES, RunRecord, Sweep
+from dcct.experiments.records import RunRecord, Sweep
+from dcct.registry import TABLE1_TASKS
 
 #: Bootstrap replications for every CI: enough for stable 95% bounds, fast on a CPU.
 BOOTSTRAP_REPS = 2000
@@ -175,7 +176,7 @@ def iteration_points(sweep: Sweep) -> list[IterationPoint]:
         if run.metrics is not None and run.pretrain_iterations is not None:
             groups.setdefault((run.entry.task, run.pretrain_iterations), []).append(run)
     points = []
-    for (task, iterations), runs in sorted(groups.items(), key=lambda kv: (list(TASK_NAMES).index(kv[0][0]), kv[0][1])):
+    for (task, iterations), runs in sorted(groups.items(), key=lambda kv: (TABLE1_TASKS.index(kv[0][0]), kv[0][1])):
         s90, reached = _median_step([r.metrics.steps_to_90 for r in runs])
         points.append(
             IterationPoint(

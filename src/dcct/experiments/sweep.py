@@ -31,7 +31,8 @@ from typing import Any
 from dcct.errors import DcctError
 from dcct.experiments.grids import get_experiment
 from dcct.files import write_text_whole
-from dcct.train.config import PRESETS, TrainConfig, preset
+from dcct.registry import PRESETS
+from dcct.train.config import TrainConfig, preset
 
 SWEEP_FORMAT = 1
 SWEEP_FILE = "sweep.json"

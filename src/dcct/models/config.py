@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from dcct.errors import DcctError
+from dcct.registry import PRESETS
 
 Fusion = Literal["flatten", "mean"]
 FUSIONS: tuple[str, ...] = ("flatten", "mean")
@@ -130,6 +131,7 @@ CPU = dataclasses.replace(
 )
 
 ENCODER_PRESETS: dict[str, EncoderConfig] = {"paper": PAPER, "cpu": CPU}
+assert tuple(ENCODER_PRESETS) == PRESETS, "an encoder preset for every training preset"
 
 
 def encoder_preset(name: str) -> EncoderConfig:

@@ -22,9 +22,7 @@ from dcct.envs.tasks import get_task
 from dcct.errors import DcctError
 from dcct.methods import get_method
 from dcct.models.config import CPU, PAPER, EncoderConfig
-
-PRESETS = ("paper", "cpu")
-DEVICES = ("auto", "cpu", "cuda")
+from dcct.registry import DEVICES, PRESETS
 
 
 @dataclass(frozen=True)
