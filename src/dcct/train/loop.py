@@ -126,9 +126,14 @@ class Trainer:
         )
 
     def _make_buffer(self) -> ReplayBuffer:
+        return self._replay(observation_shapes(self.spec.views, self.config.image_size))
+
+    def _replay(self, shapes: dict[str, tuple[int, ...]], **options: Any) -> ReplayBuffer:
+        """The run's replay buffer for observations of `shapes`, sized and sampled as the config says;
+        `options` are further `ReplayBuffer` arguments (a subclass's observation dtype, hindsight)."""
         cfg = self.config
         return ReplayBuffer(
-            observation_shapes(self.spec.views, cfg.image_size),
+            shapes,
             self.action_dim,
             cfg.replay_capacity,
             self.device,
@@ -136,6 +141,7 @@ class Trainer:
             seed=self._streams[2],
             nstep=cfg.nstep,
             discount=cfg.sac.discount,
+            **options,
         )
 
     def load_demo_file(self) -> None:

@@ -37,18 +37,7 @@ class StateTrainer(Trainer):
         hindsight = None
         if cfg.her_ratio > 0:
             hindsight = HindsightGoals(cfg.her_ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
-        return ReplayBuffer(
-            state_shapes(cfg.task),
-            self.action_dim,
-            cfg.replay_capacity,
-            self.device,
-            demo_fraction=cfg.demo_fraction,
-            seed=self._streams[2],
-            nstep=cfg.nstep,
-            discount=cfg.sac.discount,
-            obs_dtype=np.float32,
-            hindsight=hindsight,
-        )
+        return self._replay(state_shapes(cfg.task), obs_dtype=np.float32, hindsight=hindsight)
 
     def _demos(self, progress: RunProgress) -> None:
         episodes = self.config.demo_episodes
