@@ -33,7 +33,7 @@ from pathlib import Path
 import torch
 
 from dcct.methods import get_method
-from dcct.models import CPU, PAPER, EncoderConfig, make_encoder
+from dcct.models import CPU, PAPER, EncoderConfig, TransformerConfig, make_encoder
 from dcct.models.fusion import LateFusionEncoder
 from dcct.views import VIEW_CHANNELS
 
@@ -49,20 +49,42 @@ PAPER_VARIANTS: tuple[tuple[str, dict], ...] = (
 
 #: (label, overrides of the `paper` preset) for dcct at 56 px: the shapes considered for `cpu`.
 CPU_CANDIDATES: tuple[tuple[str, dict], ...] = (
-    ("d64 s1 f64 L1 (196 tok)", {"embed_dim": 64, "depth": 1}),
-    ("d64 s2 f32 L1 (cpu preset)", {"embed_dim": 64, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 32}),
+    ("d64 s1 f64 L1 (196 tok)", {"transformer": TransformerConfig(embed_dim=64, depth=1)}),
+    (
+        "d64 s2 f32 L1 (cpu preset)",
+        {"transformer": TransformerConfig(embed_dim=64, depth=1), "first_conv_stride": 2, "tokenizer_filters": 32},
+    ),
     (
         "d64 s2 f32 L1 mean",
-        {"embed_dim": 64, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 32, "fusion": "mean"},
+        {
+            "transformer": TransformerConfig(embed_dim=64, depth=1),
+            "first_conv_stride": 2,
+            "tokenizer_filters": 32,
+            "fusion": "mean",
+        },
     ),
-    ("d64 s2 f32 L2", {"embed_dim": 64, "depth": 2, "first_conv_stride": 2, "tokenizer_filters": 32}),
-    ("d64 s2 f16 L1", {"embed_dim": 64, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 16}),
-    ("d32 s1 f32 L1 (196 tok)", {"embed_dim": 32, "depth": 1}),
-    ("d32 s2 f32 L1", {"embed_dim": 32, "depth": 1, "first_conv_stride": 2}),
-    ("d32 s2 f16 L1", {"embed_dim": 32, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 16}),
+    (
+        "d64 s2 f32 L2",
+        {"transformer": TransformerConfig(embed_dim=64, depth=2), "first_conv_stride": 2, "tokenizer_filters": 32},
+    ),
+    (
+        "d64 s2 f16 L1",
+        {"transformer": TransformerConfig(embed_dim=64, depth=1), "first_conv_stride": 2, "tokenizer_filters": 16},
+    ),
+    ("d32 s1 f32 L1 (196 tok)", {"transformer": TransformerConfig(embed_dim=32, depth=1)}),
+    ("d32 s2 f32 L1", {"transformer": TransformerConfig(embed_dim=32, depth=1), "first_conv_stride": 2}),
+    (
+        "d32 s2 f16 L1",
+        {"transformer": TransformerConfig(embed_dim=32, depth=1), "first_conv_stride": 2, "tokenizer_filters": 16},
+    ),
     (
         "d32 s2 f16 L1 mean",
-        {"embed_dim": 32, "depth": 1, "first_conv_stride": 2, "tokenizer_filters": 16, "fusion": "mean"},
+        {
+            "transformer": TransformerConfig(embed_dim=32, depth=1),
+            "first_conv_stride": 2,
+            "tokenizer_filters": 16,
+            "fusion": "mean",
+        },
     ),
 )
 

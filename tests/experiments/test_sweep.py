@@ -102,7 +102,7 @@ TINY = [
     "8",
     "--sac.hidden-dim",
     "32",
-    "--encoder.embed-dim",
+    "--encoder.transformer.embed-dim",
     "16",
     "--encoder.tokenizer-filters",
     "8",

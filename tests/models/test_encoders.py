@@ -12,7 +12,17 @@ from torch import nn
 
 from dcct.errors import DcctError
 from dcct.methods import METHODS
-from dcct.models import CPU, PAPER, Encoder, EncoderConfig, encoder_preset, make_encoder, make_encoder_of_kind
+from dcct.models import (
+    CPU,
+    PAPER,
+    Encoder,
+    EncoderConfig,
+    SveaViTConfig,
+    TransformerConfig,
+    encoder_preset,
+    make_encoder,
+    make_encoder_of_kind,
+)
 from dcct.models.cnn import FermCNNEncoder, SveaCNNEncoder
 from dcct.models.fusion import LateFusionEncoder
 from dcct.models.lite_vit import CNNOnlyEncoder, LiteViTEncoder
@@ -24,13 +34,9 @@ from dcct.views import ALL_VIEWS, VIEW_CHANNELS, check_views
 SIZE = 48  # the smallest handy size every kind accepts (SVEA's 11-layer CNN needs >= 43 px)
 TINY = EncoderConfig(
     feature_dim=8,
-    embed_dim=8,
-    depth=1,
-    num_heads=2,
+    transformer=TransformerConfig(embed_dim=8, depth=1, num_heads=2),
     tokenizer_filters=4,
-    svea_vit_embed_dim=8,
-    svea_vit_depth=1,
-    svea_vit_heads=2,
+    svea_vit=SveaViTConfig(embed_dim=8, depth=1, num_heads=2),
     cnn_filters=4,
 )
 KINDS = ("lite_vit", "patch_vit16", "patch_vit8", "cnn_only", "ferm_cnn", "svea_cnn", "svea_vit")
@@ -205,7 +211,7 @@ def test_patch_vits_have_a_learnable_positional_embedding_per_view(kind, patch):
     assert sorted(_free_parameters(encoder)) == sorted(f"streams.{v}.tokenizer.pos_embed" for v in ALL_VIEWS)
     tokens = (SIZE // patch) ** 2
     for stream in encoder.streams.values():
-        assert stream.tokenizer.pos_embed.shape == (1, tokens, TINY.embed_dim)
+        assert stream.tokenizer.pos_embed.shape == (1, tokens, TINY.transformer.embed_dim)
         assert stream.num_tokens == tokens
     encoder(random_obs(ALL_VIEWS)).sum().backward()
     assert all(s.tokenizer.pos_embed.grad.abs().sum() > 0 for s in encoder.streams.values())
@@ -214,7 +220,7 @@ def test_patch_vits_have_a_learnable_positional_embedding_per_view(kind, patch):
 def test_svea_vit_has_cls_token_and_positions_for_every_patch():
     encoder = build("svea_vit", ["eye_in_hand", "eye_to_hand"])
     assert sorted(_free_parameters(encoder)) == ["cls_token", "pos_embed"]
-    assert encoder.pos_embed.shape == (1, (SIZE // 8) ** 2 + 1, TINY.svea_vit_embed_dim)
+    assert encoder.pos_embed.shape == (1, (SIZE // 8) ** 2 + 1, TINY.svea_vit.embed_dim)
     assert encoder.patch_embed.in_channels == 6  # views stacked as channels
     out = encoder(random_obs(encoder.views))
     assert out.abs().max() < 1  # Tanh head
@@ -274,16 +280,12 @@ def test_encoders_deepcopy_into_independent_modules(kind):
 
 def test_presets():
     assert encoder_preset("paper") is PAPER and encoder_preset("cpu") is CPU
-    assert (PAPER.embed_dim, PAPER.depth, PAPER.num_heads, PAPER.mlp_ratio) == (128, 2, 2, 1.0)
+    assert PAPER.transformer == TransformerConfig(embed_dim=128, depth=2, num_heads=2, mlp_ratio=1.0)
     assert (PAPER.tokenizer_layers, PAPER.tokenizer_hidden_filters, PAPER.first_conv_stride) == (2, 128, 1)
     assert (PAPER.fusion, PAPER.feature_dim) == ("flatten", 50)
-    assert (PAPER.svea_vit_patch_size, PAPER.svea_vit_embed_dim, PAPER.svea_vit_depth, PAPER.svea_vit_heads) == (
-        8,
-        128,
-        4,
-        8,
-    )
-    assert CPU.fusion == "flatten" and CPU.first_conv_stride == 2 and CPU.embed_dim < PAPER.embed_dim
+    assert PAPER.svea_vit == SveaViTConfig(patch_size=8, embed_dim=128, depth=4, num_heads=8, mlp_ratio=1.0)
+    assert CPU.fusion == "flatten" and CPU.first_conv_stride == 2
+    assert CPU.transformer.embed_dim < PAPER.transformer.embed_dim and CPU.svea_vit == PAPER.svea_vit
     with pytest.raises(DcctError, match="unknown encoder preset"):
         encoder_preset("gpu")
 
@@ -291,19 +293,27 @@ def test_presets():
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        ({"embed_dim": 30, "num_heads": 4}, "not divisible by num_heads"),
-        ({"svea_vit_embed_dim": 100, "svea_vit_heads": 8}, "not divisible by svea_vit_heads"),
+        ({"transformer": {"embed_dim": 30, "num_heads": 4}}, "transformer.embed_dim 30 is not divisible by"),
+        ({"svea_vit": {"embed_dim": 100, "num_heads": 8}}, "svea_vit.embed_dim 100 is not divisible by"),
+        ({"svea_vit": {"patch_size": 0}}, "svea_vit.patch_size must be a positive integer"),
         ({"fusion": "sum"}, "unknown encoder fusion"),
         ({"first_conv_stride": 3}, "first_conv_stride must be 1 or 2"),
-        ({"depth": 0}, "depth must be a positive integer"),
+        ({"transformer": {"depth": 0}}, "transformer.depth must be a positive integer"),
         ({"feature_dim": -5}, "feature_dim must be a positive integer"),
         ({"tokenizer_filters": 0}, "tokenizer_filters must be a positive integer"),
-        ({"mlp_ratio": 0.0}, "mlp_ratio must be > 0"),
+        ({"transformer": {"mlp_ratio": 0.0}}, "mlp_ratio must be > 0"),
     ],
 )
 def test_bad_config_values_raise_dcct_error(overrides, message):
+    """A nested section's bad value is refused when the section is built, with its dotted name."""
     with pytest.raises(DcctError, match=message):
-        dataclasses.replace(TINY, **overrides)
+        dataclasses.replace(
+            TINY,
+            **{
+                k: dataclasses.replace(getattr(TINY, k), **v) if isinstance(v, dict) else v
+                for k, v in overrides.items()
+            },
+        )
 
 
 @pytest.mark.parametrize(

@@ -3,6 +3,7 @@ import json
 import pytest
 
 from dcct.errors import DcctError
+from dcct.models import SveaViTConfig, TransformerConfig
 from dcct.train.config import (
     TrainConfig,
     all_fields,
@@ -18,7 +19,11 @@ from dcct.train.config import (
 def test_presets_follow_the_design():
     paper = preset("paper", "push", "dcct")
     assert (paper.image_size, paper.crop_size, paper.sac.batch_size, paper.curl.iterations) == (100, 84, 128, 2000)
-    assert (paper.encoder.embed_dim, paper.encoder.first_conv_stride, paper.encoder.tokenizer_filters) == (128, 1, None)
+    assert (paper.encoder.transformer.embed_dim, paper.encoder.first_conv_stride, paper.encoder.tokenizer_filters) == (
+        128,
+        1,
+        None,
+    )
     assert (paper.sac.critic_tau, paper.sac.encoder_tau, paper.sac.init_temperature) == (0.01, 0.05, 0.1)
     cpu = preset("cpu", "reach", "ferm")
     assert (cpu.image_size, cpu.crop_size, cpu.sac.batch_size) == (64, 56, 64)
@@ -27,8 +32,8 @@ def test_presets_follow_the_design():
 
 
 def test_nested_overrides_and_dict_round_trip():
-    config = preset("cpu").with_overrides({"sac.batch_size": 32, "encoder.embed_dim": 32, "steps": 10})
-    assert (config.sac.batch_size, config.encoder.embed_dim, config.steps) == (32, 32, 10)
+    config = preset("cpu").with_overrides({"sac.batch_size": 32, "encoder.transformer.embed_dim": 32, "steps": 10})
+    assert (config.sac.batch_size, config.encoder.transformer.embed_dim, config.steps) == (32, 32, 10)
     assert config.sac.discount == 0.99, "untouched fields keep the preset's value"
     assert config_from_dict(json.loads(json.dumps(config.to_dict()))) == config
 
@@ -160,3 +165,33 @@ def test_svea_weights_keep_their_old_names_as_aliases(tmp_path):
         "svea.clean_weight": 0.4,
         "svea.aug_weight": 0.6,
     }
+
+
+def test_transformer_fields_moved_into_sections_still_load_by_their_old_flat_names():
+    """Configs saved before `encoder.transformer` and `encoder.svea_vit` existed (run dirs, policy files) load
+    with the same values, and the old flags still work."""
+    old = preset("cpu", "reach", "svea-vit").to_dict()
+    encoder = old["encoder"]
+    del encoder["transformer"], encoder["svea_vit"]
+    encoder.update(embed_dim=32, depth=3, num_heads=4, mlp_ratio=2.0)
+    encoder.update(svea_vit_patch_size=4, svea_vit_embed_dim=64, svea_vit_depth=2, svea_vit_heads=4)
+    encoder["svea_vit_mlp_ratio"] = 0.5
+    config = config_from_dict(json.loads(json.dumps(old)))
+    assert config.encoder.transformer == TransformerConfig(embed_dim=32, depth=3, num_heads=4, mlp_ratio=2.0)
+    assert config.encoder.svea_vit == SveaViTConfig(patch_size=4, embed_dim=64, depth=2, num_heads=4, mlp_ratio=0.5)
+    assert config.encoder.tokenizer_filters == preset("cpu").encoder.tokenizer_filters
+    from dcct.commands import parse_overrides
+
+    flags = parse_overrides(
+        ["--encoder.embed-dim", "16", "--encoder.svea-vit-heads=2", "--encoder.svea-vit.depth", "1"]
+    )
+    assert flags == {"encoder.transformer.embed_dim": 16, "encoder.svea_vit.num_heads": 2, "encoder.svea_vit.depth": 1}
+    assert preset("cpu").with_overrides(flags).encoder.transformer.embed_dim == 16
+    assert preset("cpu").with_overrides({"encoder.depth": 2}).encoder.transformer.depth == 2
+
+
+def test_help_config_lists_nested_sections_with_their_own_docstrings():
+    lines = {line.split()[0]: line for line in describe_fields().splitlines()}
+    assert "svea-vit: 4" in lines["--encoder.svea-vit.depth"]
+    assert "CCT-2: 2" in lines["--encoder.transformer.depth"]
+    assert "--encoder.embed-dim" not in lines

@@ -2,7 +2,15 @@
 
 from dcct.data.pixels import to_unit_float
 from dcct.models.base import Encoder
-from dcct.models.config import CPU, ENCODER_PRESETS, PAPER, EncoderConfig, encoder_preset
+from dcct.models.config import (
+    CPU,
+    ENCODER_PRESETS,
+    PAPER,
+    EncoderConfig,
+    SveaViTConfig,
+    TransformerConfig,
+    encoder_preset,
+)
 from dcct.models.factory import ENCODER_BUILDERS, make_encoder, make_encoder_of_kind
 
 __all__ = [
@@ -12,6 +20,8 @@ __all__ = [
     "PAPER",
     "Encoder",
     "EncoderConfig",
+    "SveaViTConfig",
+    "TransformerConfig",
     "encoder_preset",
     "make_encoder",
     "make_encoder_of_kind",

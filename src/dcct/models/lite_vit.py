@@ -23,7 +23,7 @@ def _tokenizer(view: str, image_size: int, config: EncoderConfig) -> ConvTokeniz
     return ConvTokenizer(
         in_channels=VIEW_CHANNELS[view],
         image_size=image_size,
-        embed_dim=config.embed_dim,
+        embed_dim=config.transformer.embed_dim,
         num_layers=config.tokenizer_layers,
         hidden_filters=config.tokenizer_hidden_filters,
         first_conv_stride=config.first_conv_stride,
@@ -38,7 +38,7 @@ class LiteViTEncoder(LateFusionEncoder):
         streams = {
             v: TokenTransformerStream(
                 _tokenizer(v, image_size, config),
-                TransformerEncoder(config.embed_dim, config.depth, config.num_heads, config.mlp_ratio),
+                TransformerEncoder.from_config(config.transformer),
             )
             for v in views
         }

@@ -50,8 +50,8 @@ class PatchViTEncoder(LateFusionEncoder):
         views = check_views(views)
         streams = {
             v: TokenTransformerStream(
-                PatchEmbedding(VIEW_CHANNELS[v], image_size, patch_size, config.embed_dim),
-                TransformerEncoder(config.embed_dim, config.depth, config.num_heads, config.mlp_ratio),
+                PatchEmbedding(VIEW_CHANNELS[v], image_size, patch_size, config.transformer.embed_dim),
+                TransformerEncoder.from_config(config.transformer),
             )
             for v in views
         }

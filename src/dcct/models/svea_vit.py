@@ -35,11 +35,11 @@ class SveaViTEncoder(SplitEncoder):
         self.views = check_views(views)
         self.image_size = image_size
         self.feature_dim = config.feature_dim
-        patch, dim = config.svea_vit_patch_size, config.svea_vit_embed_dim
+        patch, dim = config.svea_vit.patch_size, config.svea_vit.embed_dim
         if image_size < patch:
             raise DcctError(
                 f"image size {image_size} is smaller than SVEA's ViT patch size {patch}; "
-                "use larger images or a smaller svea_vit_patch_size"
+                "use larger images or a smaller --encoder.svea-vit.patch-size"
             )
         self.num_patches = (image_size // patch) ** 2
         self.patch_embed = nn.Conv2d(stacked_channels(self.views), dim, kernel_size=patch, stride=patch)
@@ -47,9 +47,7 @@ class SveaViTEncoder(SplitEncoder):
         self.pos_embed = nn.Parameter(torch.zeros(1, self.num_patches + 1, dim))
         nn.init.trunc_normal_(self.cls_token, std=0.02)
         nn.init.trunc_normal_(self.pos_embed, std=0.02)
-        self.transformer = TransformerEncoder(
-            dim, config.svea_vit_depth, config.svea_vit_heads, config.svea_vit_mlp_ratio
-        )
+        self.transformer = TransformerEncoder.from_config(config.svea_vit)
         self.head = nn.Sequential(nn.Linear(dim, config.feature_dim), nn.LayerNorm(config.feature_dim), nn.Tanh())
         self.head.apply(init_rl_weights)
 

@@ -13,6 +13,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from dcct.models.config import TransformerConfig
+
 
 class MultiHeadSelfAttention(nn.Module):
     """Multi-head self-attention on (B, N, D) through `F.scaled_dot_product_attention`."""
@@ -59,6 +61,10 @@ class TransformerEncoder(nn.Module):
         self.layers = nn.Sequential(*[TransformerLayer(dim, num_heads, mlp_ratio) for _ in range(depth)])
         self.norm = nn.LayerNorm(dim)
         self.apply(init_transformer_weights)
+
+    @classmethod
+    def from_config(cls, config: TransformerConfig) -> TransformerEncoder:
+        return cls(config.embed_dim, config.depth, config.num_heads, config.mlp_ratio)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.norm(self.layers(x))

@@ -1,11 +1,12 @@
 """The training configuration: one typed dataclass tree, two presets, file and CLI overrides.
 
 Precedence: the preset's values, then a config file (`--config FILE.json`), then command-line
-overrides (`--eval-every 500`, `--sac.batch-size 64`, `--encoder.embed-dim 32`).
+overrides (`--eval-every 500`, `--sac.batch-size 64`, `--encoder.transformer.embed-dim 32`).
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import itertools
 import json
@@ -202,8 +203,21 @@ def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-#: Fields that were renamed, old dotted name -> new. Old config files and `--svea.alpha` still work.
-RENAMED_FIELDS = {"svea.alpha": "svea.clean_weight", "svea.beta": "svea.aug_weight"}
+#: Fields that were renamed or moved, old dotted name -> new. Old config files, old policy files and
+#: old flags (`--svea.alpha`, `--encoder.embed-dim`) still work.
+RENAMED_FIELDS = {
+    "svea.alpha": "svea.clean_weight",
+    "svea.beta": "svea.aug_weight",
+    "encoder.embed_dim": "encoder.transformer.embed_dim",
+    "encoder.depth": "encoder.transformer.depth",
+    "encoder.num_heads": "encoder.transformer.num_heads",
+    "encoder.mlp_ratio": "encoder.transformer.mlp_ratio",
+    "encoder.svea_vit_patch_size": "encoder.svea_vit.patch_size",
+    "encoder.svea_vit_embed_dim": "encoder.svea_vit.embed_dim",
+    "encoder.svea_vit_depth": "encoder.svea_vit.depth",
+    "encoder.svea_vit_heads": "encoder.svea_vit.num_heads",
+    "encoder.svea_vit_mlp_ratio": "encoder.svea_vit.mlp_ratio",
+}
 
 
 def current_name(dotted: str) -> str:
@@ -212,16 +226,21 @@ def current_name(dotted: str) -> str:
 
 
 def _renamed(data: dict[str, Any]) -> dict[str, Any]:
-    """A nested config dict with old field names moved to the new ones (a new name already set wins)."""
-    data = dict(data)
+    """A nested config dict with old fields moved to their new places (a new name already set wins)."""
+    data = copy.deepcopy(data)
     for old, new in RENAMED_FIELDS.items():
-        section, old_leaf = old.split(".")
-        new_leaf = new.split(".")[1]  # every rename stays within its section
-        fields = data.get(section)
-        if isinstance(fields, dict) and old_leaf in fields:
-            fields = dict(fields)
-            fields.setdefault(new_leaf, fields.pop(old_leaf))
-            data[section] = fields
+        *old_path, old_leaf = old.split(".")
+        parent = data
+        for part in old_path:
+            parent = parent.get(part) if isinstance(parent, dict) else None
+        if not isinstance(parent, dict) or old_leaf not in parent:
+            continue
+        value = parent.pop(old_leaf)
+        *new_path, new_leaf = new.split(".")
+        target = data
+        for part in new_path:
+            target = target.setdefault(part, {})
+        target.setdefault(new_leaf, value)
     return data
 
 
@@ -387,16 +406,31 @@ def describe_fields() -> str:
 
 
 def field_docs() -> dict[str, str]:
-    """Field docstrings (the string literal after each field), read from the source."""
+    """Field docstrings (the string literal after each field), read from the source, by dotted name."""
+    out: dict[str, str] = {}
+    for prefix, cls in _config_sections(TrainConfig):
+        # Base classes first, so that a subclass's own docstring for a field wins.
+        for base in reversed([c for c in cls.__mro__ if dataclasses.is_dataclass(c)]):
+            out.update({prefix + name: doc for name, doc in _class_field_docs(base).items()})
+    return out
+
+
+def _class_field_docs(cls: type) -> dict[str, str]:
     import ast
     import inspect
 
-    out: dict[str, str] = {}
-    classes = {"": TrainConfig, "encoder.": EncoderConfig, "sac.": SACConfig, "curl.": CurlConfig, "svea.": SVEAConfig}
-    for prefix, cls in classes.items():
-        tree = ast.parse(inspect.getsource(cls))
-        body = tree.body[0].body  # type: ignore[attr-defined]
-        for node, nxt in itertools.pairwise(body):
-            if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
-                out[prefix + node.target.id] = " ".join(str(nxt.value.value).split())  # type: ignore[attr-defined]
+    body = ast.parse(inspect.getsource(cls)).body[0].body  # type: ignore[attr-defined]
+    return {
+        node.target.id: " ".join(str(nxt.value.value).split())  # type: ignore[attr-defined]
+        for node, nxt in itertools.pairwise(body)
+        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+    }
+
+
+def _config_sections(cls: type, prefix: str = "") -> list[tuple[str, type]]:
+    """(dotted prefix, dataclass) for `cls` and every section nested in it."""
+    out = [(prefix, cls)]
+    for name, tp in field_types(cls).items():
+        if _is_dataclass_type(tp):
+            out += _config_sections(tp, f"{prefix}{name}.")
     return out
