@@ -12,6 +12,7 @@ from dcct.agents import SACAgent, SACConfig
 from dcct.agents.factory import make_agent
 from dcct.errors import DcctError
 from dcct.methods import METHODS
+from dcct.views import VIEW_CHANNELS
 
 CROP, ACTION_DIM = 8, 4
 SMALL = SACConfig(hidden_dim=32)
@@ -94,3 +95,23 @@ def test_make_agent_gives_the_baselines_their_own_head(method):
     agent = make_agent(method, obs_image_size=56, crop_size=48, action_dim=ACTION_DIM, sac_config=SMALL)
     assert agent.actor_head is not None
     assert make_agent("dcct-2view", 56, 48, ACTION_DIM, sac_config=SMALL).actor_head is None
+
+
+def test_the_wiring_can_be_overridden_per_run_for_the_wiring_comparison():
+    assert make_agent("dcct", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=True).actor_head is not None
+    assert make_agent("ferm", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=False).actor_head is None
+
+
+def test_late_fusion_splits_into_the_streams_and_the_fusion_head():
+    """dcct's encoder is a trunk (streams, pooled) and a head (the fusion's Linear -> LayerNorm), and the
+    head is the fusion's own layers, so saved parameter names do not move."""
+    torch.manual_seed(0)
+    agent = make_agent("dcct", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=True)
+    encoder = agent.critic.encoder
+    obs = {v: torch.randint(0, 256, (2, VIEW_CHANNELS[v], 48, 48), dtype=torch.uint8) for v in agent.views}
+    torch.testing.assert_close(encoder.head(encoder.trunk(obs)), encoder(obs))
+    assert {id(p) for p in encoder.head.parameters()} == {id(p) for p in encoder.fusion.parameters()}
+    assert not any(k.startswith("head.") for k in encoder.state_dict())
+    actor_features, critic_features = agent.actor_and_critic_features(obs)
+    assert actor_features.requires_grad and not critic_features.requires_grad
+    assert not torch.allclose(actor_features, critic_features), "the actor's head is freshly initialised"

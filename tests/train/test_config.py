@@ -195,3 +195,10 @@ def test_help_config_lists_nested_sections_with_their_own_docstrings():
     assert "svea-vit: 4" in lines["--encoder.svea-vit.depth"]
     assert "CCT-2: 2" in lines["--encoder.transformer.depth"]
     assert "--encoder.embed-dim" not in lines
+
+
+def test_actor_wiring_override_is_off_in_both_presets_and_refused_for_the_state_oracle():
+    assert preset("cpu").actor_own_head is None and preset("paper").actor_own_head is None
+    assert preset("cpu").with_overrides({"actor_own_head": True}).actor_own_head is True
+    with pytest.raises(DcctError, match="actor-own-head"):
+        preset("cpu", "reach", "state-sac").with_overrides({"actor_own_head": False})

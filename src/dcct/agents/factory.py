@@ -23,11 +23,13 @@ def make_agent(
     encoder_config: EncoderConfig | None = None,
     curl_config: CurlConfig | None = None,
     svea_config: SVEAConfig | None = None,
+    actor_own_head: bool | None = None,
 ) -> SACAgent:
     """The agent of `method` (a name in `dcct.methods.METHODS`), with its encoder built for `crop_size`.
 
     SAC methods that pretrain get a CURL module (`curl_config`, default `CurlConfig()`); SVEA
-    methods get an `SVEAAgent` (`svea_config`, default `SVEAConfig()`).
+    methods get an `SVEAAgent` (`svea_config`, default `SVEAConfig()`). `actor_own_head` None wires
+    the actor as the method does (`MethodSpec.actor_own_head`); True or False overrides it.
     """
     spec = get_method(method)
     if spec.observation != "pixels":
@@ -39,6 +41,7 @@ def make_agent(
             f"crop size {crop_size} must be between 1 and the rendered size {obs_image_size}; lower the crop size"
         )
     encoder = make_encoder(method, crop_size, encoder_config)
+    own_head = spec.actor_own_head if actor_own_head is None else actor_own_head
     if spec.rl == "svea":
         return SVEAAgent(
             encoder,
@@ -48,8 +51,8 @@ def make_agent(
             sac_config,
             svea_config,
             curl_config,
-            actor_own_head=spec.actor_own_head,
+            actor_own_head=own_head,
         )
     if curl_config is None and spec.pretrain:
         curl_config = CurlConfig()
-    return SACAgent(encoder, action_dim, crop_size, device, sac_config, curl_config, actor_own_head=spec.actor_own_head)
+    return SACAgent(encoder, action_dim, crop_size, device, sac_config, curl_config, actor_own_head=own_head)

@@ -15,7 +15,7 @@ from torch import nn
 
 from dcct.data.pixels import to_unit_float
 from dcct.errors import DcctError
-from dcct.models.base import Encoder, to_conv_input
+from dcct.models.base import SplitEncoder, to_conv_input
 from dcct.models.config import FUSIONS
 from dcct.views import VIEW_CHANNELS, check_views
 
@@ -71,19 +71,23 @@ class LateFusion(nn.Module):
         nn.init.orthogonal_(self.linear.weight)  # as FERM/SVEA's projection heads
         nn.init.zeros_(self.linear.bias)
 
-    def forward(self, tokens: Sequence[torch.Tensor]) -> torch.Tensor:
+    def pool(self, tokens: Sequence[torch.Tensor]) -> torch.Tensor:
+        """Each stream's tokens flattened (or mean-pooled), concatenated: (B, the Linear's input)."""
         if self.mode == "flatten":
-            pooled = [t.flatten(1) for t in tokens]
-        else:
-            pooled = [t.mean(dim=1) for t in tokens]
-        return self.norm(self.linear(torch.cat(pooled, dim=1)))
+            return torch.cat([t.flatten(1) for t in tokens], dim=1)
+        return torch.cat([t.mean(dim=1) for t in tokens], dim=1)
+
+    def forward(self, tokens: Sequence[torch.Tensor]) -> torch.Tensor:
+        return self.norm(self.linear(self.pool(tokens)))
 
 
-class LateFusionEncoder(Encoder):
+class LateFusionEncoder(SplitEncoder):
     """One token stream per view, each with its own weights, fused late by `LateFusion`.
 
     A stream is any module mapping a (B, C, H, W) float image to (B, N, D) tokens and exposing
     `num_tokens` and `token_dim`. Subclasses build the streams; this class runs and fuses them.
+    The trunk is the streams and the pooling; the head is the fusion's Linear -> LayerNorm, so an
+    actor may keep a head of its own, as FERM's does over its CNN (`--actor-own-head true`).
     """
 
     def __init__(
@@ -105,6 +109,15 @@ class LateFusionEncoder(Encoder):
     def stream_tokens(self, obs: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Each view's tokens before fusion, (B, N, D) per view (for inspection and attention maps)."""
         return {v: stream(view_image(obs, v, self.image_size)) for v, stream in self.streams.items()}
+
+    @property
+    def head(self) -> nn.Module:  # type: ignore[override]
+        # A view of the fusion's own layers, so that the parameter names (`fusion.linear.*`) of saved
+        # checkpoints and policy files stay as they were.
+        return nn.Sequential(self.fusion.linear, self.fusion.norm)
+
+    def trunk(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        return self.fusion.pool(list(self.stream_tokens(obs).values()))
 
     def forward(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         return self.fusion(list(self.stream_tokens(obs).values()))

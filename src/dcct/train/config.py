@@ -82,6 +82,11 @@ class TrainConfig:
     """Fraction of `steps` after which no training episode starts from an expert state."""
     expert_reset_max_steps: int = 25
     """Most expert steps taken before such an episode starts (uniform from 1)."""
+    actor_own_head: bool | None = None
+    """How the actor reads the pixels. None: as the method does (`MethodSpec.actor_own_head`: FERM and
+    SVEA give the actor its own Linear -> LayerNorm head over the critic's detached trunk, as their code
+    does; dcct and its ablations feed it the critic encoder's whole output, detached, as DrQ-v2).
+    True or false overrides the method's wiring, for the wiring comparison (docs/decisions.md)."""
     her_ratio: float = 0.0
     """state-sac only: share of each batch's online transitions relabelled with a goal their episode
     achieved later (HER's "future" strategy; 0.8 is SB3/Zoo's n_sampled_goal 4), rewards recomputed with
@@ -177,6 +182,11 @@ class TrainConfig:
             raise DcctError(
                 f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
                 "pixels, so it needs --her-ratio 0 (state-sac may use it)"
+            )
+        if observes_state and self.actor_own_head is not None:
+            raise DcctError(
+                f"{_flag('actor_own_head')} chooses how an actor reads an image encoder; method {self.method} "
+                "has none, so leave it unset"
             )
         if observes_state and self.demos is not None:
             raise DcctError(f"method {self.method} records its own state demos; {_flag('demos')} is for pixel methods")

@@ -123,6 +123,7 @@ class Trainer:
             encoder_config=cfg.encoder,
             curl_config=cfg.curl,
             svea_config=cfg.svea,
+            actor_own_head=cfg.actor_own_head,
         )
 
     def _make_buffer(self) -> ReplayBuffer:

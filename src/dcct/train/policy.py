@@ -58,6 +58,7 @@ def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, Tra
             encoder_config=config.encoder,
             curl_config=config.curl,
             svea_config=config.svea,
+            actor_own_head=config.actor_own_head,
         )
     try:
         agent.load_state_dict(state["agent"])
