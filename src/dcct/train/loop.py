@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from dcct.agents.factory import make_agent
 from dcct.agents.sac import SACAgent
 from dcct.data.demos import Demos, load_demos, record_demos, save_demos
 from dcct.data.replay import ReplayBuffer, observation_shapes
@@ -28,6 +27,7 @@ from dcct.envs.tasks import EPISODE_STEPS, action_dim
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
 from dcct.methods import get_method
+from dcct.train.agent import agent_for
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
 from dcct.train.config import TrainConfig
 from dcct.train.evaluate import evaluate
@@ -81,7 +81,7 @@ class Trainer:
 
         # Independent streams: exploration, the curriculum (index 1, as before), replay sampling, augmentation.
         self._streams = streams = np.random.SeedSequence(config.seed).spawn(4)
-        self.agent: SACAgent = self._make_agent()
+        self.agent: SACAgent = agent_for(config, self.action_dim, self.device)
         self.buffer: ReplayBuffer = self._make_buffer()
         self.augment_rng = torch.Generator(device=self.device).manual_seed(int(streams[3].generate_state(1)[0]))
         self.agent.augment_generator = self.augment_rng
@@ -110,21 +110,6 @@ class Trainer:
         self._wall_origin = time.perf_counter()
 
     # ------------------------------------------------------------------ setup
-
-    def _make_agent(self) -> SACAgent:
-        cfg = self.config
-        return make_agent(
-            cfg.method,
-            cfg.image_size,
-            cfg.crop_size,
-            self.action_dim,
-            self.device,
-            sac_config=cfg.sac,
-            encoder_config=cfg.encoder,
-            curl_config=cfg.curl,
-            svea_config=cfg.svea,
-            actor_own_head=cfg.actor_own_head,
-        )
 
     def _make_buffer(self) -> ReplayBuffer:
         return self._replay(observation_shapes(self.spec.views, self.config.image_size))

@@ -6,13 +6,13 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from dcct.agents.factory import make_agent
 from dcct.agents.sac import SACAgent
 from dcct.envs import FetchPixelsEnv, make_env
 from dcct.envs.fetch_state import FetchStateEnv
 from dcct.envs.tasks import action_dim
 from dcct.errors import DcctError
 from dcct.methods import get_method, get_pixel_method
+from dcct.train.agent import agent_for
 from dcct.train.checkpoint import load_latest, previous_path
 from dcct.train.config import TrainConfig, config_from_dict
 from dcct.train.evaluate import EVAL_SEED_BASE, EvalResult, evaluate
@@ -43,23 +43,7 @@ def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, Tra
     if not isinstance(state.get("config"), str) or "agent" not in state:
         raise DcctError(f"checkpoint {path} holds no dcct training state; pass a run directory or its checkpoint.pt")
     config = config_from_dict(json.loads(state["config"]))
-    if get_method(config.method).observation == "state":
-        from dcct.agents.state_sac import make_state_agent
-
-        agent: SACAgent = make_state_agent(config.task, action_dim(), torch_device, config.sac)
-    else:
-        agent = make_agent(
-            config.method,
-            config.image_size,
-            config.crop_size,
-            action_dim(),
-            torch_device,
-            sac_config=config.sac,
-            encoder_config=config.encoder,
-            curl_config=config.curl,
-            svea_config=config.svea,
-            actor_own_head=config.actor_own_head,
-        )
+    agent = agent_for(config, action_dim(), torch_device)
     try:
         agent.load_state_dict(state["agent"])
     except (RuntimeError, KeyError) as exc:

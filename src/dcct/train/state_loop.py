@@ -1,9 +1,10 @@
 """The `state-sac` oracle's run: `Trainer`'s loop, checkpoints, logs and summary, on the state env.
 
-Only what differs from a pixel run is here: the agent (`SACAgent` on an identity state encoder),
-a float32 replay buffer with optional hindsight relabelling, demos recorded on the state env from
-the same seeds and expert, and train/eval envs that render nothing. The schedule, the expert-reset
-curriculum, evaluation seeds, eval.csv/train.csv columns, resume and Ctrl-C are `Trainer`'s.
+Only what differs from a pixel run is here: a float32 replay buffer with optional hindsight
+relabelling, demos recorded on the state env from the same seeds and expert, and train/eval envs that
+render nothing. The agent (`SACAgent` on an identity state encoder) comes from `train.agent.agent_for`,
+as every run's does. The schedule, the expert-reset curriculum, evaluation seeds, eval.csv/train.csv
+columns, resume and Ctrl-C are `Trainer`'s.
 """
 
 from __future__ import annotations
@@ -11,8 +12,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from dcct.agents.sac import SACAgent
-from dcct.agents.state_sac import StateSACAgent, make_state_agent
+from dcct.agents.state_sac import StateSACAgent
 from dcct.data.demos import record_state_demos
 from dcct.data.her import HindsightGoals
 from dcct.data.replay import ReplayBuffer
@@ -28,9 +28,6 @@ class StateTrainer(Trainer):
     """A privileged-state run (the oracle bounding what the pixel recipe can reach)."""
 
     renders = False
-
-    def _make_agent(self) -> SACAgent:
-        return make_state_agent(self.config.task, self.action_dim, self.device, self.config.sac)
 
     def _make_buffer(self) -> ReplayBuffer:
         cfg = self.config
