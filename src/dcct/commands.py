@@ -30,6 +30,7 @@ def cmd_demos(args: argparse.Namespace) -> None:
         image_size=args.image_size,
         first_seed=args.seed,
         saliency=args.saliency,
+        action_repeat=args.action_repeat,
     )
     save_demos(demos, out)
     print(

@@ -198,7 +198,13 @@ def evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool,
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
     policy = load_policy(path, device="cpu" if path.suffix == ".onnx" else device)
     meta = policy.meta
-    env = make_env(meta["task"], views=ALL_VIEWS, image_size=meta["image_size"], saliency=meta["saliency"])
+    env = make_env(
+        meta["task"],
+        views=ALL_VIEWS,
+        image_size=meta["image_size"],
+        saliency=meta["saliency"],
+        action_repeat=int(meta.get("action_repeat", 1)),  # files from before the option held each action once
+    )
     try:
         result = evaluate(policy, env, episodes, record_first=video, seed_base=seed_base)
     finally:

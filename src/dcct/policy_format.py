@@ -40,6 +40,7 @@ def policy_metadata(config: Any, step: int, action_dim: int) -> dict[str, Any]:
         "action_low": space.low.tolist(),
         "action_high": space.high.tolist(),
         "saliency": config.saliency,
+        "action_repeat": config.action_repeat,
         "observation": "dict of uint8 (C, H, W) images at image_size, one per view",
         "config": config.to_dict(),
     }

@@ -99,6 +99,7 @@ def load_demos(
     task: str | None = None,
     views: Sequence[str] | None = None,
     image_size: int | None = None,
+    action_repeat: int | None = None,
 ) -> Demos:
     """Load and verify a demo file; the optional arguments are what the caller expects."""
     path = Path(path)
@@ -135,6 +136,12 @@ def load_demos(
         raise fail(f"holds views {list(file_views)}, expected {list(views)}; record demos with those views")
     if image_size is not None and meta["image_size"] != image_size:
         raise fail(f"holds {meta['image_size']}px images, expected {image_size}px; record demos at that size")
+    file_repeat = int(meta.get("action_repeat", 1))  # files from before the option: one step per action
+    if action_repeat is not None and file_repeat != action_repeat:
+        raise fail(
+            f"was recorded with action repeat {file_repeat}, expected {action_repeat}; "
+            "record demos with that --action-repeat"
+        )
     return Demos(
         task=meta["task"],
         views=file_views,
@@ -253,6 +260,7 @@ def record_demos(
         kept,
         dict(
             saliency=env_options.get("saliency", "spectral_residual"),
+            action_repeat=env.action_repeat,
             cameras=asdict(cameras),
             versions=library_versions(),
             attempts=attempts,
@@ -261,14 +269,16 @@ def record_demos(
     )
 
 
-def record_state_demos(task: str, episodes: int = 10, first_seed: int = 0, max_attempts: int | None = None) -> Demos:
+def record_state_demos(
+    task: str, episodes: int = 10, first_seed: int = 0, max_attempts: int | None = None, action_repeat: int = 1
+) -> Demos:
     """`record_demos` on the state env (`dcct.envs.fetch_state`): the same seeds give the same
     episodes; observations are the float32 "state" and "achieved_goal" entries, nothing is rendered.
     For the state-sac oracle's replay buffer; not saved (`save_demos` holds images)."""
     from dcct.envs.fetch_state import FetchStateEnv
     from dcct.envs.tasks import state_shapes
 
-    env = FetchStateEnv(task)
+    env = FetchStateEnv(task, action_repeat)
     keys = tuple(state_shapes(task))
     started = time.perf_counter()
     try:
@@ -281,6 +291,7 @@ def record_state_demos(task: str, episodes: int = 10, first_seed: int = 0, max_a
         0,
         kept,
         dict(
+            action_repeat=action_repeat,
             versions=library_versions(),
             attempts=attempts,
             record_seconds=round(time.perf_counter() - started, 2),

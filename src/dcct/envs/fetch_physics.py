@@ -47,13 +47,34 @@ def reset_fetch(fetch: Any, task: str, seed: int | None, expert_steps: int = 0) 
     return state
 
 
-def step_fetch(fetch: Any, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, dict[str, Any]]:
-    """One Fetch step with a checked 4-vector action: (state, reward, terminated, info)."""
+def step_fetch(
+    fetch: Any, action: np.ndarray, repeat: int = 1
+) -> tuple[dict[str, np.ndarray], float, bool, dict[str, Any]]:
+    """A checked 4-vector action held for `repeat` Fetch steps: (state, reward, terminated, info).
+
+    The reward and success are those of the last of the steps, so a decision's reward stays Fetch's
+    -1/0 whatever the repeat (HER's relabelled rewards and the [-1/(1-gamma), 0] target clip rely on it).
+    """
     action = np.asarray(action, dtype=np.float32)
     if action.shape != (4,):
         raise DcctError(f"action must have shape (4,), got {action.shape}")
-    state, reward, terminated, _, step_info = fetch.step(action)
-    return state, float(reward), bool(terminated), fetch_info(state, step_info["is_success"])
+    terminated = False
+    for _ in range(repeat):
+        state, reward, done, _, step_info = fetch.step(action)
+        terminated = terminated or bool(done)
+    return state, float(reward), terminated, fetch_info(state, step_info["is_success"])
+
+
+def check_action_repeat(action_repeat: int, episode_steps: int) -> int:
+    """`action_repeat`, checked: a positive integer that divides the episode's length."""
+    if isinstance(action_repeat, bool) or not isinstance(action_repeat, int) or action_repeat < 1:
+        raise DcctError(f"action repeat must be a positive integer, got {action_repeat!r}")
+    if episode_steps % action_repeat:
+        raise DcctError(
+            f"action repeat {action_repeat} does not divide the {episode_steps}-step episode; "
+            "use a divisor such as 1, 2 or 5"
+        )
+    return action_repeat
 
 
 def physics_snapshot(fetch: Any) -> dict[str, np.ndarray]:

@@ -12,6 +12,7 @@ import numpy as np
 
 from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
 from dcct.envs.fetch_physics import (
+    check_action_repeat,
     expert_steps_option,
     fetch_info,
     physics_snapshot,
@@ -38,7 +39,9 @@ class FetchPixelsEnv(gym.Env):
     Observation: a dict of uint8 CHW images, one per requested view.
     Action: Box(-1, 1, (4,)): dx, dy, dz (times 0.05 m) and the gripper.
     Reward: sparse, -1 until the goal is within 0.05 m, then 0.
-    Episodes last 50 steps and end by truncation only; ``info["is_success"]`` says whether the
+    Episodes last 50 steps and end by truncation only. With ``action_repeat`` k, each ``step`` holds
+    its action for k Fetch steps and renders once (an episode is 50/k decisions; the reward and
+    success are the last Fetch step's); ``info["is_success"]`` says whether the
     goal is reached at that step. ``info`` also carries the privileged state the scripted experts
     use: ``robot_state`` (Fetch's observation vector), ``achieved_goal`` and ``desired_goal``.
     ``perturbation``: visual robustness perturbation(s) drawn at every reset, e.g. ``"color-hard"``
@@ -62,6 +65,7 @@ class FetchPixelsEnv(gym.Env):
         max_episode_steps: int = EPISODE_STEPS,
         render_mode: str | None = None,
         perturbation: str | Sequence[str] | None = None,
+        action_repeat: int = 1,
     ):
         self.task = get_task(task)
         self.views = check_views(views)
@@ -76,6 +80,7 @@ class FetchPixelsEnv(gym.Env):
         self.image_size = image_size
         self.render_mode = render_mode
         self.max_episode_steps = max_episode_steps
+        self.action_repeat = check_action_repeat(action_repeat, max_episode_steps)
         self._first_seed = seed
         self._steps = 0
 
@@ -132,8 +137,8 @@ class FetchPixelsEnv(gym.Env):
         return self._observe(), fetch_info(state, is_success)
 
     def step(self, action: np.ndarray):
-        state, reward, terminated, info = step_fetch(self.fetch, action)
-        self._steps += 1
+        state, reward, terminated, info = step_fetch(self.fetch, action, self.action_repeat)
+        self._steps += self.action_repeat
         truncated = self._steps >= self.max_episode_steps
         return self._observe(), reward, terminated, truncated, info
 

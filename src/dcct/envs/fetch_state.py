@@ -13,6 +13,7 @@ import gymnasium_robotics
 import numpy as np
 
 from dcct.envs.fetch_physics import (
+    check_action_repeat,
     expert_steps_option,
     fetch_info,
     physics_snapshot,
@@ -40,14 +41,16 @@ class FetchStateEnv:
 
     The Fetch env is Gymnasium-Robotics' own, made with `gym.make`; episodes last its registered
     `max_episode_steps` (50), counted here because the expert-state reset steps the unwrapped env.
+    ``action_repeat`` holds each action for that many Fetch steps, as in `FetchPixelsEnv`.
     """
 
-    def __init__(self, task: str):
+    def __init__(self, task: str, action_repeat: int = 1):
         self.task = get_task(task)
         made = gym.make(self.task.fetch_id)
         self.max_episode_steps = (
             int(made.spec.max_episode_steps) if made.spec and made.spec.max_episode_steps else EPISODE_STEPS
         )
+        self.action_repeat = check_action_repeat(action_repeat, self.max_episode_steps)
         self.fetch = made.unwrapped
         self.action_space = action_space()
         self._steps = 0
@@ -68,8 +71,8 @@ class FetchStateEnv:
         return self._last_obs, fetch_info(state, self.fetch._is_success(state["achieved_goal"], state["desired_goal"]))
 
     def step(self, action: np.ndarray):
-        state, reward, terminated, info = step_fetch(self.fetch, action)
-        self._steps += 1
+        state, reward, terminated, info = step_fetch(self.fetch, action, self.action_repeat)
+        self._steps += self.action_repeat
         truncated = self._steps >= self.max_episode_steps
         self._last_obs = state_observation(state)
         return self._last_obs, reward, terminated, truncated, info

@@ -19,7 +19,7 @@ from typing import Any
 from dcct.agents.curl import CurlConfig
 from dcct.agents.sac import SACConfig
 from dcct.agents.svea import SVEAConfig
-from dcct.envs.tasks import get_task
+from dcct.envs.tasks import EPISODE_STEPS, get_task
 from dcct.errors import DcctError
 from dcct.methods import get_method
 from dcct.models.config import CPU, PAPER, EncoderConfig
@@ -47,6 +47,12 @@ class TrainConfig:
     """Steps of uniformly random actions at the start, before any update (FERM: 1000)."""
     update_every: int = 1
     """One agent update every this many env steps (1: one update per step, as FERM)."""
+    action_repeat: int = 1
+    """Fetch steps each chosen action is held for (DrQ-v2 and VRL3: 2). The agent decides, sees a frame,
+    stores a transition and updates once per decision, so a repeat of k costs about 1/k per env step and
+    shortens the horizon the critic bootstraps over to 50/k decisions. Every step count (steps,
+    init_random_steps, eval_every, ...) stays in env steps and must be a multiple of k. A decision's
+    reward is the last Fetch step's -1/0, so episode returns sum over decisions. 1: off (the paper)."""
     updates_per_step: int = 1
     """Agent updates, each on a fresh batch, at every step that updates: the update-to-data ratio is
     updates_per_step / update_every. RLPD (Ball et al. 2023) raises it to 20 on state inputs."""
@@ -156,6 +162,7 @@ class TrainConfig:
             "nstep",
             "threads",
             "expert_reset_max_steps",
+            "action_repeat",
         )
         for name in non_negative + positive:
             value = getattr(self, name)
@@ -163,6 +170,18 @@ class TrainConfig:
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 kind = "a positive" if low else "a non-negative"
                 raise DcctError(f"{_flag(name)} must be {kind} integer, got {value!r}")
+        if EPISODE_STEPS % self.action_repeat:
+            raise DcctError(
+                f"{_flag('action_repeat')} {self.action_repeat} does not divide the {EPISODE_STEPS}-step episode; "
+                "use a divisor such as 1, 2 or 5"
+            )
+        counted = ("steps", "init_random_steps", "eval_every", "video_every", "log_every", "checkpoint_every")
+        for name in counted:
+            if getattr(self, name) % self.action_repeat:
+                raise DcctError(
+                    f"{_flag(name)} {getattr(self, name)} is not a multiple of {_flag('action_repeat')} "
+                    f"{self.action_repeat}; step counts are env steps, so round it to a multiple"
+                )
         if not 32 <= self.image_size <= 480:
             raise DcctError(f"{_flag('image_size')} {self.image_size} is out of range; use 32 to 480")
         if not 1 <= self.crop_size <= self.image_size:

@@ -74,7 +74,12 @@ class Trainer:
         self.quiet = quiet
         self.spec = get_method(config.method)
         self.stop = StopRequested()
-        self.env_options = dict(views=self.spec.views, image_size=config.image_size, saliency=config.saliency)
+        self.env_options = dict(
+            views=self.spec.views,
+            image_size=config.image_size,
+            saliency=config.saliency,
+            action_repeat=config.action_repeat,
+        )
         self.action_dim = action_dim()  # the envs' action space: the agent and the buffer exist before any env
         torch.set_num_threads(config.threads)  # before any compute
         seed_everything(config.seed)  # before the networks are initialised
@@ -133,7 +138,10 @@ class Trainer:
     def load_demo_file(self) -> None:
         """Load and check `--demos` now, so that a bad file fails before anything is written."""
         if self.config.demos is not None and self._demo_file is None:
-            self._demo_file = load_demos(self.config.demos, task=self.config.task, image_size=self.config.image_size)
+            cfg = self.config
+            self._demo_file = load_demos(
+                cfg.demos, task=cfg.task, image_size=cfg.image_size, action_repeat=cfg.action_repeat
+            )
 
     def _demos(self, progress: RunProgress) -> None:
         cfg = self.config
@@ -145,7 +153,7 @@ class Trainer:
         else:
             path = self.run_dir / "demos.npz"
             if path.exists():
-                demos = load_demos(path, task=cfg.task, image_size=cfg.image_size)
+                demos = load_demos(path, task=cfg.task, image_size=cfg.image_size, action_repeat=cfg.action_repeat)
             else:
                 progress.phase("demos", cfg.demo_episodes)
                 demos = record_demos(
@@ -155,6 +163,7 @@ class Trainer:
                     image_size=cfg.image_size,
                     first_seed=DEMO_SEED_BASE,
                     saliency=cfg.saliency,
+                    action_repeat=cfg.action_repeat,
                 )
                 save_demos(demos, path)
                 progress.advance(cfg.demo_episodes)
@@ -294,8 +303,9 @@ class Trainer:
         networks with their targets and Adam moments (three times the weights)."""
         cfg = self.config
         per_slot = sum(int(np.prod(s)) for s in self.buffer.obs_shapes.values()) + 4 * self.action_dim + 4 + 4 + 1
-        online = min(cfg.replay_capacity, cfg.steps + cfg.steps // EPISODE_STEPS + 1)
-        demos = cfg.demo_episodes * (EPISODE_STEPS + 1)
+        decisions, per_episode = cfg.steps // cfg.action_repeat, EPISODE_STEPS // cfg.action_repeat
+        online = min(cfg.replay_capacity, decisions + decisions // per_episode + 1)
+        demos = cfg.demo_episodes * (per_episode + 1)
         weights = sum(t.numel() * t.element_size() for t in float_tensors(self.agent.state_dict()))
         return (online + demos) * per_slot + 3 * weights
 
@@ -392,7 +402,8 @@ class Trainer:
             action = self.explore_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
         else:
             action = self.agent.act(self.obs, eval_mode=False)
-        updates = self.step + 1 >= cfg.init_random_steps and (self.step + 1) % cfg.update_every == 0
+        repeat = cfg.action_repeat  # env steps per decision: every counter below is in env steps
+        updates = self.step + repeat >= cfg.init_random_steps and (self.step // repeat + 1) % cfg.update_every == 0
         if updates and isinstance(env, ThreadedEnv):
             env.step_async(action)  # the env steps in its thread while this one updates
             self._update()
@@ -403,7 +414,7 @@ class Trainer:
             self.buffer.add(self.obs, action, reward, next_obs, terminated, truncated)
             if updates:
                 self._update()
-        self.step += 1
+        self.step += repeat
         self.episode_return += reward
         if terminated or truncated:
             self.last_episode = {"episode_return": self.episode_return, "episode_success": float(info["is_success"])}

@@ -76,8 +76,19 @@ def _eval_env(config: TrainConfig, video: bool = False) -> FetchPixelsEnv | Fetc
     if get_method(config.method).observation == "state":
         if video:
             raise DcctError(f"{config.method} renders nothing, so it has no video; run `dcct eval` without --video")
-        return FetchStateEnv(config.task)
-    return make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
+        return FetchStateEnv(config.task, config.action_repeat)
+    return _pixel_env(config)
+
+
+def _pixel_env(config: TrainConfig) -> FetchPixelsEnv:
+    """Every view rendered, so videos and perturbations see the saliency view too."""
+    return make_env(
+        config.task,
+        views=ALL_VIEWS,
+        image_size=config.image_size,
+        saliency=config.saliency,
+        action_repeat=config.action_repeat,
+    )
 
 
 def _rates(result: EvalResult) -> dict[str, float]:
@@ -112,7 +123,7 @@ def evaluate_robustness(
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
     agent, config, counters = load_policy(target, device)
     get_pixel_method(config.method, "dcct eval --perturb")  # visual perturbations need pixels
-    env = make_env(config.task, views=ALL_VIEWS, image_size=config.image_size, saliency=config.saliency)
+    env = _pixel_env(config)
     try:
         clean = _rates(evaluate(agent, env, episodes, seed_base=seed_base))
         perturbed = {}

@@ -41,7 +41,9 @@ class StateTrainer(Trainer):
         if episodes == 0:
             return
         progress.phase("demos", episodes)
-        demos = record_state_demos(self.config.task, episodes, first_seed=DEMO_SEED_BASE)
+        demos = record_state_demos(
+            self.config.task, episodes, first_seed=DEMO_SEED_BASE, action_repeat=self.config.action_repeat
+        )
         self.buffer.add_demos(demos)
         if self.config.state_normalize:
             assert isinstance(self.agent, StateSACAgent)
@@ -51,8 +53,8 @@ class StateTrainer(Trainer):
 
     def make_train_env(self) -> FetchStateEnv | ThreadedEnv:  # type: ignore[override]
         if self.config.overlap_env:
-            return ThreadedEnv(lambda: FetchStateEnv(self.config.task))
-        return FetchStateEnv(self.config.task)
+            return ThreadedEnv(lambda: FetchStateEnv(self.config.task, self.config.action_repeat))
+        return FetchStateEnv(self.config.task, self.config.action_repeat)
 
     def make_eval_env(self) -> FetchStateEnv:  # type: ignore[override]
-        return FetchStateEnv(self.config.task)
+        return FetchStateEnv(self.config.task, self.config.action_repeat)
