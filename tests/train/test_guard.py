@@ -7,7 +7,7 @@ import torch
 
 from dcct.agents.factory import make_agent
 from dcct.models.config import EncoderConfig
-from dcct.train.guard import DivergenceGuard, TrainingDiverged
+from dcct.train.guard import MAX_RETURN, DivergenceGuard, OverestimationWatch, TrainingDiverged, overestimation_warning
 
 
 def _agent():
@@ -43,3 +43,13 @@ def test_an_infinite_gradient_is_caught_through_the_optimizer_hook():
     agent.alpha_optimizer.step()
     with pytest.raises(TrainingDiverged, match="a gradient norm of alpha_optimizer is NaN or infinite"):
         guard.check_state("by step 9")
+
+
+def test_a_mean_q_above_the_largest_return_is_reported_once():
+    watch = OverestimationWatch()
+    assert watch.check(-28.0, 1000) is None and watch.check(None, 1100) is None
+    assert watch.check(MAX_RETURN + 0.5, 1200) is None  # within the margin: noise
+    warning = watch.check(22.3, 32000)
+    assert warning is not None and "+22.3 at step 32000" in warning and "--sac.clip-target-q true" in warning
+    assert watch.check(30.0, 33000) is None
+    assert overestimation_warning(float("nan"), 1) is None  # non-finite values are the guard's

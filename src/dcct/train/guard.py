@@ -44,6 +44,37 @@ def float_tensors(tree: Any) -> Iterator[torch.Tensor]:
             yield from float_tensors(value)
 
 
+#: Fetch's sparse reward is -1 or 0, so no return, and no true Q value, is above 0.
+MAX_RETURN = 0.0
+#: How far above `MAX_RETURN` a window's mean Q must be before it is reported (noise stays quiet).
+OVERESTIMATE_MARGIN = 1.0
+
+
+def overestimation_warning(mean_q: float | None, step: int) -> str | None:
+    """The warning to log when a log window's mean Q is above any return the reward allows, else None.
+
+    A finite Q above the bound does not stop the run (the guard stops only non-finite values), but it
+    says the critic is bootstrapping on its own overestimates, which no more data corrects."""
+    if mean_q is None or not math.isfinite(mean_q) or mean_q <= MAX_RETURN + OVERESTIMATE_MARGIN:
+        return None
+    return (
+        f"warning: the mean Q is {mean_q:+.1f} at step {step}, above {MAX_RETURN:g}, the largest return of "
+        "Fetch's -1/0 reward: the critic overestimates; --sac.clip-target-q true bounds its targets"
+    )
+
+
+class OverestimationWatch:
+    """`overestimation_warning` once per process (a resumed run says it again)."""
+
+    def __init__(self) -> None:
+        self.warned = False
+
+    def check(self, mean_q: float | None, step: int) -> str | None:
+        warning = None if self.warned else overestimation_warning(mean_q, step)
+        self.warned = self.warned or warning is not None
+        return warning
+
+
 class DivergenceGuard:
     """Watches one agent. `check_metrics` after each update; `check_state` once per window and before saving."""
 

@@ -31,7 +31,7 @@ from dcct.train.agent import agent_for
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
 from dcct.train.config import TrainConfig
 from dcct.train.evaluate import evaluate
-from dcct.train.guard import DivergenceGuard, TrainingDiverged, float_tensors
+from dcct.train.guard import DivergenceGuard, OverestimationWatch, TrainingDiverged, float_tensors
 from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
     CHECKPOINT_FILE,
@@ -92,7 +92,7 @@ class Trainer:
         self.agent.augment_generator = self.augment_rng
         if self.agent.curl is not None:
             self.agent.curl.generator = self.augment_rng
-        self.guard = DivergenceGuard(self.agent)
+        self.guard, self.overestimation = DivergenceGuard(self.agent), OverestimationWatch()
         # Counters and timers: all in the checkpoint.
         self.step = 0
         self.episode = 0
@@ -385,7 +385,7 @@ class Trainer:
                 self._check_state()
                 elapsed = time.perf_counter() - window_started
                 sps = window_steps / elapsed if elapsed > 0 else 0.0
-                self._log_train(logger, sps)
+                self._log_train(logger, sps, progress)
                 progress.advance(self.step, sps)
                 window_started, window_steps = time.perf_counter(), 0
             evaluated = self._maybe_evaluate(eval_env, logger, progress)
@@ -452,8 +452,10 @@ class Trainer:
             for name, value in metrics.items():
                 self.window[name].append(value)
 
-    def _log_train(self, logger: RunLogger, sps: float) -> None:
+    def _log_train(self, logger: RunLogger, sps: float, progress: RunProgress) -> None:
         row: dict[str, float] = {k: float(np.mean(v)) for k, v in self.window.items() if k in TRAIN_FIELDS and v}
+        if (warning := self.overestimation.check(row.get("q1"), self.step)) is not None:
+            progress.log(warning)
         row.update(self.last_episode, updates=self.updates, steps_per_s=sps, wall_s=self._wall())
         logger.log_train(self.step, row)
         self.window.clear()
