@@ -1,7 +1,7 @@
 """One method on one task and seed at the cpu recipe: its curve, steps and wall-clock to 90% success.
 
     python benchmarks/learn_cpu.py --task push --method dcct [--seed 0] [--threads 1] [--run-dir DIR]
-                                   [--report-only] [FIELD overrides...]
+                                   [--report-only] [--results-dir DIR] [FIELD overrides...]
 
 Trains `dcct train --preset cpu` into benchmarks/runs/<task>-<method>-cpu-s<seed>/ (or --run-dir; a
 finished run is not redone, an interrupted one is resumed), then writes what it measured to
@@ -100,6 +100,11 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the run (1 beside other runs)")
     parser.add_argument("--report-only", action="store_true", help="report an existing run, train nothing")
+    parser.add_argument(
+        "--results-dir",
+        type=Path,
+        help="where the results go (default docs/results/cpu_<task>; another recipe's own folder)",
+    )
     args, extra = parser.parse_known_args()
     out = args.run_dir or RUNS / f"{args.task}-{args.method}-cpu-s{args.seed}"
     command = None if args.report_only else train_command(out, args.task, args.method, args.seed, args.threads, extra)
@@ -112,7 +117,7 @@ def main() -> None:
     if not (out / "eval.csv").exists():
         raise SystemExit(f"{out} has no eval.csv; run without --report-only first")
     result = measure(out, command)
-    results = RESULTS / f"cpu_{args.task}"
+    results = args.results_dir or RESULTS / f"cpu_{args.task}"
     results.mkdir(parents=True, exist_ok=True)
     name = f"{args.method}_s{args.seed}"
     shutil.copyfile(out / "eval.csv", results / f"{name}_eval.csv")

@@ -1,6 +1,6 @@
 """Tables and curves of the cpu-recipe runs of one task, from what benchmarks/learn_cpu.py wrote.
 
-    python benchmarks/report_cpu.py --task push
+    python benchmarks/report_cpu.py --task push [--results-dir DIR]
 
 Reads docs/results/cpu_<task>/<method>_s<seed>.json and <method>_s<seed>_eval.csv, and writes
 docs/results/cpu_<task>/curves.png and the measured part of results.md between its markers (the
@@ -41,7 +41,7 @@ def table(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def plot(records: list[dict], folder: Path, task: str) -> Path:
+def plot(records: list[dict], folder: Path, title: str) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
     for r in records:
         rows = read_rows(folder / f"{r['method']}_s{r['seed']}_eval.csv")
@@ -53,9 +53,7 @@ def plot(records: list[dict], folder: Path, task: str) -> Path:
             label=f"{r['method']} s{r['seed']}" + ("" if r["finished"] else " (unfinished)"),
         )
     ax.axhline(0.9, color="grey", lw=0.5)
-    ax.set(
-        xlabel="env steps", ylabel="success (last step, 20 episodes)", ylim=(-0.02, 1.02), title=f"{task}, cpu recipe"
-    )
+    ax.set(xlabel="env steps", ylabel="success (last step, 20 episodes)", ylim=(-0.02, 1.02), title=title)
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = folder / "curves.png"
@@ -67,12 +65,14 @@ def plot(records: list[dict], folder: Path, task: str) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", required=True, choices=("reach", "push", "pick_and_place"))
+    parser.add_argument("--results-dir", type=Path, help="the results folder (default docs/results/cpu_<task>)")
+    parser.add_argument("--title", default="cpu recipe", help="the recipe's name in the plot title")
     args = parser.parse_args()
-    folder = RESULTS / f"cpu_{args.task}"
+    folder = args.results_dir or RESULTS / f"cpu_{args.task}"
     records = [json.loads(p.read_text()) for p in sorted(folder.glob("*_s[0-9]*.json"))]
     if not records:
         raise SystemExit(f"error: no run results in {folder}; run benchmarks/learn_cpu.py first")
-    plot(records, folder, args.task)
+    plot(records, folder, f"{args.task}, {args.title}")
     measured = f"{BEGIN}\n{table(records)}\n\n![curves](curves.png)\n{END}"
     page = folder / "results.md"
     text = page.read_text() if page.exists() else f"# {args.task} at the cpu recipe\n\n{BEGIN}\n{END}\n"

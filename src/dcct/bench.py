@@ -136,10 +136,12 @@ def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int, device: torch.d
 @contextlib.contextmanager
 def filled_trainer(config: TrainConfig) -> Iterator[tuple[Trainer, Any]]:
     """A `Trainer` built as `dcct train` builds it, its buffer filled with `batch_size + 2` random
-    steps (no update yet), and an env to step it with. For timing and profiling the update."""
+    decisions (no update yet), and an env to step it with. For timing and profiling the update.
+    A timed training step is one decision: `action_repeat` env steps, one update."""
     from dcct.train.loop import Trainer
 
-    config = config.with_overrides({"init_random_steps": config.sac.batch_size + 2, "eval_every": 0, "video_every": 0})
+    random_steps = (config.sac.batch_size + 2) * config.action_repeat  # env steps, a multiple of the repeat
+    config = config.with_overrides({"init_random_steps": random_steps, "eval_every": 0, "video_every": 0})
     with tempfile.TemporaryDirectory(prefix="dcct-bench-") as tmp:
         trainer = Trainer(config, Path(tmp), quiet=True)
         env = trainer.make_train_env()
