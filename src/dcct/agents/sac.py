@@ -440,7 +440,7 @@ class SACAgent:
         self.actor_optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.actor_optimizer.step()
-        return float(loss)
+        return loss.item()
 
     def update_targets(self) -> None:
         """EMA of the critic into its target: Q heads at `critic_tau`, encoder at `encoder_tau`."""
