@@ -65,18 +65,6 @@ def step_fetch(
     return state, float(reward), terminated, fetch_info(state, step_info["is_success"])
 
 
-def check_action_repeat(action_repeat: int, episode_steps: int) -> int:
-    """`action_repeat`, checked: a positive integer that divides the episode's length."""
-    if isinstance(action_repeat, bool) or not isinstance(action_repeat, int) or action_repeat < 1:
-        raise DcctError(f"action repeat must be a positive integer, got {action_repeat!r}")
-    if episode_steps % action_repeat:
-        raise DcctError(
-            f"action repeat {action_repeat} does not divide the {episode_steps}-step episode; "
-            "use a divisor such as 1, 2 or 5"
-        )
-    return action_repeat
-
-
 def physics_snapshot(fetch: Any) -> dict[str, np.ndarray]:
     """Everything Fetch's next step reads: the integration state, the goal, and the body poses."""
     spec = mujoco.mjtState.mjSTATE_INTEGRATION

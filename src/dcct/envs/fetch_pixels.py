@@ -12,7 +12,6 @@ import numpy as np
 
 from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
 from dcct.envs.fetch_physics import (
-    check_action_repeat,
     expert_steps_option,
     fetch_info,
     physics_snapshot,
@@ -22,7 +21,7 @@ from dcct.envs.fetch_physics import (
 )
 from dcct.envs.perturb import Perturber
 from dcct.envs.saliency import make_saliency
-from dcct.envs.tasks import EPISODE_STEPS, action_space, get_task
+from dcct.envs.tasks import EPISODE_STEPS, action_space, check_action_repeat, get_task
 from dcct.errors import DcctError
 from dcct.views import ALL_VIEWS, VIEW_CHANNELS, check_views
 

@@ -13,7 +13,6 @@ import gymnasium_robotics
 import numpy as np
 
 from dcct.envs.fetch_physics import (
-    check_action_repeat,
     expert_steps_option,
     fetch_info,
     physics_snapshot,
@@ -21,7 +20,7 @@ from dcct.envs.fetch_physics import (
     restore_physics,
     step_fetch,
 )
-from dcct.envs.tasks import ACHIEVED_VIEW, EPISODE_STEPS, STATE_VIEW, action_space, get_task
+from dcct.envs.tasks import ACHIEVED_VIEW, EPISODE_STEPS, STATE_VIEW, action_space, check_action_repeat, get_task
 from dcct.errors import DcctError
 
 gym.register_envs(gymnasium_robotics)

@@ -73,3 +73,15 @@ def state_dim(task: str) -> int:
 def state_shapes(task: str) -> dict[str, tuple[int, ...]]:
     """Shape of each observation entry, as the replay buffer stores them."""
     return {STATE_VIEW: (state_dim(task),), ACHIEVED_VIEW: (GOAL_DIM,)}
+
+
+def check_action_repeat(action_repeat: int, episode_steps: int = EPISODE_STEPS, name: str = "action repeat") -> int:
+    """`action_repeat`, checked: a positive integer that divides the episode's length. `name` is what
+    the error calls it (the config passes its flag)."""
+    if isinstance(action_repeat, bool) or not isinstance(action_repeat, int) or action_repeat < 1:
+        raise DcctError(f"{name} must be a positive integer, got {action_repeat!r}")
+    if episode_steps % action_repeat:
+        raise DcctError(
+            f"{name} {action_repeat} does not divide the {episode_steps}-step episode; use a divisor such as 1, 2 or 5"
+        )
+    return action_repeat

@@ -19,7 +19,7 @@ from typing import Any
 from dcct.agents.curl import CurlConfig
 from dcct.agents.sac import SACConfig
 from dcct.agents.svea import SVEAConfig
-from dcct.envs.tasks import EPISODE_STEPS, get_task
+from dcct.envs.tasks import check_action_repeat, get_task
 from dcct.errors import DcctError
 from dcct.methods import get_method
 from dcct.models.config import CPU, PAPER, EncoderConfig
@@ -170,11 +170,7 @@ class TrainConfig:
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 kind = "a positive" if low else "a non-negative"
                 raise DcctError(f"{_flag(name)} must be {kind} integer, got {value!r}")
-        if EPISODE_STEPS % self.action_repeat:
-            raise DcctError(
-                f"{_flag('action_repeat')} {self.action_repeat} does not divide the {EPISODE_STEPS}-step episode; "
-                "use a divisor such as 1, 2 or 5"
-            )
+        check_action_repeat(self.action_repeat, name=_flag("action_repeat"))
         counted = ("steps", "init_random_steps", "eval_every", "video_every", "log_every", "checkpoint_every")
         for name in counted:
             if getattr(self, name) % self.action_repeat:
