@@ -144,6 +144,42 @@ def test_add_refuses_an_obs_that_does_not_continue_the_episode():
         )
 
 
+def whole_episode(episode: int, steps: int) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """The frames, actions and rewards that `add_episode(buffer, episode, steps)` adds step by step."""
+    frames = [frame(episode, t) for t in range(steps + 1)]
+    observations = {v: np.stack([f[v] for f in frames]) for v in SHAPES}
+    return observations, np.stack([action_of(episode, t) for t in range(steps)]), -np.arange(steps, dtype=np.float32)
+
+
+def test_a_whole_episode_is_stored_as_its_steps_one_by_one_even_across_the_ring_end():
+    by_step, whole = (ReplayBuffer(SHAPES, ACTION_DIM, capacity=120, seed=5, nstep=3) for _ in range(2))
+    for buffer in (by_step, whole):
+        add_demo(buffer, 0)
+        add_episode(buffer, 1)
+    for episode, steps in ((2, 30), (3, EPISODE)):  # 51 + 31 + 51 frames: the last one wraps the ring
+        add_episode(by_step, episode, steps)
+        whole.add_episode(*whole_episode(episode, steps))
+    assert whole.num_online == by_step.num_online
+    first, second = by_step.sample(64), whole.sample(64)
+    for view in SHAPES:
+        assert torch.equal(first.obs[view], second.obs[view])
+        assert torch.equal(first.next_obs[view], second.next_obs[view])
+    for name in ("action", "reward", "discount", "not_done", "is_demo"):
+        assert torch.equal(getattr(first, name), getattr(second, name)), name
+
+
+def test_a_whole_episode_waits_for_the_open_one_and_must_fit_the_ring():
+    buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=40)
+    buffer.add(frame(0, 0), action_of(0, 0), -1.0, frame(0, 1), terminated=False, truncated=False)
+    with pytest.raises(DcctError, match="open episode"):
+        buffer.add_episode(*whole_episode(1, 5))
+    buffer.add(frame(0, 1), action_of(0, 1), -1.0, frame(0, 2), terminated=False, truncated=True)
+    with pytest.raises(DcctError, match="replay-capacity"):
+        buffer.add_episode(*whole_episode(1, 40))
+    buffer.add_episode(*whole_episode(1, 5))
+    assert buffer.num_online == 7
+
+
 def test_sampling_an_empty_buffer_raises():
     with pytest.raises(DcctError, match="empty"):
         ReplayBuffer(SHAPES, ACTION_DIM, capacity=10).sample(4)

@@ -229,6 +229,31 @@ class ReplayBuffer:
         self._episode_open = not (terminated or truncated)
         self._last_next = {v: np.array(next_obs[v]) for v in self.obs_shapes} if self._episode_open else None
 
+    def add_episode(self, observations: Mapping[str, np.ndarray], actions: np.ndarray, rewards: np.ndarray) -> None:
+        """Store a whole online episode of T steps that ended by truncation (e.g. one relabelled in
+        hindsight): view -> (T+1, C, H, W) frames, (T, action_dim) actions, (T,) rewards. It goes into
+        the ring like T calls of `add`, after the episode in progress has ended."""
+        if self._episode_open:
+            raise DcctError("add_episode() inside an open episode; end the running episode first")
+        actions = np.asarray(actions, dtype=np.float32).reshape(-1, self.action_dim)
+        rewards = np.asarray(rewards, dtype=np.float32).reshape(-1)
+        steps = len(actions)
+        if steps < 1 or len(rewards) != steps:
+            raise DcctError(f"episode has {steps} actions and {len(rewards)} rewards; give T >= 1 of each")
+        self._check_obs(observations, "episode observations", leading=(steps + 1,))
+        if steps + 1 > self.capacity:
+            raise DcctError(
+                f"an episode of {steps + 1} frames does not fit {self.capacity} replay slots; raise --replay-capacity"
+            )
+        store = self._online
+        slot = self._write_online_frame({v: observations[v][0] for v in self.obs_shapes})
+        for t in range(steps):
+            following = self._write_online_frame({v: observations[v][t + 1] for v in self.obs_shapes})
+            store.action[slot], store.reward[slot], store.not_done[slot] = actions[t], rewards[t], 1.0
+            store.valid[slot] = True
+            slot = following
+        store.changed()
+
     def add_demo_episode(
         self,
         observations: Mapping[str, np.ndarray] | Sequence[Mapping[str, np.ndarray]],

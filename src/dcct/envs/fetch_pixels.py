@@ -20,6 +20,7 @@ from dcct.envs.fetch_physics import (
     step_fetch,
 )
 from dcct.envs.perturb import Perturber
+from dcct.envs.rerender import EpisodeRecord, render_with_goal
 from dcct.envs.saliency import make_saliency
 from dcct.envs.tasks import EPISODE_STEPS, action_space, check_action_repeat, get_task
 from dcct.errors import DcctError
@@ -49,6 +50,9 @@ class FetchPixelsEnv(gym.Env):
     ``reset(options={"expert_steps": k})`` starts the episode where the task's scripted expert is
     after k steps from the seeded initial state (physics only, nothing rendered): a reset
     distribution for training curricula. The episode then runs its full length from there.
+
+    ``record_episodes``: keep each episode's physics, actions and achieved goals, so that
+    `hindsight_episode` can render it again with the goal it finally achieved (HER for pixels).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -65,6 +69,7 @@ class FetchPixelsEnv(gym.Env):
         render_mode: str | None = None,
         perturbation: str | Sequence[str] | None = None,
         action_repeat: int = 1,
+        record_episodes: bool = False,
     ):
         self.task = get_task(task)
         self.views = check_views(views)
@@ -97,6 +102,7 @@ class FetchPixelsEnv(gym.Env):
         if seed is not None:
             self.action_space.seed(seed)
         self._last_obs: dict[str, np.ndarray] | None = None
+        self._record = EpisodeRecord() if record_episodes else None
 
     @property
     def mujoco_model(self) -> mujoco.MjModel:
@@ -132,11 +138,15 @@ class FetchPixelsEnv(gym.Env):
             # Drawn from (name, reset seed) only; an unseeded reset takes a seed from this env's RNG.
             self._perturber.apply(seed if seed is not None else int(self.np_random.integers(2**31)))
         self._steps = 0
+        if self._record is not None:
+            self._record.start(self.fetch, state["achieved_goal"])
         is_success = self.fetch._is_success(state["achieved_goal"], state["desired_goal"])
         return self._observe(), fetch_info(state, is_success)
 
     def step(self, action: np.ndarray):
         state, reward, terminated, info = step_fetch(self.fetch, action, self.action_repeat)
+        if self._record is not None:
+            self._record.add(self.fetch, action, state["achieved_goal"])
         self._steps += self.action_repeat
         truncated = self._steps >= self.max_episode_steps
         return self._observe(), reward, terminated, truncated, info
@@ -152,6 +162,7 @@ class FetchPixelsEnv(gym.Env):
             "steps": self._steps,
             "perturbation": None if self._perturber is None else (self._perturber.names, self._perturber.seed),
             "last_obs": None if self._last_obs is None else {k: v.copy() for k, v in self._last_obs.items()},
+            "record": None if self._record is None else self._record.to_state(),
         }
 
     def set_state(self, state: dict[str, Any]) -> dict[str, np.ndarray] | None:
@@ -168,7 +179,24 @@ class FetchPixelsEnv(gym.Env):
             self._perturber.restore()
         self._steps = int(state["steps"])
         self._last_obs = state["last_obs"]
+        if self._record is not None and state.get("record") is not None:
+            self._record = EpisodeRecord.from_state(state["record"])
         return self._last_obs
+
+    def hindsight_episode(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """The episode since the last reset, relabelled with the goal its last frame achieved (HER's
+        `final` strategy) and rendered again with the goal marker there: frames (view -> uint8
+        (T+1, C, H, W), this env's views), actions (T, 4) and Fetch's rewards for that goal (T,)."""
+        if self._record is None:
+            raise DcctError("this env does not record its episodes; build it with record_episodes=True")
+        record = self._record
+        if record.steps == 0:
+            raise DcctError("no step since the last reset; an episode needs at least one step to relabel")
+        goal = record.achieved[-1]
+        frames = render_with_goal(self.fetch, self._renderer.render, record, goal, self.action_repeat)
+        achieved = np.stack(record.achieved[1:])
+        rewards = self.fetch.compute_reward(achieved, np.broadcast_to(goal, achieved.shape), None)
+        return frames, np.stack(record.actions), np.asarray(rewards, np.float32)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

@@ -88,6 +88,12 @@ class TrainConfig:
     """Fraction of `steps` after which no training episode starts from an expert state."""
     expert_reset_max_steps: int = 25
     """Most expert steps taken before such an episode starts (uniform from 1)."""
+    hindsight_rerender: bool = False
+    """Pixel methods: store each training episode a second time, relabelled with the goal its last frame
+    achieved (HER's `final` strategy): its frames are rendered again with the goal marker there, and its
+    rewards recomputed with Fetch's 0.05 m rule. The simulator redraws the marker (`dcct.envs.rerender`),
+    so this exists only in simulation; the agent still sees only pixels and the encoder still learns
+    through the critic. Costs one render per env step and twice the replay slots. False: off (the paper)."""
     actor_own_head: bool | None = None
     """How the actor reads the pixels. None: as the method does (`MethodSpec.actor_own_head`: FERM and
     SVEA give the actor its own Linear -> LayerNorm head over the critic's detached trunk, as their code
@@ -197,6 +203,11 @@ class TrainConfig:
             raise DcctError(
                 f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
                 "pixels, so it needs --her-ratio 0 (state-sac may use it)"
+            )
+        if observes_state and self.hindsight_rerender:
+            raise DcctError(
+                f"{_flag('hindsight_rerender')} redraws a goal marker in pixels; method {self.method} relabels its "
+                f"vector goals with {_flag('her_ratio')}, so leave it false"
             )
         if observes_state and self.actor_own_head is not None:
             raise DcctError(

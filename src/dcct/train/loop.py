@@ -319,9 +319,10 @@ class Trainer:
 
     def make_train_env(self) -> FetchPixelsEnv | ThreadedEnv:
         """The env training steps: in a worker thread of its own with `overlap_env`."""
+        options = {**self.env_options, "record_episodes": self.config.hindsight_rerender}
         if self.config.overlap_env:
-            return ThreadedEnv(lambda: make_env(self.config.task, **self.env_options))
-        return make_env(self.config.task, **self.env_options)
+            return ThreadedEnv(lambda: make_env(self.config.task, **options))
+        return make_env(self.config.task, **options)
 
     def make_eval_env(self) -> FetchPixelsEnv:
         """Evaluation renders every view, so videos always show the saliency; the agent reads its own."""
@@ -418,6 +419,8 @@ class Trainer:
         self.episode_return += reward
         if terminated or truncated:
             self.last_episode = {"episode_return": self.episode_return, "episode_success": float(info["is_success"])}
+            if cfg.hindsight_rerender:
+                self.buffer.add_episode(*env.hindsight_episode())
             self.episode += 1
             self.episode_return = 0.0
             self.obs = self._reset_train_env(env)
