@@ -85,3 +85,17 @@ def test_relabelling_needs_a_recording_env_and_a_step():
     recording.reset(seed=0)
     with pytest.raises(DcctError, match="at least one step"):
         recording.hindsight_episode()
+
+
+def test_an_env_in_its_own_thread_relabels_the_same_episode():
+    from dcct.envs.threaded import ThreadedEnv
+
+    def make():
+        return make_env("push", image_size=SIZE, record_episodes=True, max_episode_steps=STEPS)
+
+    here, threaded = make(), ThreadedEnv(make)
+    play(here), play(threaded)
+    for a, b in zip(here.hindsight_episode(), threaded.hindsight_episode(), strict=True):
+        for x, y in zip(a.values(), b.values(), strict=True) if isinstance(a, dict) else [(a, b)]:
+            np.testing.assert_array_equal(x, y)
+    threaded.close()
