@@ -96,3 +96,19 @@ def test_onnx_matches_pytorch_to_1e_5(run):
     for obs in (batch, noise, observations[0]):
         np.testing.assert_allclose(onnx_policy(obs), torch_policy(obs), rtol=0, atol=1e-5)
     assert onnx_policy.meta == torch_policy.meta
+
+
+def test_an_actor_with_its_own_head_is_exported_with_that_head(demo_file, tmp_path):
+    """FERM's actor reads its own head over the critic's trunk; the file must act through that head,
+    not the critic's (whose weights differ from the first update on)."""
+    run = tmp_path / "ferm"
+    assert main(tiny(demo_file, "--method", "ferm", "--steps", "100", "--out", str(run))) == 0
+    assert main(["export", str(run)]) == 0
+    agent, config, _ = load_checkpoint_policy(run, device="cpu")
+    assert agent.actor_head is not None
+    policy = dcct.load_policy(run / "policy.safetensors")
+    env = make_env(config.task, views=policy.views, image_size=policy.image_size)
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        np.testing.assert_allclose(policy(obs), agent.act(obs, eval_mode=True), rtol=0, atol=1e-6)
+    env.close()

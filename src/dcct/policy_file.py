@@ -60,7 +60,7 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
             else:
                 from safetensors.torch import save_file
 
-                tensors = {f"encoder.{k}": v for k, v in agent.critic.encoder.state_dict().items()}
+                tensors = {f"encoder.{k}": v for k, v in agent.acting_encoder().state_dict().items()}
                 tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
                 save_file(
                     {k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()},

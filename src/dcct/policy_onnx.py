@@ -51,7 +51,7 @@ def write_onnx(agent: Any, meta: dict[str, Any], path: Path) -> None:
     onnx = _need("onnx")
     _need("onnxscript")
     views = tuple(meta["views"])
-    graph = _ActingGraph(agent.critic.encoder, agent.actor.trunk, views, meta["image_size"], meta["crop_size"]).eval()
+    graph = _ActingGraph(agent.acting_encoder(), agent.actor.trunk, views, meta["image_size"], meta["crop_size"]).eval()
     size = meta["image_size"]
     from dcct.views import VIEW_CHANNELS
 

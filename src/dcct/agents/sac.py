@@ -317,6 +317,16 @@ class SACAgent:
         with autocast(self.device, self.config.precision):
             return self.actor_head(trunk).float(), critic_features
 
+    def acting_encoder(self) -> Encoder:
+        """The encoder the actor acts through, as one module: the critic's, or, with the actor's own
+        head, a copy of it whose head holds the actor's head weights (what `dcct export` saves)."""
+        if self.actor_head is None:
+            return self.critic.encoder
+        encoder = copy.deepcopy(self.critic.encoder)
+        assert isinstance(encoder, SplitEncoder)
+        encoder.head.load_state_dict(self.actor_head.state_dict())
+        return encoder
+
     # ----------------------------------------------------------------- acting
 
     def augment(self, obs: Obs) -> dict[str, Tensor]:
