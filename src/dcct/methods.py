@@ -28,10 +28,12 @@ class MethodSpec:
     """Whether CURL pretraining on the demonstrations runs before RL."""
     rl: Literal["sac", "svea"]
     """`sac`: SAC with random crop. `svea`: SVEA's clean+augmented critic loss."""
-    actor_own_head: bool = False
+    actor_own_head: bool = True
     """How the actor reads the encoder. True, as FERM's, CURL's and SVEA's code: the actor has its own
     Linear -> LayerNorm head over the critic's trunk, detached, recomputed after the critic step.
-    False, as DrQ-v2: the actor takes the critic encoder's whole output, detached (docs/decisions.md)."""
+    False, as DrQ-v2: the actor takes the critic encoder's whole output, detached. Every pixel method
+    takes its own head; dcct and its ablations switched on 2026-12-16, after two seeds of each wiring
+    on Reach (docs/decisions.md)."""
     observation: Observation = "pixels"
     """`pixels`: rendered views. `state`: Fetch's privileged state vector, nothing rendered (an oracle)."""
 
@@ -41,9 +43,9 @@ METHODS: dict[str, MethodSpec] = {
     for m in [
         MethodSpec("dcct", "lite_vit", ALL_VIEWS, True, "sac"),
         MethodSpec("dcct-2view", "lite_vit", TWO_VIEWS, True, "sac"),
-        MethodSpec("ferm", "ferm_cnn", TWO_VIEWS, True, "sac", actor_own_head=True),
-        MethodSpec("svea-cnn", "svea_cnn", TWO_VIEWS, False, "svea", actor_own_head=True),
-        MethodSpec("svea-vit", "svea_vit", TWO_VIEWS, False, "svea", actor_own_head=True),
+        MethodSpec("ferm", "ferm_cnn", TWO_VIEWS, True, "sac"),
+        MethodSpec("svea-cnn", "svea_cnn", TWO_VIEWS, False, "svea"),
+        MethodSpec("svea-vit", "svea_vit", TWO_VIEWS, False, "svea"),
         MethodSpec("patch16", "patch_vit16", ALL_VIEWS, True, "sac"),
         MethodSpec("patch8", "patch_vit8", ALL_VIEWS, True, "sac"),
         MethodSpec("cnn-only", "cnn_only", ALL_VIEWS, True, "sac"),
@@ -53,7 +55,7 @@ METHODS: dict[str, MethodSpec] = {
 #: Privileged-state oracles: the same SAC and demos on Fetch's state vector, no pixels. Kept apart
 #: from `METHODS`, which every pixel tool (bench, floor, encoder tests) iterates over.
 ORACLES: dict[str, MethodSpec] = {
-    "state-sac": MethodSpec("state-sac", "state", (), False, "sac", observation="state"),
+    "state-sac": MethodSpec("state-sac", "state", (), False, "sac", actor_own_head=False, observation="state"),
 }
 ALL_METHODS: dict[str, MethodSpec] = {**METHODS, **ORACLES}
 

@@ -1,4 +1,4 @@
-"""The two actor wirings: DrQ-v2's (the critic encoder's output) and FERM's/SVEA's (an own head)."""
+"""The two actor wirings: FERM's/SVEA's (an own head, every method's) and DrQ-v2's (the critic encoder's output)."""
 
 from __future__ import annotations
 
@@ -31,8 +31,8 @@ def own_head_agent(tiny_split_encoder) -> SACAgent:
     return SACAgent(tiny_split_encoder(), ACTION_DIM, CROP, "cpu", SMALL, actor_own_head=True)
 
 
-def test_the_baselines_wire_the_actor_as_their_code_and_dcct_as_drqv2():
-    assert {m for m, spec in METHODS.items() if spec.actor_own_head} == {"ferm", "svea-cnn", "svea-vit"}
+def test_every_pixel_method_wires_the_actor_as_ferms_and_sveas_code():
+    assert all(spec.actor_own_head for spec in METHODS.values())
 
 
 def test_own_head_is_a_fresh_copy_trained_by_the_actor_only(tiny_split_encoder, batch_factory):
@@ -90,15 +90,14 @@ def test_own_head_needs_a_split_encoder(tiny_encoder):
         SACAgent(tiny_encoder(), ACTION_DIM, CROP, "cpu", SMALL, actor_own_head=True)
 
 
-@pytest.mark.parametrize("method", ["ferm", "svea-cnn", "svea-vit"])
-def test_make_agent_gives_the_baselines_their_own_head(method):
+@pytest.mark.parametrize("method", ["dcct", "dcct-2view", "ferm", "svea-cnn", "svea-vit"])
+def test_make_agent_gives_each_method_its_own_head(method):
     agent = make_agent(method, obs_image_size=56, crop_size=48, action_dim=ACTION_DIM, sac_config=SMALL)
     assert agent.actor_head is not None
-    assert make_agent("dcct-2view", 56, 48, ACTION_DIM, sac_config=SMALL).actor_head is None
 
 
 def test_the_wiring_can_be_overridden_per_run_for_the_wiring_comparison():
-    assert make_agent("dcct", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=True).actor_head is not None
+    assert make_agent("dcct", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=False).actor_head is None
     assert make_agent("ferm", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=False).actor_head is None
 
 

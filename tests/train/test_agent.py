@@ -11,9 +11,9 @@ from dcct.train.config import preset
 def test_a_pixel_config_builds_its_method_with_the_configured_encoder_and_wiring():
     config = preset("cpu", "reach", "dcct").with_overrides({"encoder.transformer.embed_dim": 16, "sac.hidden_dim": 32})
     agent = agent_for(config, 4, "cpu")
-    assert agent.actor_head is None and agent.curl is not None
+    assert agent.actor_head is not None and agent.curl is not None
     assert agent.critic.encoder.streams["eye_to_hand"].transformer.norm.normalized_shape == (16,)
-    assert agent_for(config.with_overrides({"actor_own_head": True}), 4, "cpu").actor_head is not None
+    assert agent_for(config.with_overrides({"actor_own_head": False}), 4, "cpu").actor_head is None
     svea = agent_for(preset("cpu", "reach", "svea-cnn").with_overrides({"sac.hidden_dim": 32}), 4, "cpu")
     assert isinstance(svea, SVEAAgent) and svea.actor_head is not None
 

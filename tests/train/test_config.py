@@ -3,6 +3,7 @@ import json
 import pytest
 
 from dcct.errors import DcctError
+from dcct.methods import METHODS
 from dcct.models import SveaViTConfig, TransformerConfig
 from dcct.train.config import (
     TrainConfig,
@@ -197,8 +198,21 @@ def test_help_config_lists_nested_sections_with_their_own_docstrings():
     assert "--encoder.embed-dim" not in lines
 
 
-def test_actor_wiring_override_is_off_in_both_presets_and_refused_for_the_state_oracle():
-    assert preset("cpu").actor_own_head is None and preset("paper").actor_own_head is None
-    assert preset("cpu").with_overrides({"actor_own_head": True}).actor_own_head is True
+def test_both_presets_write_the_methods_wiring_out_and_the_state_oracle_has_none():
+    for method in METHODS:
+        assert preset("cpu", "reach", method).actor_own_head is True
+        assert preset("paper", "reach", method).actor_own_head is True
+    assert preset("cpu", "reach", "state-sac").actor_own_head is None
+    assert preset("cpu").with_overrides({"actor_own_head": False}).actor_own_head is False
     with pytest.raises(DcctError, match="actor-own-head"):
         preset("cpu", "reach", "state-sac").with_overrides({"actor_own_head": False})
+
+
+def test_a_saved_config_without_a_wiring_is_read_with_the_wiring_of_its_day():
+    """Configs saved before dcct's family took its own actor head hold null (or nothing) there."""
+    for saved in ({"method": "dcct", "preset": "cpu", "actor_own_head": None}, {"method": "patch16", "preset": "cpu"}):
+        assert config_from_dict(saved).actor_own_head is False
+    assert config_from_dict({"method": "ferm", "preset": "cpu", "actor_own_head": None}).actor_own_head is True
+    assert config_from_dict({"method": "dcct", "preset": "cpu", "actor_own_head": True}).actor_own_head is True
+    assert config_from_dict(preset("cpu", "reach", "dcct").to_dict()).actor_own_head is True
+    assert config_from_dict({"method": "state-sac", "preset": "cpu"}).actor_own_head is None

@@ -168,3 +168,13 @@ def test_overlapped_env_is_deterministic_and_a_resume_may_toggle_it(demo_file, t
         main(["train", "--resume", str(tmp_path / "plain"), "--steps", "300", "--overlap-env", "true", "--quiet"]) == 0
     )
     assert [int(r["step"]) for r in rows(tmp_path / "plain" / "eval.csv")] == [0, 100, 200, 300]
+
+
+def test_a_dcct_run_saved_before_the_wiring_switch_still_resumes(demo_file, tmp_path):
+    """Before 2026-12-16 dcct's actor read the critic's output, and config.json held a null wiring."""
+    run = tmp_path / "old"
+    assert main(tiny(demo_file, "--steps", "100", "--actor-own-head", "false", "--out", str(run))) == 0
+    saved = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**saved, "actor_own_head": None}))
+    assert main(["train", "--resume", str(run), "--steps", "200", "--quiet"]) == 0
+    assert [int(r["step"]) for r in rows(run / "eval.csv")] == [0, 100, 200]

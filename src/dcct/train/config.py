@@ -95,10 +95,11 @@ class TrainConfig:
     so this exists only in simulation; the agent still sees only pixels and the encoder still learns
     through the critic. Costs one render per env step and twice the replay slots. False: off (the paper)."""
     actor_own_head: bool | None = None
-    """How the actor reads the pixels. None: as the method does (`MethodSpec.actor_own_head`: FERM and
-    SVEA give the actor its own Linear -> LayerNorm head over the critic's detached trunk, as their code
-    does; dcct and its ablations feed it the critic encoder's whole output, detached, as DrQ-v2).
-    True or false overrides the method's wiring, for the wiring comparison (docs/decisions.md)."""
+    """How the actor reads the pixels. True: its own Linear -> LayerNorm head over the critic's detached
+    trunk, as FERM's and SVEA's code (every pixel method's wiring, `MethodSpec.actor_own_head`). False:
+    the critic encoder's whole output, detached, as DrQ-v2 (dcct's wiring before 2026-12-16). Both
+    presets set the method's own; None (outside a preset) means the same. A saved config without it
+    is read with the wiring of its day (`WIRING_BEFORE_SWITCH`)."""
     her_ratio: float = 0.0
     """state-sac only: share of each batch's online transitions relabelled with a goal their episode
     achieved later (HER's "future" strategy; 0.8 is SB3/Zoo's n_sampled_goal 4), rewards recomputed with
@@ -287,11 +288,19 @@ PAPER_STEPS = {"reach": 25_000, "pick_and_place": 100_000, "push": 250_000}
 CPU_STEPS = {"reach": 10_000, "pick_and_place": 30_000, "push": 40_000}
 
 
+def _wiring(method: str) -> bool | None:
+    """A preset's `actor_own_head`: the method's own, written out so that a saved config keeps it."""
+    spec = get_method(method)
+    return spec.actor_own_head if spec.observation == "pixels" else None
+
+
 def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
     """The named preset for a task and method."""
     task_name = get_task(task).name
     if name == "paper":
-        return TrainConfig(task=task, method=method, preset="paper", steps=PAPER_STEPS[task_name])
+        return TrainConfig(
+            task=task, method=method, preset="paper", steps=PAPER_STEPS[task_name], actor_own_head=_wiring(method)
+        )
     if name == "cpu":
         # Sized by measurement on a 2-core CPU (docs/training.md): 64 px renders, 56 px crops,
         # batch 64, the cheap lite ViT shape, 1000 CURL iterations. Then the sample-efficiency
@@ -318,6 +327,7 @@ def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
             curl=CurlConfig(iterations=1000, batch_size=64),
             # The state oracle alone may relabel goals (HER, SB3/Zoo's n_sampled_goal 4): docs/training.md.
             her_ratio=0.8 if get_method(method).observation == "state" else 0.0,
+            actor_own_head=_wiring(method),
         )
     raise DcctError(f"unknown preset {name!r}; choose from " + ", ".join(PRESETS))
 
@@ -397,9 +407,18 @@ def _replace(config: Any, overrides: dict[str, Any]) -> Any:
         raise DcctError(f"bad config value: {exc}") from None
 
 
+#: Pixel methods whose actor had its own head before dcct's family switched to it (2026-12-16). A saved
+#: config from before then holds no wiring (null or missing), and is read with this, so that its run
+#: resumes and its checkpoint loads with the networks it saved.
+WIRING_BEFORE_SWITCH = frozenset({"ferm", "svea-cnn", "svea-vit"})
+
+
 def config_from_dict(data: dict[str, Any]) -> TrainConfig:
     """Build a config from a (possibly partial) nested dict, e.g. a saved config.json."""
     data = _renamed(data)
+    method = data.get("method", "dcct")
+    if data.get("actor_own_head") is None and get_method(method).observation == "pixels":
+        data["actor_own_head"] = method in WIRING_BEFORE_SWITCH
     base = preset(data.get("preset", "paper"), data.get("task", "reach"), data.get("method", "dcct"))
     return _replace(base, {current_name(k): v for k, v in data.items()})
 
