@@ -229,18 +229,26 @@ class ReplayBuffer:
         self._episode_open = not (terminated or truncated)
         self._last_next = {v: np.array(next_obs[v]) for v in self.obs_shapes} if self._episode_open else None
 
+    def _checked_episode(
+        self, observations: Mapping[str, np.ndarray], actions: np.ndarray, rewards: np.ndarray, what: str
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """An episode's actions as (T, action_dim) and rewards as (T,) float32, and T, checked against
+        its T+1 frames."""
+        actions = np.asarray(actions, dtype=np.float32).reshape(-1, self.action_dim)
+        rewards = np.asarray(rewards, dtype=np.float32).reshape(-1)
+        steps = len(actions)
+        if steps < 1 or len(rewards) != steps:
+            raise DcctError(f"{what} episode has {steps} actions and {len(rewards)} rewards; give T >= 1 of each")
+        self._check_obs(observations, f"{what} observations", leading=(steps + 1,))
+        return actions, rewards, steps
+
     def add_episode(self, observations: Mapping[str, np.ndarray], actions: np.ndarray, rewards: np.ndarray) -> None:
         """Store a whole online episode of T steps that ended by truncation (e.g. one relabelled in
         hindsight): view -> (T+1, C, H, W) frames, (T, action_dim) actions, (T,) rewards. It goes into
         the ring like T calls of `add`, after the episode in progress has ended."""
         if self._episode_open:
             raise DcctError("add_episode() inside an open episode; end the running episode first")
-        actions = np.asarray(actions, dtype=np.float32).reshape(-1, self.action_dim)
-        rewards = np.asarray(rewards, dtype=np.float32).reshape(-1)
-        steps = len(actions)
-        if steps < 1 or len(rewards) != steps:
-            raise DcctError(f"episode has {steps} actions and {len(rewards)} rewards; give T >= 1 of each")
-        self._check_obs(observations, "episode observations", leading=(steps + 1,))
+        actions, rewards, steps = self._checked_episode(observations, actions, rewards, "online")
         if steps + 1 > self.capacity:
             raise DcctError(
                 f"an episode of {steps + 1} frames does not fit {self.capacity} replay slots; raise --replay-capacity"
@@ -268,12 +276,7 @@ class ReplayBuffer:
         """
         if not isinstance(observations, Mapping):
             observations = {v: np.stack([o[v] for o in observations]) for v in self.obs_shapes}
-        actions = np.asarray(actions, dtype=np.float32).reshape(-1, self.action_dim)
-        rewards = np.asarray(rewards, dtype=np.float32).reshape(-1)
-        steps = len(actions)
-        if steps < 1 or len(rewards) != steps:
-            raise DcctError(f"demo episode has {steps} actions and {len(rewards)} rewards; give T >= 1 of each")
-        self._check_obs(observations, "demo observations", leading=(steps + 1,))
+        actions, rewards, steps = self._checked_episode(observations, actions, rewards, "demo")
 
         old, new = self._demos, self._store(self._demos.slots + steps + 1, self.storage_device)
         n = old.slots
