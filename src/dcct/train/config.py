@@ -419,7 +419,7 @@ def config_from_dict(data: dict[str, Any]) -> TrainConfig:
     method = data.get("method", "dcct")
     if data.get("actor_own_head") is None and get_method(method).observation == "pixels":
         data["actor_own_head"] = method in WIRING_BEFORE_SWITCH
-    base = preset(data.get("preset", "paper"), data.get("task", "reach"), data.get("method", "dcct"))
+    base = preset(data.get("preset", "paper"), data.get("task", "reach"), method)
     return _replace(base, {current_name(k): v for k, v in data.items()})
 
 
