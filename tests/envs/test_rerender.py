@@ -58,6 +58,26 @@ def test_the_hindsight_episode_pursues_the_goal_it_reached_and_leaves_the_env_as
     assert after[1:4] == twin_after[1:4]
 
 
+def test_a_future_goal_relabels_the_episode_up_to_the_frame_that_reached_it():
+    env = make_env("push", image_size=SIZE, record_episodes=True, max_episode_steps=STEPS + 2)
+    play(env)
+    k = 4
+    goal = env._record.achieved[k]
+    frames, actions, rewards = env.hindsight_episode(goal_step=k)
+    whole = render_with_goal(env.fetch, env._renderer.render, env._record, goal, 1)
+    for view in frames:
+        np.testing.assert_array_equal(frames[view], whole[view][: k + 1])
+    np.testing.assert_array_equal(actions, ACTIONS[:k])
+    achieved = np.stack(env._record.achieved[1 : k + 1])
+    expected = -(np.linalg.norm(achieved - goal, axis=-1) > 0.05).astype(np.float32)
+    np.testing.assert_array_equal(rewards, expected)
+    assert rewards[-1] == 0.0
+    assert not np.array_equal(goal, env._record.achieved[-1]), "the object must move after frame k"
+    for outside in (0, STEPS + 1):
+        with pytest.raises(DcctError, match=f"goal_step {outside} is outside the episode's steps 1..{STEPS}"):
+            env.hindsight_episode(goal_step=outside)
+
+
 def test_a_resumed_episode_keeps_its_record():
     env = make_env("push", image_size=SIZE, record_episodes=True, max_episode_steps=STEPS + 2)
     env.reset(seed=4, options={"expert_steps": 8})

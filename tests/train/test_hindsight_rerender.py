@@ -44,9 +44,33 @@ def test_every_episode_is_stored_twice_and_the_copy_reaches_its_goal(demo_file, 
         assert ring["reward"][last] == 0.0  # the relabelled goal is where the episode ended
 
 
-def test_a_run_resumed_mid_episode_relabels_that_episode_as_the_uninterrupted_run(demo_file, tmp_path):
+def valid_runs(valid: np.ndarray) -> tuple[list[int], list[int]]:
+    """Lengths and last slots of the runs of valid slots, in ring order: one per stored episode (each
+    episode's last frame starts no transition, so one invalid slot ends it)."""
+    edges = np.diff(np.concatenate([[0], valid.astype(int), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [int(n) for n in stops - starts], [int(i) for i in stops - 1]
+
+
+def test_future_goals_store_prefixes_that_end_at_the_goal_they_reached(demo_file, tmp_path):
+    run = tmp_path / "run"
+    flags = ("--hindsight-rerender", "true", "--hindsight-strategy", "future", "--hindsight-copies", "2")
+    assert main(tiny(demo_file, "--method", "ferm", "--steps", "100", *flags, "--out", str(run))) == 0
+    ring = online(run)
+    # The goal frames come from the run's fifth seed stream (seed 0), two per 50-step episode.
+    draws = np.random.default_rng(np.random.SeedSequence(0).spawn(5)[4])
+    first, second = draws.integers(1, 51, size=2), draws.integers(1, 51, size=2)
+    lengths, last = valid_runs(ring["valid"])
+    assert lengths == [50, *first, 50, *second]  # each episode as played, then its two prefixes
+    for copy in (1, 2, 4, 5):
+        assert ring["reward"][last[copy]] == 0.0  # a prefix ends on the frame whose goal it took
+
+
+@pytest.mark.parametrize("strategy", [(), ("--hindsight-strategy", "future", "--hindsight-copies", "2")])
+def test_a_run_resumed_mid_episode_relabels_that_episode_as_the_uninterrupted_run(demo_file, tmp_path, strategy):
     # No curriculum, whose schedule depends on --steps, and evaluations at the same steps in both runs.
     flags = ("--method", "ferm", "--hindsight-rerender", "true", "--expert-reset-share", "0", "--eval-every", "25")
+    flags += strategy
     assert main(tiny(demo_file, *flags, "--steps", "100", "--out", str(tmp_path / "straight"))) == 0
     assert main(tiny(demo_file, *flags, "--steps", "75", "--out", str(tmp_path / "stopped"))) == 0
     assert main(["train", "--resume", str(tmp_path / "stopped"), "--steps", "100", "--quiet"]) == 0
@@ -58,3 +82,13 @@ def test_a_run_resumed_mid_episode_relabels_that_episode_as_the_uninterrupted_ru
 def test_the_state_oracle_relabels_with_her_instead():
     with pytest.raises(DcctError, match="her-ratio"):
         preset("cpu", "push", "state-sac").with_overrides({"hindsight_rerender": True})
+
+
+def test_hindsight_goals_are_checked():
+    cpu = preset("cpu", "push", "dcct")
+    with pytest.raises(DcctError, match="hindsight-strategy 'latest' is unknown; choose from final, future"):
+        cpu.with_overrides({"hindsight_strategy": "latest"})
+    with pytest.raises(DcctError, match="identical copies"):
+        cpu.with_overrides({"hindsight_copies": 3})
+    with pytest.raises(DcctError, match="1..8"):
+        cpu.with_overrides({"hindsight_strategy": "future", "hindsight_copies": 0})

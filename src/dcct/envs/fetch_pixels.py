@@ -183,20 +183,30 @@ class FetchPixelsEnv(gym.Env):
             self._record = EpisodeRecord.from_state(state["record"])
         return self._last_obs
 
-    def hindsight_episode(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
-        """The episode since the last reset, relabelled with the goal its last frame achieved (HER's
-        `final` strategy) and rendered again with the goal marker there: frames (view -> uint8
-        (T+1, C, H, W), this env's views), actions (T, 4) and Fetch's rewards for that goal (T,)."""
+    def hindsight_episode(self, goal_step: int | None = None) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """The episode since the last reset, relabelled with the goal that frame `goal_step` achieved
+        and rendered again with the goal marker there, up to that frame: frames (view -> uint8
+        (goal_step + 1, C, H, W), this env's views), actions (goal_step, 4) and Fetch's rewards for
+        that goal (goal_step,). The default, the last frame, is HER's `final` strategy; an earlier
+        frame gives every step before it a goal from its future (HER's `future`)."""
         if self._record is None:
             raise DcctError("this env does not record its episodes; build it with record_episodes=True")
         record = self._record
         if record.steps == 0:
             raise DcctError("no step since the last reset; an episode needs at least one step to relabel")
-        goal = record.achieved[-1]
-        frames = render_with_goal(self.fetch, self._renderer.render, record, goal, self.action_repeat)
-        achieved = np.stack(record.achieved[1:])
+        goal_step = record.steps if goal_step is None else goal_step
+        if not 1 <= goal_step <= record.steps:
+            raise DcctError(f"goal_step {goal_step} is outside the episode's steps 1..{record.steps}")
+        goal = record.achieved[goal_step]
+        frames = render_with_goal(self.fetch, self._renderer.render, record, goal, self.action_repeat, goal_step)
+        achieved = np.stack(record.achieved[1 : goal_step + 1])
         rewards = self.fetch.compute_reward(achieved, np.broadcast_to(goal, achieved.shape), None)
-        return frames, np.stack(record.actions), np.asarray(rewards, np.float32)
+        return frames, np.stack(record.actions[:goal_step]), np.asarray(rewards, np.float32)
+
+    @property
+    def recorded_steps(self) -> int:
+        """Steps recorded since the last reset (0 when this env does not record)."""
+        return 0 if self._record is None else self._record.steps
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

@@ -51,9 +51,15 @@ class EpisodeRecord:
 
 
 def render_with_goal(
-    fetch: Any, render: Callable[[Any], dict[str, np.ndarray]], record: EpisodeRecord, goal: np.ndarray, repeat: int
+    fetch: Any,
+    render: Callable[[Any], dict[str, np.ndarray]],
+    record: EpisodeRecord,
+    goal: np.ndarray,
+    repeat: int,
+    steps: int | None = None,
 ) -> dict[str, np.ndarray]:
-    """Every recorded frame rendered again with the goal marker at `goal`: view -> uint8 (T+1, C, H, W).
+    """The recorded frames 0..`steps` (default: all T + 1) rendered again with the goal marker at
+    `goal`: view -> uint8 (steps + 1, C, H, W).
 
     Frame t is stepped again from frame t-1's physics with action t-1 (held `repeat` Fetch steps)
     rather than rendered from its own snapshot: a snapshot restores the state but not the one-substep
@@ -65,7 +71,8 @@ def render_with_goal(
     try:
         restore_physics(fetch, {**record.physics[0], "goal": goal})  # places the marker at `goal`
         frames = [render(fetch.data)]
-        for snapshot, action in zip(record.physics[:-1], record.actions, strict=True):
+        steps = record.steps if steps is None else steps
+        for snapshot, action in zip(record.physics[:steps], record.actions[:steps], strict=True):
             restore_physics(fetch, {**snapshot, "goal": goal})
             step_fetch(fetch, action, repeat)
             frames.append(render(fetch.data))

@@ -25,6 +25,9 @@ from dcct.methods import get_method
 from dcct.models.config import CPU, PAPER, EncoderConfig
 from dcct.registry import DEVICES, PRESETS
 
+#: The goals `hindsight_rerender` relabels with (HER's strategies that fit whole-episode copies).
+HINDSIGHT_STRATEGIES = ("final", "future")
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -93,7 +96,16 @@ class TrainConfig:
     achieved (HER's `final` strategy): its frames are rendered again with the goal marker there, and its
     rewards recomputed with Fetch's 0.05 m rule. The simulator redraws the marker (`dcct.envs.rerender`),
     so this exists only in simulation; the agent still sees only pixels and the encoder still learns
-    through the critic. Costs one render per env step and twice the replay slots. False: off (the paper)."""
+    through the critic. Costs one render per env step and twice the replay slots. False: off (the paper).
+    `hindsight_strategy` and `hindsight_copies` choose the goals."""
+    hindsight_strategy: str = "final"
+    """Which goals `hindsight_rerender` relabels with. `final`: one copy of the whole episode, with the
+    goal of its last frame. `future` (HER's default): `hindsight_copies` copies, each the episode up to
+    a frame t drawn uniformly from 1..T and relabelled with the goal achieved at t, so that every
+    stored step's goal is one it reached later. A copy renders t frames, T/2 on average."""
+    hindsight_copies: int = 1
+    """How many relabelled copies of each episode `hindsight_strategy` `future` stores (HER uses 4
+    goals per transition). `final` stores one."""
     actor_own_head: bool | None = None
     """How the actor reads the pixels. True: its own Linear -> LayerNorm head over the critic's detached
     trunk, as FERM's and SVEA's code (every pixel method's wiring, `MethodSpec.actor_own_head`). False:
@@ -204,6 +216,18 @@ class TrainConfig:
             raise DcctError(
                 f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
                 "pixels, so it needs --her-ratio 0 (state-sac may use it)"
+            )
+        if self.hindsight_strategy not in HINDSIGHT_STRATEGIES:
+            raise DcctError(
+                f"{_flag('hindsight_strategy')} {self.hindsight_strategy!r} is unknown; choose from "
+                + ", ".join(HINDSIGHT_STRATEGIES)
+            )
+        if not 1 <= self.hindsight_copies <= 8:
+            raise DcctError(f"{_flag('hindsight_copies')} must be in 1..8, got {self.hindsight_copies}")
+        if self.hindsight_strategy == "final" and self.hindsight_copies != 1:
+            raise DcctError(
+                f"{_flag('hindsight_copies')} {self.hindsight_copies} would store identical copies: the `final` "
+                f"goal is one goal; use {_flag('hindsight_strategy')} future for several"
             )
         if observes_state and self.hindsight_rerender:
             raise DcctError(

@@ -84,8 +84,9 @@ class Trainer:
         torch.set_num_threads(config.threads)  # before any compute
         seed_everything(config.seed)  # before the networks are initialised
 
-        # Independent streams: exploration, the curriculum (index 1, as before), replay sampling, augmentation.
-        self._streams = streams = np.random.SeedSequence(config.seed).spawn(4)
+        # Independent streams: exploration, the curriculum (index 1, as before), replay sampling,
+        # augmentation, hindsight goals. Spawned children do not depend on how many are spawned.
+        self._streams = streams = np.random.SeedSequence(config.seed).spawn(5)
         self.agent: SACAgent = agent_for(config, self.action_dim, self.device)
         self.buffer: ReplayBuffer = self._make_buffer()
         self.augment_rng = torch.Generator(device=self.device).manual_seed(int(streams[3].generate_state(1)[0]))
@@ -105,6 +106,7 @@ class Trainer:
         self.episode_return = 0.0
         self.explore_rng = np.random.default_rng(streams[0])
         self.curriculum_rng = np.random.default_rng(streams[1])
+        self.hindsight_rng = np.random.default_rng(streams[4])
         # The step of the last checkpoint written (None: none yet), and whether the file at
         # checkpoint.pt is whole (False after a resume fell back to checkpoint.prev.pt).
         self.saved_step: int | None = None
@@ -248,6 +250,7 @@ class Trainer:
             "explore_rng": self.explore_rng.bit_generator.state,
             "curriculum_rng": self.curriculum_rng.bit_generator.state,
             "augment_rng": self.augment_rng.get_state(),
+            "hindsight_rng": self.hindsight_rng.bit_generator.state,
         }
 
     def load_state_dict(self, state: dict[str, Any], env: FetchPixelsEnv, path: Path | None = None) -> None:
@@ -273,6 +276,8 @@ class Trainer:
         self.explore_rng.bit_generator.state = state["explore_rng"]
         self.curriculum_rng.bit_generator.state = state["curriculum_rng"]
         self.augment_rng.set_state(state["augment_rng"].cpu())
+        if "hindsight_rng" in state:  # checkpoints before `hindsight_strategy` never drew from it
+            self.hindsight_rng.bit_generator.state = state["hindsight_rng"]
 
     def save(self, env: FetchPixelsEnv) -> None:
         """Write a checkpoint, after checking that the state is finite: a poisoned state is never saved."""
@@ -304,7 +309,12 @@ class Trainer:
         cfg = self.config
         per_slot = sum(int(np.prod(s)) for s in self.buffer.obs_shapes.values()) + 4 * self.action_dim + 4 + 4 + 1
         decisions, per_episode = cfg.steps // cfg.action_repeat, EPISODE_STEPS // cfg.action_repeat
-        online = min(cfg.replay_capacity, decisions + decisions // per_episode + 1)
+        episodes = decisions // per_episode
+        frames = decisions + episodes + 1
+        if cfg.hindsight_rerender:  # the relabelled copies: whole episodes, or prefixes of T/2 steps on average
+            copy_steps = per_episode if cfg.hindsight_strategy == "final" else cfg.hindsight_copies * per_episode // 2
+            frames += episodes * (copy_steps + 1)
+        online = min(cfg.replay_capacity, frames)
         demos = cfg.demo_episodes * (per_episode + 1)
         weights = sum(t.numel() * t.element_size() for t in float_tensors(self.agent.state_dict()))
         return (online + demos) * per_slot + 3 * weights
@@ -420,12 +430,21 @@ class Trainer:
         if terminated or truncated:
             self.last_episode = {"episode_return": self.episode_return, "episode_success": float(info["is_success"])}
             if cfg.hindsight_rerender:
-                self.buffer.add_episode(*env.hindsight_episode())
+                self._store_hindsight(env)
             self.episode += 1
             self.episode_return = 0.0
             self.obs = self._reset_train_env(env)
         else:
             self.obs = next_obs
+
+    def _store_hindsight(self, env: FetchPixelsEnv | ThreadedEnv) -> None:
+        """Store the episode that just ended again, relabelled with goals it reached (`hindsight_strategy`)."""
+        cfg = self.config
+        if cfg.hindsight_strategy == "final":
+            self.buffer.add_episode(*env.hindsight_episode())
+            return
+        for goal_step in self.hindsight_rng.integers(1, env.recorded_steps + 1, size=cfg.hindsight_copies):
+            self.buffer.add_episode(*env.hindsight_episode(int(goal_step)))
 
     def expert_reset_share(self) -> float:
         """Share of training episodes starting now that start from an expert state (the curriculum)."""
