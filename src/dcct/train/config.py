@@ -104,8 +104,8 @@ class TrainConfig:
     a frame t drawn uniformly from 1..T and relabelled with the goal achieved at t, so that every
     stored step's goal is one it reached later. A copy renders t frames, T/2 on average."""
     hindsight_copies: int = 1
-    """How many relabelled copies of each episode `hindsight_strategy` `future` stores (HER uses 4
-    goals per transition). `final` stores one."""
+    """How many relabelled copies of each episode `hindsight_strategy` `future` stores, 1 to 8 (HER
+    uses 4 goals per transition; each copy costs T/2 renders). `final` stores one."""
     actor_own_head: bool | None = None
     """How the actor reads the pixels. True: its own Linear -> LayerNorm head over the critic's detached
     trunk, as FERM's and SVEA's code (every pixel method's wiring, `MethodSpec.actor_own_head`). False:
