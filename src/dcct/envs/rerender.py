@@ -67,11 +67,11 @@ def render_with_goal(
     the frames come out identical to the ones it saw. The goal moves no body, so the physics is the
     episode's. The env's physics and goal are restored afterwards.
     """
+    steps = record.steps if steps is None else steps
     current = physics_snapshot(fetch)
     try:
         restore_physics(fetch, {**record.physics[0], "goal": goal})  # places the marker at `goal`
         frames = [render(fetch.data)]
-        steps = record.steps if steps is None else steps
         for snapshot, action in zip(record.physics[:steps], record.actions[:steps], strict=True):
             restore_physics(fetch, {**snapshot, "goal": goal})
             step_fetch(fetch, action, repeat)
