@@ -4,8 +4,8 @@ A pixel critic on Push or Pick-and-Place can only rate an action if its features
 gripper, the object and the goal marker are. This script renders fresh scenes (reset seeds from
 3,500,000,000 on, so neither the evaluation nor the validation episodes), encodes them with the
 critic's encoder of each saved run, and fits a ridge regression from the features to Fetch's
-privileged positions. It reports the held-out R² of each position (split by episode, so frames of
-one episode never sit on both sides), beside the same encoder freshly initialised, which is what
+privileged positions. It reports the held-out R² and the error in cm of each position (split by
+episode, so frames of one episode never sit on both sides), beside the same encoder freshly initialised, which is what
 the features alone give without any learning.
 
 The scenes come from the task's scripted expert with Gaussian action noise (and every third
@@ -100,11 +100,14 @@ def features(agent: SACAgent, frames: dict[str, np.ndarray], trunk: bool, batch:
     return np.concatenate(out).astype(np.float64)
 
 
-def ridge_r2(
+def ridge_probe(
     x: np.ndarray, targets: dict[str, np.ndarray], train: np.ndarray, test: np.ndarray, episode_len: int
-) -> dict[str, float]:
-    """Held-out R² (pooled over x, y, z) of a ridge fit per target; each target's penalty is chosen
-    on a split of `train`. Solved through an SVD, as features can have thousands of dimensions."""
+) -> dict[str, dict[str, float]]:
+    """Held-out fit of a ridge regression from the features `x` to each target position (metres,
+    3 columns). Per target: `r2`, pooled over x, y, z, and `rmse_cm`, the root-mean-square distance
+    between predicted and true position in centimetres, to set beside Fetch's 5 cm success radius.
+    Each target's penalty is chosen on a split of `train` by whole episodes. Solved through an SVD,
+    as features can have thousands of dimensions."""
     mean, std = x[train].mean(0), x[train].std(0) + 1e-6
     x = (x - mean) / std
     names = list(targets)
@@ -125,12 +128,19 @@ def ridge_r2(
         total = ((y[rows, cols] - y[rows, cols].mean(0)) ** 2).sum()
         return float(1.0 - residual / total)
 
+    def rmse_cm(rows: np.ndarray, predicted: np.ndarray, cols: slice) -> float:
+        squared = ((y[rows, cols] - predicted[:, cols]) ** 2).sum(1)
+        return float(100.0 * np.sqrt(squared.mean()))
+
     on_val, on_test = predictions(fit, val), predictions(train, test)
     out = {}
     for i, name in enumerate(names):
         cols = slice(3 * i, 3 * i + 3)
         best = int(np.argmax([r2(val, pred, cols) for pred in on_val]))
-        out[name] = round(r2(test, on_test[best], cols), 3)
+        out[name] = {
+            "r2": round(r2(test, on_test[best], cols), 3),
+            "rmse_cm": round(rmse_cm(test, on_test[best], cols), 2),
+        }
     return out
 
 
@@ -165,15 +175,18 @@ def main() -> None:
             ("fresh trunk", fresh, True),
         ):
             x = features(model, frames, trunk)
-            row[label] = ridge_r2(x, targets, train, test, per_episode)
+            row[label] = ridge_probe(x, targets, train, test, per_episode)
         results.append(row)
         print(json.dumps(row), flush=True)
     names = list(results[0]["trained"])
-    print("\n| run | step | features | " + " | ".join(names) + " |")
+    print("\n| run | step | features | " + " | ".join(f"{name} R² (RMSE cm)" for name in names) + " |")
     print("|---|---|---|" + "---|" * len(names))
     for row in results:
         for label in ("trained", "trained trunk", "fresh", "fresh trunk"):
-            cells = " | ".join(f"{row[label].get(name, float('nan')):.2f}" for name in names)
+            cells = " | ".join(
+                f"{row[label][name]['r2']:.2f} ({row[label][name]['rmse_cm']:.1f})" if name in row[label] else "–"
+                for name in names
+            )
             print(f"| {row['run']} | {row['step']} | {label} | {cells} |")
     if args.out:
         args.out.write_text(
