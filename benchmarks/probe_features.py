@@ -5,8 +5,8 @@ gripper, the object and the goal marker are. This script renders fresh scenes (r
 3,500,000,000 on, so neither the evaluation nor the validation episodes), encodes them with the
 critic's encoder of each saved run, and fits a ridge regression from the features to Fetch's
 privileged positions. It reports the held-out R² and the error in cm of each position (split by
-episode, so frames of one episode never sit on both sides), beside the same encoder freshly initialised, which is what
-the features alone give without any learning.
+episode, so frames of one episode never sit on both sides), beside the same encoder freshly
+initialised, which is what the features alone give without any learning.
 
 The scenes come from the task's scripted expert with Gaussian action noise (and every third
 episode from uniform random actions), so that the object moves in many of them.
