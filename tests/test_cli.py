@@ -27,6 +27,14 @@ def test_demos_then_render(tmp_path):
     assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
+def test_experts_runs_in_a_fresh_interpreter():
+    # Nothing else has imported the pixel envs here, so this fails if the state env is not registered.
+    result = run_cli("experts", "--task", "reach", "--episodes", "2")
+    assert result.returncode == 0, result.stderr
+    assert "reach           success 2/2 = 100%" in result.stdout
+
+
 def test_existing_demo_file_is_not_overwritten(tmp_path):
     out = tmp_path / "keep.npz"
     out.write_bytes(b"precious")

@@ -148,7 +148,9 @@ class ExpertEpisode:
 def evaluate_expert(task: str, seeds: range | list[int]) -> list[ExpertEpisode]:
     """Run the expert on the state-only Fetch env (no rendering; same physics) for each seed."""
     import gymnasium as gym
+    import gymnasium_robotics
 
+    gym.register_envs(gymnasium_robotics)  # Fetch's ids exist only once registered, whatever ran before
     env = gym.make(get_task(task).fetch_id)  # TimeLimit of 50 steps from the registration
     expert = make_expert(task)
     results = []
