@@ -1,9 +1,11 @@
-"""What machine a benchmark ran on, for its results file."""
+"""What machine a benchmark ran on, and the results file that records it."""
 
 from __future__ import annotations
 
+import json
 import os
 import platform
+from pathlib import Path
 
 from dcct.train.run_dir import cpu_name
 
@@ -24,3 +26,11 @@ def describe_machine() -> dict[str, str]:
     except ImportError:
         pass
     return info
+
+
+def write_results(out: str | Path, report: dict) -> None:
+    """Write `report` with the machine it ran on as indented JSON to `out`, creating its folder."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({**report, "machine": describe_machine()}, indent=2) + "\n")
+    print(f"wrote {out}")

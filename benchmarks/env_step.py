@@ -6,7 +6,6 @@ python benchmarks/env_step.py [--steps 500] [--image-size 100] [--out benchmarks
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -15,7 +14,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 import dcct.envs  # noqa: E402,F401
-from _machine import describe_machine  # noqa: E402
+from _machine import write_results  # noqa: E402
 from dcct.data.demos import library_versions  # noqa: E402
 from dcct.envs import make_env  # noqa: E402
 
@@ -52,12 +51,9 @@ def main() -> None:
         "image_size": args.image_size,
         "steps": args.steps,
         "results": results,
-        "machine": describe_machine(),
         "versions": library_versions(),
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(report, indent=2))
-    print(f"wrote {args.out}")
+    write_results(args.out, report)
 
 
 if __name__ == "__main__":

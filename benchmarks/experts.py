@@ -6,7 +6,6 @@ python benchmarks/experts.py [--episodes 100] [--out benchmarks/results/experts.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -14,7 +13,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 import dcct.envs  # noqa: E402,F401
-from _machine import describe_machine  # noqa: E402
+from _machine import write_results  # noqa: E402
 from dcct.data.demos import library_versions, record_demos, save_demos  # noqa: E402
 from dcct.envs.experts import evaluate_expert  # noqa: E402
 
@@ -51,12 +50,9 @@ def main() -> None:
     report = {
         "episodes": args.episodes,
         "results": results,
-        "machine": describe_machine(),
         "versions": library_versions(),
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(report, indent=2))
-    print(f"wrote {args.out}")
+    write_results(args.out, report)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe_machine  # noqa: E402
+from _machine import write_results  # noqa: E402
 from dcct.policy_file import export_policy  # noqa: E402
 
 PROBE = """
@@ -83,11 +83,8 @@ def main() -> None:
         "run_dir": str(run_dir),
         "checkpoint_bytes": checkpoint.stat().st_size if checkpoint.exists() else None,
         "rows": rows,
-        "machine": describe_machine(),
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    write_results(args.out, result)
 
 
 if __name__ == "__main__":
