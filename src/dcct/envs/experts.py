@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dcct.envs.tasks import get_task
+from dcct.envs.tasks import get_task, make_fetch_env
 
 STEP = 0.05  # metres per action unit
 OPEN, CLOSED = 1.0, -1.0
@@ -147,11 +147,7 @@ class ExpertEpisode:
 
 def evaluate_expert(task: str, seeds: range | list[int]) -> list[ExpertEpisode]:
     """Run the expert on the state-only Fetch env (no rendering; same physics) for each seed."""
-    import gymnasium as gym
-    import gymnasium_robotics
-
-    gym.register_envs(gymnasium_robotics)  # Fetch's ids exist only once registered, whatever ran before
-    env = gym.make(get_task(task).fetch_id)  # TimeLimit of 50 steps from the registration
+    env = make_fetch_env(task)
     expert = make_expert(task)
     results = []
     for seed in seeds:

@@ -6,7 +6,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
-import gymnasium_robotics
 import mujoco
 import numpy as np
 
@@ -22,11 +21,9 @@ from dcct.envs.fetch_physics import (
 from dcct.envs.perturb import Perturber
 from dcct.envs.rerender import EpisodeRecord, render_with_goal
 from dcct.envs.saliency import make_saliency
-from dcct.envs.tasks import EPISODE_STEPS, action_space, check_action_repeat, get_task
+from dcct.envs.tasks import EPISODE_STEPS, action_space, check_action_repeat, get_task, make_fetch_env
 from dcct.errors import DcctError
 from dcct.views import ALL_VIEWS, VIEW_CHANNELS, check_views
-
-gym.register_envs(gymnasium_robotics)
 
 MIN_IMAGE_SIZE = 32
 # MuJoCo's offscreen framebuffer in the Fetch models is 480x480; a larger renderer fails.
@@ -88,7 +85,7 @@ class FetchPixelsEnv(gym.Env):
         self._first_seed = seed
         self._steps = 0
 
-        self.fetch = gym.make(self.task.fetch_id).unwrapped
+        self.fetch = make_fetch_env(self.task.name).unwrapped
         configure_cameras(self.fetch.model, cameras)
         self._renderer = MultiViewRenderer(self.fetch.model, self.views, image_size, make_saliency(saliency))
         self._perturber: Perturber | None = None

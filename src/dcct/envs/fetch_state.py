@@ -8,8 +8,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
-import gymnasium_robotics
 import numpy as np
 
 from dcct.envs.fetch_physics import (
@@ -20,10 +18,16 @@ from dcct.envs.fetch_physics import (
     restore_physics,
     step_fetch,
 )
-from dcct.envs.tasks import ACHIEVED_VIEW, EPISODE_STEPS, STATE_VIEW, action_space, check_action_repeat, get_task
+from dcct.envs.tasks import (
+    ACHIEVED_VIEW,
+    EPISODE_STEPS,
+    STATE_VIEW,
+    action_space,
+    check_action_repeat,
+    get_task,
+    make_fetch_env,
+)
 from dcct.errors import DcctError
-
-gym.register_envs(gymnasium_robotics)
 
 
 def state_observation(state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -45,7 +49,7 @@ class FetchStateEnv:
 
     def __init__(self, task: str, action_repeat: int = 1):
         self.task = get_task(task)
-        made = gym.make(self.task.fetch_id)
+        made = make_fetch_env(self.task.name)
         self.max_episode_steps = (
             int(made.spec.max_episode_steps) if made.spec and made.spec.max_episode_steps else EPISODE_STEPS
         )

@@ -37,6 +37,18 @@ def get_task(name: str) -> TaskSpec:
         raise DcctError(f"unknown task {name!r}; choose from " + ", ".join(TASKS)) from None
 
 
+def make_fetch_env(task: str) -> gym.Env:
+    """Gymnasium-Robotics' own Fetch env for `task`, with its registered 50-step TimeLimit.
+
+    Fetch's ids exist only once Gymnasium-Robotics is registered; doing it here, where every caller
+    makes the env, means no caller depends on what else has been imported before.
+    """
+    import gymnasium_robotics  # imports MuJoCo: here, not at module level, to keep this module cheap
+
+    gym.register_envs(gymnasium_robotics)
+    return gym.make(get_task(task).fetch_id)
+
+
 #: Fetch's episode length in steps (its registered `max_episode_steps`).
 EPISODE_STEPS = 50
 #: Observation key of the state vector: Fetch's `observation` followed by its `desired_goal`.
