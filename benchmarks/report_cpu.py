@@ -13,13 +13,11 @@ import argparse
 import json
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from dcct.metrics import format_steps  # noqa: E402
-from dcct.train.run_logs import read_rows  # noqa: E402
+from dcct.experiments.figures import SeedCurve, seed_curves_figure
+from dcct.metrics import format_steps
+from dcct.train.run_logs import read_rows
 
 RESULTS = Path("docs/results")
 BEGIN, END = "<!-- measured: begin (benchmarks/report_cpu.py) -->", "<!-- measured: end -->"
@@ -41,25 +39,27 @@ def table(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def plot(records: list[dict], folder: Path, title: str) -> Path:
-    fig, ax = plt.subplots(figsize=(7, 4))
+def do_nothing_success(task: str) -> float | None:
+    """What zero actions score on the evaluation episodes (benchmarks/do_nothing.py), if measured."""
+    path = RESULTS / "do_nothing.json"
+    return json.loads(path.read_text())["tasks"][task]["success_last"] if path.is_file() else None
+
+
+def plot(records: list[dict], folder: Path, title: str, do_nothing: float | None = None) -> Path:
+    curves = []
     for r in records:
         rows = read_rows(folder / f"{r['method']}_s{r['seed']}_eval.csv")
-        style = ":" if r.get("privileged") else "-"
-        ax.plot(
-            [int(x["step"]) for x in rows],
-            [float(x["success_last"]) for x in rows],
-            style,
-            label=f"{r['method']} s{r['seed']}" + ("" if r["finished"] else " (unfinished)"),
+        curves.append(
+            SeedCurve(
+                r["method"],
+                r["seed"],
+                np.array([int(x["step"]) for x in rows]),
+                np.array([float(x["success_last"]) for x in rows]),
+                r["finished"],
+            )
         )
-    ax.axhline(0.9, color="grey", lw=0.5)
-    ax.set(xlabel="env steps", ylabel="success (last step, 20 episodes)", ylim=(-0.02, 1.02), title=title)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = folder / "curves.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    seed_curves_figure(curves, folder / "curves.png", title, do_nothing)
+    return folder / "curves.png"
 
 
 def main() -> None:
@@ -72,7 +72,7 @@ def main() -> None:
     records = [json.loads(p.read_text()) for p in sorted(folder.glob("*_s[0-9]*.json"))]
     if not records:
         raise SystemExit(f"error: no run results in {folder}; run benchmarks/learn_cpu.py first")
-    plot(records, folder, f"{args.task}, {args.title}")
+    plot(records, folder, f"{args.task}, {args.title}", do_nothing_success(args.task))
     measured = f"{BEGIN}\n{table(records)}\n\n![curves](curves.png)\n{END}"
     page = folder / "results.md"
     text = page.read_text() if page.exists() else f"# {args.task} at the cpu recipe\n\n{BEGIN}\n{END}\n"

@@ -181,7 +181,8 @@ def test_pngs_exist_and_are_embedded(two_task_report):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"]({name})" in text
     assert "stratified bootstrap CIs" in text
-    assert "Single seed" not in text  # two seeds everywhere: every line has a band
+    assert "Single seed" not in text  # two seeds everywhere: every line has a band, their range
+    assert "the band is their range (min to max), not a CI: dcct, ferm." in text
 
 
 def test_aggregates_iqm_and_probability_of_improvement(two_task_report):

@@ -1,5 +1,10 @@
-"""The report's figures: learning curves with bootstrap bands, the rliable aggregates, and Fig. 6's
-pretraining-iterations plot. Each is a PNG written beside report.md, rendered with Agg."""
+"""The project's figures, rendered with Agg: the report's learning curves, the rliable aggregates and
+Fig. 6's pretraining-iterations plot, and the per-seed curves of the committed results.
+
+Every figure follows the same rules: one colour per method (`method_colour`), PRIVILEGED in the
+legend of a privileged-state run (`legend_label`), a do-nothing line where success is plotted and one
+is known, and an interval band only over `MIN_SEEDS_FOR_INTERVAL` seeds or more (fewer: the range).
+"""
 
 from __future__ import annotations
 
@@ -21,7 +26,69 @@ from dcct.experiments.statistics import (
     aligned_success,
     curve_band,
 )
+from dcct.methods import ORACLES
 from dcct.registry import TASKS
+
+#: One colour per method, the same in every figure.
+METHOD_COLOURS: dict[str, str] = {
+    "dcct": "tab:blue",
+    "dcct-2view": "tab:cyan",
+    "ferm": "tab:orange",
+    "svea-cnn": "tab:green",
+    "svea-vit": "tab:olive",
+    "patch16": "tab:purple",
+    "patch8": "tab:pink",
+    "cnn-only": "tab:brown",
+    "state-sac": "tab:red",
+}
+#: Labels that are no method (an ablation's "100 iters") take these, in the order the sweep lists them.
+_EXTRA_COLOURS = ("#1b9e77", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666")
+DO_NOTHING_COLOUR = "black"
+DO_NOTHING_LABEL = "doing nothing (zero actions)"
+#: Fewer seeds than this get their range (min to max) drawn, not a confidence interval.
+MIN_SEEDS_FOR_INTERVAL = 3
+
+
+def method_colour(name: str, labels: Sequence[str] = ()) -> str:
+    """The colour of a method, the same in every figure; a label that is no method takes the extra
+    colour of its place among the other such `labels` (a sweep's labels, so the same in its figures)."""
+    if name in METHOD_COLOURS:
+        return METHOD_COLOURS[name]
+    extras = [label for label in dict.fromkeys(labels) if label not in METHOD_COLOURS]
+    return _EXTRA_COLOURS[(extras.index(name) if name in extras else len(extras)) % len(_EXTRA_COLOURS)]
+
+
+def is_privileged(method: str) -> bool:
+    return method in ORACLES
+
+
+def legend_label(method: str, text: str | None = None) -> str:
+    """`text` (default: the method's name), with PRIVILEGED after it for a privileged-state method."""
+    text = method if text is None else text
+    return f"{text} (PRIVILEGED)" if is_privileged(method) else text
+
+
+def seed_band(scores: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, str]:
+    """The per-step mean of `scores` (num_seeds, num_steps), its band (2, num_steps) and the band's name.
+
+    3 seeds or more: the 95% stratified bootstrap CI of the mean. 2 seeds: the range (min to max),
+    named so. 1 seed: no band.
+    """
+    n = scores.shape[0]
+    if n >= MIN_SEEDS_FOR_INTERVAL:
+        mean, ci = curve_band(scores)
+        return mean, ci, f"{CONFIDENCE:.0%} CI"
+    mean = scores.mean(axis=0)
+    if n == 1:
+        return mean, None, ""
+    return mean, np.stack([scores.min(axis=0), scores.max(axis=0)]), f"range of {n} seeds"
+
+
+def draw_do_nothing(ax: Any, success: float | None, scale: float = 1.0) -> None:
+    """The do-nothing success as a dashed horizontal line, labelled, when it is known."""
+    if success is not None:
+        ax.axhline(scale * success, color=DO_NOTHING_COLOUR, ls="--", lw=1, label=f"{DO_NOTHING_LABEL}: {success:.2f}")
+
 
 #: Figure titles, after the paper, of each experiment `dcct sweep` runs.
 EXPERIMENT_TITLES: dict[str, str] = {
@@ -55,11 +122,15 @@ class FigureInfo:
     """One line saying what it shows and what the band or bars are."""
 
 
-def curve_figure(sweep: Sweep, task: str, out: Path) -> FigureInfo | None:
-    """Success (last step) against env steps on `task`, one line per label; None without results."""
+def curve_figure(sweep: Sweep, task: str, out: Path, do_nothing: float | None = None) -> FigureInfo | None:
+    """Success (last step) against env steps on `task`, one line per label; None without results.
+
+    `do_nothing`: the success of zero actions on the evaluation episodes, drawn as a line when given.
+    """
     fig = Figure(figsize=(6.4, 4.0))
     ax = fig.add_subplot()
     single: list[str] = []
+    ranged: list[str] = []
     drawn = 0
     for label in sweep.labels:
         runs = sweep.group(task, label)
@@ -68,15 +139,27 @@ def curve_figure(sweep: Sweep, task: str, out: Path) -> FigureInfo | None:
         steps, scores = aligned_success(runs)
         if steps.size == 0:
             continue
-        mean, ci = curve_band(scores)
-        line = ax.plot(steps, 100 * mean, marker="." if steps.size < 30 else None, label=f"{label} (n={len(runs)})")[0]
-        if ci is None:
+        method = runs[0].entry.method
+        colour = method_colour(label, sweep.labels)
+        mean, band, band_name = seed_band(scores)
+        text = f"{label} (n={len(runs)}" + (f"; band: {band_name})" if band is not None else ")")
+        ax.plot(
+            steps,
+            100 * mean,
+            color=colour,
+            marker="." if steps.size < 30 else None,
+            label=legend_label(method, text),
+        )
+        if band is None:
             single.append(label)
         else:
-            ax.fill_between(steps, 100 * ci[0], 100 * ci[1], color=line.get_color(), alpha=0.2, linewidth=0)
+            ax.fill_between(steps, 100 * band[0], 100 * band[1], color=colour, alpha=0.2, linewidth=0)
+            if len(runs) < MIN_SEEDS_FOR_INTERVAL:
+                ranged.append(label)
         drawn += 1
     if not drawn:
         return None
+    draw_do_nothing(ax, do_nothing, scale=100)
     name = TASKS[task]
     title = (
         f"{name}: learning curves" if sweep.experiment == "table1" else f"{experiment_title(sweep.experiment)}, {name}"
@@ -88,11 +171,15 @@ def curve_figure(sweep: Sweep, task: str, out: Path) -> FigureInfo | None:
     _save(fig, out / file)
     caption = (
         f"{title}. Lines: mean success rate (`is_success` at the episode's last step) over seeds, on the eval steps "
-        f"the seeds share; bands: {CONFIDENCE:.0%} stratified bootstrap CIs of that mean "
-        f"(rliable, {BOOTSTRAP_REPS} reps)."
+        f"the seeds share; bands, with {MIN_SEEDS_FOR_INTERVAL} seeds or more: {CONFIDENCE:.0%} stratified "
+        f"bootstrap CIs of that mean (rliable, {BOOTSTRAP_REPS} reps)."
     )
+    if ranged:
+        caption += " Fewer seeds, so the band is their range (min to max), not a CI: " + ", ".join(ranged) + "."
     if single:
         caption += " Single seed, so a line without a band: " + ", ".join(single) + "."
+    if do_nothing is not None:
+        caption += f" Dashed: doing nothing (zero actions) on the same episodes, {do_nothing:.2f}."
     return FigureInfo(file, title, caption)
 
 
@@ -113,12 +200,20 @@ def _interval_panel(
     ax.grid(axis="x", alpha=0.3)
 
 
-def aggregates_figure(iqm: Mapping[str, Interval], poi: Mapping[str, Interval], out: Path) -> FigureInfo:
+def aggregates_figure(
+    iqm: Mapping[str, Interval], poi: Mapping[str, Interval], out: Path, seeds: int | None = None
+) -> FigureInfo:
+    """The IQM and probability-of-improvement panels; `seeds`, the fewest seeds of any label: under
+    `MIN_SEEDS_FOR_INTERVAL` the points are drawn without their intervals."""
+    bars = seeds is None or seeds >= MIN_SEEDS_FOR_INTERVAL
+    if not bars:
+        iqm = {k: Interval(v.point, v.point, v.point) for k, v in iqm.items()}
+        poi = {k: Interval(v.point, v.point, v.point) for k, v in poi.items()}
     panels = 1 + bool(poi)
     fig = Figure(figsize=(4.2 * panels, 0.5 * max(len(iqm), len(poi)) + 1.8))
     _interval_panel(
         fig.add_subplot(1, panels, 1),
-        {k: Interval(100 * v.point, 100 * v.low, 100 * v.high) for k, v in iqm.items()},
+        {legend_label(k): Interval(100 * v.point, 100 * v.low, 100 * v.high) for k, v in iqm.items()},
         "IQM of final success",
         "final success (%)",
         (-3, 103),
@@ -126,7 +221,7 @@ def aggregates_figure(iqm: Mapping[str, Interval], poi: Mapping[str, Interval], 
     if poi:
         _interval_panel(
             fig.add_subplot(1, panels, 2),
-            {f"dcct > {k}": v for k, v in poi.items()},
+            {f"dcct > {legend_label(k)}": v for k, v in poi.items()},
             "Probability of improvement",
             "P(dcct > other)",
             (-0.03, 1.03),
@@ -136,6 +231,9 @@ def aggregates_figure(iqm: Mapping[str, Interval], poi: Mapping[str, Interval], 
     caption = (
         f"Aggregates across tasks: points are estimates, bars {CONFIDENCE:.0%} stratified bootstrap CIs "
         f"(rliable, {BOOTSTRAP_REPS} reps) over seeds."
+        if bars
+        else f"Aggregates across tasks: points are estimates; with {seeds} seeds (fewer than "
+        f"{MIN_SEEDS_FOR_INTERVAL}) no interval is drawn (the CIs are in the table)."
     )
     return FigureInfo(file, "Aggregates across tasks", caption)
 
@@ -183,3 +281,45 @@ def iterations_figure(points: Sequence[IterationPoint], out: Path) -> FigureInfo
         "the line the mean over seeds and dots the seeds, no CI band."
     )
     return FigureInfo(file, "Fig. 6: steps to 90% and final success against pretraining iterations", caption)
+
+
+@dataclass(frozen=True)
+class SeedCurve:
+    """One run's evaluation curve, as a committed eval.csv holds it."""
+
+    method: str
+    seed: int
+    steps: np.ndarray
+    success: np.ndarray
+    """success_last at each step, in [0, 1]."""
+    finished: bool = True
+
+
+def seed_curves_figure(
+    curves: Sequence[SeedCurve], path: Path, title: str, do_nothing: float | None = None, bar: float | None = 0.9
+) -> Figure:
+    """Success against env steps, one line per method (the mean over its seeds on the steps they
+    share) with `seed_band`'s band, the do-nothing line and a grey line at `bar`."""
+    fig = Figure(figsize=(7.0, 4.0))
+    ax = fig.add_subplot()
+    for method in dict.fromkeys(c.method for c in curves):
+        mine = [c for c in curves if c.method == method]
+        common = mine[0].steps
+        for c in mine[1:]:
+            common = np.intersect1d(common, c.steps)
+        scores = np.stack([c.success[np.searchsorted(c.steps, common)] for c in mine])
+        mean, band, band_name = seed_band(scores)
+        seeds = ", ".join(f"s{c.seed}" + ("" if c.finished else " unfinished") for c in mine)
+        text = f"{method} ({seeds}" + (f"; mean, band: {band_name})" if band is not None else ")")
+        colour = method_colour(method)
+        ax.plot(common, mean, color=colour, label=legend_label(method, text))
+        if band is not None:
+            ax.fill_between(common, band[0], band[1], color=colour, alpha=0.2, linewidth=0)
+    draw_do_nothing(ax, do_nothing)
+    if bar is not None:
+        ax.axhline(bar, color="grey", lw=0.5)
+    ax.set(xlabel="env steps", ylabel="success (last step, 20 episodes)", ylim=(-0.02, 1.02), title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)
+    return fig

@@ -209,7 +209,8 @@ def _aggregate_lines(sweep: Sweep, out: Path) -> list[str]:
             else "there is no other label to compare dcct with"
         )
         lines += [f"No probability of improvement: {why}.", ""]
-    return lines + _image(aggregates_figure(iqm, poi, out))
+    seeds = min(m.shape[0] for m in matrices.values())
+    return lines + _image(aggregates_figure(iqm, poi, out, seeds))
 
 
 def _iteration_lines(sweep: Sweep, out: Path) -> list[str]:
