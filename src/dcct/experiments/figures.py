@@ -323,3 +323,86 @@ def seed_curves_figure(
     ax.legend(fontsize=8)
     _save(fig, path)
     return fig
+
+
+def final_success_chart(
+    measured: Mapping[str, Mapping[str, Sequence[float]]],
+    do_nothing: Mapping[str, float],
+    paper: Mapping[str, Mapping[str, float]],
+    path: Path,
+    title: str,
+) -> Figure:
+    """Final success per task: a bar per measured method (the mean, each seed a dot), the paper's
+    numbers hatched in the same method's colour, and doing nothing as a dashed segment over the group.
+
+    `measured`: task -> method -> each seed's final success; `paper`: task -> method -> final success;
+    both in [0, 1]. Tasks are drawn in `measured`'s order.
+    """
+    tasks = list(measured)
+    bars = [("measured", m) for m in dict.fromkeys(m for t in tasks for m in measured[t])]
+    bars += [("paper", m) for m in dict.fromkeys(m for t in tasks for m in paper.get(t, {}))]
+    width = 0.8 / len(bars)
+    fig = Figure(figsize=(1.2 + 2.4 * len(tasks), 5.0))
+    ax = fig.add_subplot()
+    labelled: set[tuple[str, str]] = set()
+    for x, task in enumerate(tasks):
+        for i, (kind, method) in enumerate(bars):
+            left = x - 0.4 + i * width
+            values = measured[task].get(method) if kind == "measured" else None
+            if kind == "paper" and method in paper.get(task, {}):
+                values = [paper[task][method]]
+            if not values:
+                if kind == "measured":
+                    ax.text(left + width / 2, 0.02, "not run", rotation=90, ha="center", va="bottom", fontsize=7)
+                continue
+            text = legend_label(method, f"{method}, measured" if kind == "measured" else f"{method}, paper's Table 1")
+            ax.bar(
+                left + width / 2,
+                float(np.mean(values)),
+                width * 0.9,
+                color=method_colour(method),
+                alpha=1.0 if kind == "measured" else 0.45,
+                hatch=None if kind == "measured" else "//",
+                edgecolor="white" if kind == "measured" else method_colour(method),
+                label=text if (kind, method) not in labelled else None,
+            )
+            labelled.add((kind, method))
+            if kind == "measured" and len(values) > 1:
+                ax.scatter([left + width / 2] * len(values), values, color="black", s=10, zorder=3)
+        if task in do_nothing:
+            ax.hlines(
+                do_nothing[task],
+                x - 0.45,
+                x + 0.45,
+                colors=DO_NOTHING_COLOUR,
+                linestyles="--",
+                lw=1,
+                label=DO_NOTHING_LABEL if x == 0 else None,
+            )
+    ax.set_xticks(range(len(tasks)), [TASKS.get(t, t) for t in tasks])
+    ax.set(ylabel="final success (last step)", ylim=(0, 1.05), title=title)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3, frameon=False)
+    _save(fig, path)
+    return fig
+
+
+def heatmap_figure(
+    values: Mapping[str, Mapping[str, float]], path: Path, title: str, colorbar: str = "success (%)"
+) -> Figure:
+    """A method x condition heat map, each cell written out; `values`: row label -> column -> value."""
+    rows = list(values)
+    cols = list(dict.fromkeys(c for r in rows for c in values[r]))
+    grid = np.array([[values[r].get(c, np.nan) for c in cols] for r in rows], dtype=float)
+    fig = Figure(figsize=(1.2 + 1.0 * len(cols), 0.6 + 0.55 * len(rows) + 0.9))
+    ax = fig.add_subplot()
+    image = ax.imshow(grid, cmap="viridis", vmin=0, vmax=100, aspect="auto")
+    for (i, j), v in np.ndenumerate(grid):
+        if not np.isnan(v):
+            ax.text(j, i, f"{v:.0f}", ha="center", va="center", color="white" if v < 60 else "black", fontsize=9)
+    ax.set_xticks(range(len(cols)), cols, rotation=30, ha="right")
+    ax.set_yticks(range(len(rows)), [legend_label(r) for r in rows])
+    ax.set_title(title, fontsize=10)
+    fig.colorbar(image, ax=ax, label=colorbar)
+    _save(fig, path)
+    return fig
