@@ -7,5 +7,5 @@ a test module that needs the envs, a training run, a sweep or a benchmark is mar
 
 import os
 
-# Rendering is headless; set the backend before any test imports mujoco (dcct.envs does too).
+# Rendering is headless; set the backend before any test imports mujoco (dcct.envs.gl would choose it too).
 os.environ.setdefault("MUJOCO_GL", "egl")

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
-import dcct.envs  # noqa: F401  (chooses the GL backend before mujoco is imported)
+from dcct.envs.mujoco_import import mujoco
 
 
 def project(env, camera: str, point: np.ndarray) -> tuple[float, float]:

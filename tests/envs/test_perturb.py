@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-import dcct.envs  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from dcct.cli import main
 from dcct.envs import make_env
 from dcct.envs.perturb import PERTURBATIONS, Perturber, parse_perturbations

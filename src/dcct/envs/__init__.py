@@ -1,18 +1,16 @@
 """Pixel Fetch environments with eye-in-hand, eye-to-hand and saliency views.
 
-Importing this package chooses the headless GL backend and registers ``dcct/FetchReachPixels-v0``,
-``dcct/FetchPushPixels-v0`` and ``dcct/FetchPickAndPlacePixels-v0`` with Gymnasium. It imports
-MuJoCo only when an env class is first used (`make_env`, `FetchPixelsEnv`, `CameraOptions`), so
-`dcct.envs.tasks` stays cheap for the code that only needs the tasks' specs.
+Importing this package registers ``dcct/FetchReachPixels-v0``, ``dcct/FetchPushPixels-v0`` and
+``dcct/FetchPickAndPlacePixels-v0`` with Gymnasium; it needs neither MuJoCo nor
+OpenGL, so `dcct.envs.tasks` stays cheap for the code that only needs the tasks' specs. MuJoCo is
+imported when an env class is first used (`make_env`, `FetchPixelsEnv`, `CameraOptions`), after the
+headless GL backend is chosen (`dcct.envs.gl`); a machine without one can step physics, and gets a
+one-line error only when it asks for a renderer.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
-
-from dcct.envs.gl import select_gl_backend
-
-select_gl_backend()  # before anything imports mujoco
 
 try:  # Gymnasium-Robotics prints a notice about its Adroit envs on import; dcct uses none of them.
     import farama_notifications
@@ -21,9 +19,9 @@ try:  # Gymnasium-Robotics prints a notice about its Adroit envs on import; dcct
 except ImportError:  # pragma: no cover
     pass
 
-import gymnasium as gym  # noqa: E402
+import gymnasium as gym
 
-from dcct.envs.tasks import TASKS, get_task  # noqa: E402
+from dcct.envs.tasks import TASKS, get_task
 
 if TYPE_CHECKING:
     from dcct.envs.cameras import CameraOptions

@@ -14,10 +14,10 @@ import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
-from dcct.envs.gl import rendering_error
+from dcct.envs.gl import rendering_error, require_gl_backend
+from dcct.envs.mujoco_import import mujoco
 from dcct.envs.saliency import SaliencyFn, to_uint8_map
 
 CAMERA_OF_VIEW = {"eye_in_hand": "gripper_camera_rgb", "eye_to_hand": "external_camera_0"}
@@ -90,6 +90,7 @@ class MultiViewRenderer:
         self._saliency = saliency
         self.scene_hook: Callable[[mujoco.MjvScene], None] | None = None
         """Called after each `update_scene`, before drawing: may add geoms or lights (see envs.perturb)."""
+        require_gl_backend()
         try:
             self._renderer = mujoco.Renderer(model, image_size, image_size)
         except Exception as exc:  # mujoco raises plain Exceptions for GL failures

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from dcct.envs.experts import make_expert
+from dcct.envs.mujoco_import import mujoco
 from dcct.errors import DcctError
 
 

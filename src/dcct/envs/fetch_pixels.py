@@ -6,7 +6,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 from dcct.envs.cameras import CameraOptions, MultiViewRenderer, configure_cameras
@@ -18,6 +17,7 @@ from dcct.envs.fetch_physics import (
     restore_physics,
     step_fetch,
 )
+from dcct.envs.mujoco_import import mujoco
 from dcct.envs.perturb import Perturber
 from dcct.envs.rerender import EpisodeRecord, render_with_goal
 from dcct.envs.saliency import make_saliency

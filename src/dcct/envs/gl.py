@@ -1,8 +1,10 @@
 """Choose a headless OpenGL backend for MuJoCo before mujoco is imported.
 
-MuJoCo and PyOpenGL read ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` once, at import time, so the
-choice must be made first. A user's explicit ``MUJOCO_GL`` always wins. Otherwise we use EGL
-(GPU driver, or Mesa's software renderer on CPU-only machines) and fall back to OSMesa.
+MuJoCo and PyOpenGL read ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` once, when mujoco is first imported,
+so dcct's env modules take mujoco from `dcct.envs.mujoco_import`, which chooses first. A user's
+explicit ``MUJOCO_GL`` always wins. Otherwise we use EGL (GPU driver, or Mesa's software renderer
+on CPU-only machines) and fall back to OSMesa. When neither loads, physics still runs (the state
+env, the experts) and the error comes when a renderer is made (`require_gl_backend`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,10 @@ INSTALL_HINT = (
     "install EGL (Debian/Ubuntu: apt-get install libegl1 libgl1) or OSMesa (apt-get install libosmesa6), "
     "or set MUJOCO_GL to a backend that works here"
 )
+NO_BACKEND = f"no headless OpenGL library found for MuJoCo rendering; {INSTALL_HINT}"
+
+_none_loads = False
+"""Set when dcct looked for a backend before importing mujoco and none loaded."""
 
 
 def _loadable(backend: str) -> bool:
@@ -34,23 +40,30 @@ def _loadable(backend: str) -> bool:
     return False
 
 
-def select_gl_backend() -> str:
-    """Set MUJOCO_GL (and PYOPENGL_PLATFORM) if the user has not, and return the backend."""
+def choose_gl_backend() -> str:
+    """Set MUJOCO_GL (and PYOPENGL_PLATFORM) to a backend that loads, if the user has not, and return
+    the backend; "" when none loads or mujoco was imported before a choice. Never raises."""
+    global _none_loads
     chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
     if not chosen:
-        if "mujoco" in sys.modules:
-            # Too late to choose; mujoco picked its default already.
-            return "default"
-        for backend in ("egl", "osmesa"):
-            if _loadable(backend):
-                chosen = backend
-                break
-        else:
-            raise DcctError(f"no headless OpenGL library found for MuJoCo rendering; {INSTALL_HINT}")
+        if "mujoco" in sys.modules or _none_loads:
+            return ""  # too late to choose, or already known that nothing loads
+        chosen = next((backend for backend in ("egl", "osmesa") if _loadable(backend)), "")
+        if not chosen:
+            _none_loads = True
+            return ""
         os.environ["MUJOCO_GL"] = chosen
     if chosen in _LIBS:
         os.environ.setdefault("PYOPENGL_PLATFORM", chosen)
     return chosen
+
+
+def require_gl_backend() -> str:
+    """The backend a new renderer will use; a one-line `DcctError` when none loads."""
+    chosen = choose_gl_backend()
+    if not chosen and _none_loads:
+        raise DcctError(NO_BACKEND)
+    return chosen or "default"
 
 
 def rendering_error(exc: BaseException) -> DcctError:
@@ -58,8 +71,8 @@ def rendering_error(exc: BaseException) -> DcctError:
     backend = os.environ.get("MUJOCO_GL")
     if not backend:
         return DcctError(
-            "MuJoCo was imported before dcct.envs with MUJOCO_GL unset, so it has no headless OpenGL; "
-            "set MUJOCO_GL=egl in the environment, or import dcct.envs before mujoco"
+            "MuJoCo was imported with MUJOCO_GL unset before dcct could choose a headless backend, so it has "
+            "no headless OpenGL; set MUJOCO_GL=egl (or osmesa) in the environment"
         )
     first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
     return DcctError(f"MuJoCo could not render offscreen with MUJOCO_GL={backend} ({first_line}); {INSTALL_HINT}")

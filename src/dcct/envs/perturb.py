@@ -48,9 +48,9 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
+from dcct.envs.mujoco_import import mujoco
 from dcct.errors import DcctError
 
 EYE_TO_HAND_CAMERA = "external_camera_0"

@@ -43,7 +43,10 @@ def make_fetch_env(task: str) -> gym.Env:
     Fetch's ids exist only once Gymnasium-Robotics is registered; doing it here, where every caller
     makes the env, means no caller depends on what else has been imported before.
     """
-    import gymnasium_robotics  # imports MuJoCo: here, not at module level, to keep this module cheap
+    from dcct.envs.gl import choose_gl_backend
+
+    choose_gl_backend()  # gymnasium_robotics imports mujoco, which reads MUJOCO_GL then
+    import gymnasium_robotics  # here, not at module level, to keep this module cheap
 
     gym.register_envs(gymnasium_robotics)
     return gym.make(get_task(task).fetch_id)
