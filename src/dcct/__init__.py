@@ -2,7 +2,7 @@
 
 from typing import Any
 
-__version__ = "0.1.0"
+from dcct.version import __version__
 
 
 def load_policy(path: Any, device: str = "cpu") -> Any:
@@ -11,3 +11,6 @@ def load_policy(path: Any, device: str = "cpu") -> Any:
     from dcct.policy_file import load_policy as load
 
     return load(path, device)
+
+
+__all__ = ["__version__", "load_policy"]

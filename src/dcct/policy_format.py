@@ -9,9 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from dcct import __version__
 from dcct.errors import DcctError
 from dcct.methods import get_method
+from dcct.version import __version__
 
 FORMAT_NAME = "dcct-policy"
 FORMAT_VERSION = 1

@@ -158,9 +158,9 @@ def load_demos(
 def library_versions() -> dict[str, str]:
     from importlib.metadata import version
 
-    import dcct
+    from dcct.version import __version__
 
-    out = {"dcct": dcct.__version__}
+    out = {"dcct": __version__}
     for dist in ("mujoco", "gymnasium", "gymnasium-robotics", "numpy", "opencv-contrib-python-headless"):
         try:
             out[dist] = version(dist)

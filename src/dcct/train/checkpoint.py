@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from dcct import __version__
 from dcct.errors import DcctError
+from dcct.version import __version__
 
 FORMAT_NAME = "dcct-checkpoint"
 FORMAT_VERSION = 2
