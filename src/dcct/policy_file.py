@@ -10,7 +10,9 @@ the saliency method, the dcct version and the training config the networks are b
   the model's ``metadata_props``. Optional: needs the ``onnx`` extra (`dcct.policy_onnx`).
 
 The policy acts as `dcct eval` scores it: the mean action (tanh of the Gaussian's mean) on the
-centre crop. It needs torch and dcct's model code, not the env, MuJoCo or the replay buffer.
+centre crop. Loading and acting need torch, safetensors, gymnasium (the task vocabulary's action
+space) and dcct's model code, and never import MuJoCo or load an OpenGL library, so they run on a
+machine that cannot render (tests/test_no_gl.py); only `evaluate_policy_file` makes an env.
 """
 
 from __future__ import annotations
