@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
 
 from dcct.paper import PAPER_TABLE1
@@ -60,12 +61,12 @@ def render(root: Path = ROOT) -> str:
         )
         run_steps = {r["steps_run"] for m in METHODS for r in records(task, m, root)}
         steps.append(f"{TASKS[task]} {'/'.join(f'{s // 1000}K' for s in sorted(run_steps))}")
-    lines += [
-        "",
+    caption = (
         "Final success: the mean of the last three evaluations, 20 test episodes each, at the `cpu` preset "
-        f"({', '.join(steps)} env steps); in bold the mean over the seeds listed. The paper's columns are its "
-        "Table 1 at its own budget (up to 250K steps at 100 px).",
-    ]
+        f"({', '.join(steps)} env steps); in bold the mean over the seeds listed. Doing nothing: zero "
+        "actions on the same episodes. The paper's columns are its Table 1, at its own budgets and image size."
+    )
+    lines += ["", textwrap.fill(caption, width=100)]
     return "\n".join(lines)
 
 
