@@ -6,7 +6,7 @@ STAMP := $(VENV)/.dcct-installed
 export MUJOCO_GL ?= egl
 OUT ?= runs/reach-dcct-cpu
 
-.PHONY: install run test test-fast lint bench clean
+.PHONY: install run test test-fast lint bench docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -39,5 +39,10 @@ lint: $(STAMP)
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
 
+# The docs site (MkDocs, the pages in docs/ and an API reference from the docstrings) into site/;
+# --strict fails on a broken link or reference. Needs no network.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
+
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) runs site
