@@ -71,11 +71,11 @@ def checksum(arrays: dict[str, np.ndarray]) -> str:
     return digest.hexdigest()
 
 
-def save_demos(demos: Demos, path: str | os.PathLike) -> Path:
+def save_demos(demos: Demos, path: str | os.PathLike[str]) -> Path:
     """Write atomically: a crash mid-write leaves any previous file at `path` whole."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = _arrays(demos)
+    arrays: dict[str, Any] = _arrays(demos)  # Any: savez's keywords also include allow_pickle: bool
     meta = dict(
         demos.meta,
         format=FORMAT_NAME,
@@ -95,7 +95,7 @@ def save_demos(demos: Demos, path: str | os.PathLike) -> Path:
 
 
 def load_demos(
-    path: str | os.PathLike,
+    path: str | os.PathLike[str],
     task: str | None = None,
     views: Sequence[str] | None = None,
     image_size: int | None = None,

@@ -33,10 +33,12 @@ class HindsightGoals:
 def sparse_reward(achieved: np.ndarray, goal: np.ndarray, threshold: float) -> np.ndarray:
     """Fetch's reward -(||achieved - goal|| > threshold), vectorised over rows, float32."""
     distance = np.linalg.norm(np.asarray(achieved) - np.asarray(goal), axis=-1)
-    return -(distance > threshold).astype(np.float32)
+    reward: np.ndarray = -(np.asarray(distance) > threshold).astype(np.float32)
+    return reward
 
 
 def future_frames(rng: np.random.Generator, index: np.ndarray, last_frame: np.ndarray) -> np.ndarray:
     """For transitions leaving frames `index`, a frame drawn uniformly from index + 1 .. last_frame
     (their episode's last frame, unwrapped: last_frame > index). Callers wrap it into their ring."""
-    return index + 1 + np.floor(rng.random(len(index)) * (last_frame - index)).astype(np.int64)
+    future: np.ndarray = index + 1 + np.floor(rng.random(len(index)) * (last_frame - index)).astype(np.int64)
+    return future

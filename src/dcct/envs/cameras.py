@@ -105,7 +105,8 @@ class MultiViewRenderer:
         self._renderer.update_scene(data, camera=camera)
         if self.scene_hook is not None:
             self.scene_hook(self._renderer.scene)
-        return self._renderer.render()  # HxWx3 uint8, a fresh array each call
+        frame: np.ndarray = self._renderer.render()  # HxWx3 uint8, a fresh array each call
+        return frame
 
     def render(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}

@@ -23,7 +23,8 @@ OPEN, CLOSED = 1.0, -1.0
 
 
 def _move(grip: np.ndarray, target: np.ndarray, gain: float = 1.0, max_speed: float = 1.0) -> np.ndarray:
-    return np.clip(gain * (target - grip) / STEP, -max_speed, max_speed)
+    move: np.ndarray = np.clip(gain * (target - grip) / STEP, -max_speed, max_speed)
+    return move
 
 
 class Expert(abc.ABC):

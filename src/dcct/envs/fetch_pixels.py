@@ -30,7 +30,7 @@ MIN_IMAGE_SIZE = 32
 MAX_IMAGE_SIZE = 480
 
 
-class FetchPixelsEnv(gym.Env):
+class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     """A Fetch task seen from pixels.
 
     Observation: a dict of uint8 CHW images, one per requested view.
@@ -85,7 +85,8 @@ class FetchPixelsEnv(gym.Env):
         self._first_seed = seed
         self._steps = 0
 
-        self.fetch = make_fetch_env(self.task.name).unwrapped
+        fetch: Any = make_fetch_env(self.task.name).unwrapped  # Gymnasium-Robotics' MujocoFetchEnv, untyped
+        self.fetch = fetch
         configure_cameras(self.fetch.model, cameras)
         self._renderer = MultiViewRenderer(self.fetch.model, self.views, image_size, make_saliency(saliency))
         self._perturber: Perturber | None = None
@@ -126,7 +127,9 @@ class FetchPixelsEnv(gym.Env):
         self._last_obs = self._renderer.render(self.fetch.data)
         return self._last_obs
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         if seed is None and self._first_seed is not None:
             seed, self._first_seed = self._first_seed, None
         super().reset(seed=seed)
@@ -140,7 +143,7 @@ class FetchPixelsEnv(gym.Env):
         is_success = self.fetch._is_success(state["achieved_goal"], state["desired_goal"])
         return self._observe(), fetch_info(state, is_success)
 
-    def step(self, action: np.ndarray):
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         state, reward, terminated, info = step_fetch(self.fetch, action, self.action_repeat)
         if self._record is not None:
             self._record.add(self.fetch, action, state["achieved_goal"])
@@ -170,6 +173,7 @@ class FetchPixelsEnv(gym.Env):
         names, seed = state.get("perturbation") or ((), None)
         if names:  # the snapshot's scene, drawn again from its seed
             self.set_perturbation(names)
+            assert self._perturber is not None  # set_perturbation made it
             if seed is not None:
                 self._perturber.apply(seed)
         elif self._perturber is not None:
@@ -205,7 +209,8 @@ class FetchPixelsEnv(gym.Env):
         """Steps recorded since the last reset (0 when this env does not record)."""
         return 0 if self._record is None else self._record.steps
 
-    def render(self) -> np.ndarray | None:
+    # gymnasium types render's frame as an unbound TypeVar, which no concrete return type matches.
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
         if self.render_mode != "rgb_array":
             return None
         from dcct.envs.pictures import views_side_by_side

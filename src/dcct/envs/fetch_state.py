@@ -54,7 +54,7 @@ class FetchStateEnv:
             int(made.spec.max_episode_steps) if made.spec and made.spec.max_episode_steps else EPISODE_STEPS
         )
         self.action_repeat = check_action_repeat(action_repeat, self.max_episode_steps)
-        self.fetch = made.unwrapped
+        self.fetch: Any = made.unwrapped  # Gymnasium-Robotics' MujocoFetchEnv, untyped
         self.action_space = action_space()
         self._steps = 0
         self._last_obs: dict[str, np.ndarray] | None = None
@@ -65,15 +65,18 @@ class FetchStateEnv:
 
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
         """Fetch's own sparse reward, vectorised over leading dimensions."""
-        return self.fetch.compute_reward(achieved_goal, desired_goal, None)
+        reward: np.ndarray = self.fetch.compute_reward(achieved_goal, desired_goal, None)
+        return reward
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         state = reset_fetch(self.fetch, self.task.name, seed, expert_steps_option(options))
         self._steps = 0
         self._last_obs = state_observation(state)
         return self._last_obs, fetch_info(state, self.fetch._is_success(state["achieved_goal"], state["desired_goal"]))
 
-    def step(self, action: np.ndarray):
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         state, reward, terminated, info = step_fetch(self.fetch, action, self.action_repeat)
         self._steps += self.action_repeat
         truncated = self._steps >= self.max_episode_steps

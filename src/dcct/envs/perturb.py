@@ -47,6 +47,7 @@ import zlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -247,7 +248,7 @@ class DistractorPerturbation(Perturbation):
             scene.add_scene_edit(lambda mjv_scene: _add_geoms(mjv_scene, geoms))
 
 
-def _add_geoms(mjv_scene: mujoco.MjvScene, geoms: list[tuple]) -> None:
+def _add_geoms(mjv_scene: mujoco.MjvScene, geoms: list[tuple[Any, ...]]) -> None:
     for kind, size, pos, mat, rgba in geoms:
         if mjv_scene.ngeom >= mjv_scene.maxgeom:
             return
@@ -289,7 +290,8 @@ def _pattern(kind: str, colours: np.ndarray, n: int, size: int, rng: np.random.G
         bottom = grid[j + 1, i] * (1 - fx) + grid[j + 1, i + 1] * fx
         mix = np.clip(top * (1 - fy) + bottom * fy + rng.normal(0.0, 0.05, (size, size)), 0.0, 1.0)
     image = colours[0] * (1 - mix[..., None]) + colours[1] * mix[..., None]
-    return np.round(image * 255).astype(np.uint8)
+    out: np.ndarray = np.round(image * 255).astype(np.uint8)
+    return out
 
 
 PERTURBATIONS: dict[str, Perturbation] = {
@@ -350,7 +352,7 @@ class Perturber:
     `set(names)` changes which perturbations are applied (``()`` = none) and restores at once.
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, renderers: Sequence, names: Sequence[str] = ()):
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, renderers: Sequence[Any], names: Sequence[str] = ()):
         self.model, self.data = model, data
         self._renderers = list(renderers)
         self._original = {f: getattr(model, f).copy() for f in _MODEL_FIELDS}
@@ -382,8 +384,8 @@ class Perturber:
         rgb = self._original["geom_rgba"][geom, :3]
         mat = self.model.geom_matid[geom]
         if mat >= 0 and np.array_equal(rgb, _DEFAULT_GEOM_RGB):
-            return self._original["mat_rgba"][mat, :3].copy()
-        return rgb.copy()
+            return np.array(self._original["mat_rgba"][mat, :3])
+        return np.array(rgb)
 
     def table_top(self) -> tuple[np.ndarray, np.ndarray, float]:
         """The table top's centre (x, y), half-extent (x, y) and height, world frame."""

@@ -52,10 +52,10 @@ def _opencv_static(factory_name: str) -> SaliencyFn:
     algorithm = factory.create() if hasattr(factory, "create") else factory()
 
     def compute(rgb: np.ndarray) -> np.ndarray:
-        ok, sal = algorithm.computeSaliency(_grey(rgb))
+        ok, raw = algorithm.computeSaliency(_grey(rgb))
         if not ok:
             raise RuntimeError(f"OpenCV {factory_name} failed on a frame of shape {rgb.shape}")
-        sal = sal.astype(np.float32)
+        sal: np.ndarray = raw.astype(np.float32)
         if sal.max() > 1.0:  # fine-grained returns 0..255
             sal = sal / 255.0
         return sal

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -37,7 +38,7 @@ def get_task(name: str) -> TaskSpec:
         raise DcctError(f"unknown task {name!r}; choose from " + ", ".join(TASKS)) from None
 
 
-def make_fetch_env(task: str) -> gym.Env:
+def make_fetch_env(task: str) -> gym.Env[Any, Any]:
     """Gymnasium-Robotics' own Fetch env for `task`, with its registered 50-step TimeLimit.
 
     Fetch's ids exist only once Gymnasium-Robotics is registered; doing it here, where every caller

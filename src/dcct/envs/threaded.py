@@ -22,7 +22,7 @@ class ThreadedEnv:
 
     def __init__(self, make: Callable[[], Any]):
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dcct-env")
-        self._pending: Future | None = None
+        self._pending: Future[tuple[Any, ...]] | None = None
         self._env = self._pool.submit(make).result()
 
     def _run(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
@@ -39,7 +39,8 @@ class ThreadedEnv:
         return attr
 
     def step(self, action: np.ndarray) -> tuple[Any, ...]:
-        return self._run(self._env.step, action)
+        result: tuple[Any, ...] = self._run(self._env.step, action)
+        return result
 
     def step_async(self, action: np.ndarray) -> None:
         """Start `step(action)` in the env's thread and return at once."""

@@ -12,7 +12,11 @@ from dcct.envs.pictures import view_to_rgb
 
 
 def render_views_figure(
-    task: str, out: str | os.PathLike, seed: int = 0, image_size: int = 100, expert_steps: tuple[int, ...] = (0, 8, 20)
+    task: str,
+    out: str | os.PathLike[str],
+    seed: int = 0,
+    image_size: int = 100,
+    expert_steps: tuple[int, ...] = (0, 8, 20),
 ) -> Path:
     """Run the scripted expert and save the views at the given steps, one row per step."""
     import matplotlib
@@ -57,7 +61,7 @@ def render_views_figure(
 
 
 def render_perturbations_figure(
-    task: str, out: str | os.PathLike, perturbations: Sequence[str] | str, seed: int = 0, image_size: int = 100
+    task: str, out: str | os.PathLike[str], perturbations: Sequence[str] | str, seed: int = 0, image_size: int = 100
 ) -> Path:
     """The reset frame of one seed, clean and under each perturbation: one row each, a column per view."""
     import matplotlib

@@ -25,6 +25,13 @@ def to_conv_input(x: torch.Tensor) -> torch.Tensor:
     return x.contiguous(memory_format=torch.channels_last)
 
 
+class TokenStream(nn.Module):
+    """A module from a (B, C, H, W) float image to (B, `num_tokens`, `token_dim`) tokens."""
+
+    num_tokens: int
+    token_dim: int
+
+
 class Encoder(nn.Module, abc.ABC):
     """Base class: subclasses set `views` and `feature_dim` and implement `forward`."""
 

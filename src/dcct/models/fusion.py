@@ -15,7 +15,7 @@ from torch import nn
 
 from dcct.data.pixels import to_unit_float
 from dcct.errors import DcctError
-from dcct.models.base import SplitEncoder, to_conv_input
+from dcct.models.base import SplitEncoder, TokenStream, to_conv_input
 from dcct.models.config import FUSIONS
 from dcct.views import VIEW_CHANNELS, check_views
 
@@ -94,7 +94,7 @@ class LateFusionEncoder(SplitEncoder):
         self,
         views: Sequence[str],
         image_size: int,
-        streams: Mapping[str, nn.Module],
+        streams: Mapping[str, TokenStream],
         feature_dim: int,
         fusion: str = "flatten",
     ) -> None:
@@ -103,7 +103,7 @@ class LateFusionEncoder(SplitEncoder):
         self.image_size = image_size
         self.feature_dim = feature_dim
         self.streams = nn.ModuleDict({v: streams[v] for v in self.views})
-        shapes = [(int(s.num_tokens), int(s.token_dim)) for s in self.streams.values()]
+        shapes = [(streams[v].num_tokens, streams[v].token_dim) for v in self.views]
         self.fusion = LateFusion(shapes, feature_dim, fusion)
 
     def stream_tokens(self, obs: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -111,7 +111,7 @@ class LateFusionEncoder(SplitEncoder):
         return {v: stream(view_image(obs, v, self.image_size)) for v, stream in self.streams.items()}
 
     @property
-    def head(self) -> nn.Module:  # type: ignore[override]
+    def head(self) -> nn.Module:  # type: ignore[override]  # read-only here, an attribute in SplitEncoder
         # A view of the fusion's own layers, so that the parameter names (`fusion.linear.*`) of saved
         # checkpoints and policy files stay as they were.
         return nn.Sequential(self.fusion.linear, self.fusion.norm)

@@ -16,13 +16,14 @@ import torch
 from torch import nn
 
 from dcct.errors import DcctError
+from dcct.models.base import TokenStream
 from dcct.models.config import EncoderConfig
 from dcct.models.fusion import LateFusionEncoder
 from dcct.models.transformer import TokenTransformerStream, TransformerEncoder
 from dcct.views import VIEW_CHANNELS, check_views
 
 
-class PatchEmbedding(nn.Module):
+class PatchEmbedding(TokenStream):
     """(B, C, H, W) -> (B, N, embed_dim): linear patch projection plus a learnable positional embedding."""
 
     def __init__(self, in_channels: int, image_size: int, patch_size: int, embed_dim: int) -> None:

@@ -12,6 +12,7 @@ import torch
 from torch import nn
 
 from dcct.errors import DcctError
+from dcct.models.base import TokenStream
 
 
 def _halved(size: int) -> int:
@@ -29,7 +30,7 @@ def conv_tokenizer_grid(image_size: int, num_layers: int, first_conv_stride: int
     return size
 
 
-class ConvTokenizer(nn.Module):
+class ConvTokenizer(TokenStream):
     """CCT's conv tokenizer for one view: (B, C, H, W) float -> (B, N, embed_dim) tokens.
 
     Every conv but the last has `hidden_filters` filters; the last has `embed_dim`. The paper sets

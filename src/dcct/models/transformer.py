@@ -13,6 +13,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from dcct.models.base import TokenStream
 from dcct.models.config import TransformerConfig
 
 
@@ -81,7 +82,7 @@ def init_transformer_weights(m: nn.Module) -> None:
         nn.init.zeros_(m.bias)
 
 
-class TokenTransformerStream(nn.Module):
+class TokenTransformerStream(TokenStream):
     """One view's stream of every per-view ViT in dcct: tokens, then the Transformer;
     (B, C, H, W) -> (B, N, embed_dim).
 
@@ -89,21 +90,22 @@ class TokenTransformerStream(nn.Module):
         lite ViT's conv tokenizer, or the patching ablation's linear patch embedding.
     """
 
-    def __init__(self, tokenizer: nn.Module, transformer: TransformerEncoder) -> None:
+    def __init__(self, tokenizer: TokenStream, transformer: TransformerEncoder) -> None:
         super().__init__()
         self.tokenizer = tokenizer
         self.transformer = transformer
-        self.num_tokens: int = tokenizer.num_tokens
-        self.token_dim: int = tokenizer.token_dim
-        self._register_load_state_dict_pre_hook(_rename_patch_embedding)
+        self.num_tokens = tokenizer.num_tokens
+        self.token_dim = tokenizer.token_dim
+        # torch leaves the hook registration unannotated.
+        self._register_load_state_dict_pre_hook(_rename_patch_embedding)  # type: ignore[no-untyped-call]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.transformer(self.tokenizer(x))
 
 
-def _rename_patch_embedding(state_dict: dict, prefix: str, *args: object) -> None:
-    """Checkpoints written before the two stream classes became one named the patch ViT's
-    tokenizer `embedding`."""
+def _rename_patch_embedding(state_dict: dict[str, torch.Tensor], prefix: str, *args: object) -> None:
+    """Load a state dict that names the patch ViT's tokenizer `embedding`, as checkpoints of an
+    earlier layout do."""
     old = prefix + "embedding."
     for key in [k for k in state_dict if k.startswith(old)]:
         state_dict[prefix + "tokenizer." + key[len(old) :]] = state_dict.pop(key)
