@@ -27,8 +27,8 @@ import numpy as np
 import torch
 
 from dcct.errors import DcctError
-from dcct.files import replacing
-from dcct.policy_format import METADATA_KEY, SUFFIXES, check_metadata, policy_metadata
+from dcct.files import check_output_file, replacing, write_bytes_whole
+from dcct.policy_format import METADATA_KEY, SUFFIXES, check_metadata, check_observation, policy_metadata
 
 if TYPE_CHECKING:
     from dcct.train.evaluate import EvalResult
@@ -43,6 +43,18 @@ def _check_target(out: Path) -> None:
         )
     if not out.parent.is_dir():
         raise DcctError(f"--out {out}: folder {out.parent} does not exist; create it first")
+    check_output_file(out)
+
+
+def _check_exportable(config: Any, target: str | os.PathLike) -> None:
+    """Refuse what `load_policy` could not load back: a policy file holds an image encoder and its actor."""
+    from dcct.methods import get_method
+
+    if get_method(config.method).observation != "pixels":
+        raise DcctError(
+            f"{target}: method {config.method} acts on the privileged state, not on images, and a policy file "
+            "holds an image policy; evaluate the run with `dcct eval RUN_DIR` instead"
+        )
 
 
 def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str, Any]:
@@ -52,30 +64,23 @@ def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str
     out = Path(out)
     _check_target(out)
     agent, config, counters = load_checkpoint_policy(target, device="cpu")
+    _check_exportable(config, target)
     meta = policy_metadata(config, counters["step"], agent.action_dim)
-    try:
+    if out.suffix == ".onnx":
+        from dcct.policy_onnx import write_onnx
+
         with replacing(out) as tmp:
-            if out.suffix == ".onnx":
-                from dcct.policy_onnx import write_onnx
+            write_onnx(agent, meta, tmp)
+    else:
+        from safetensors.torch import save
 
-                write_onnx(agent, meta, tmp)
-            else:
-                from safetensors.torch import save_file
-
-                tensors = {f"encoder.{k}": v for k, v in agent.acting_encoder().state_dict().items()}
-                tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
-                save_file(
-                    {k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()},
-                    str(tmp),
-                    metadata={METADATA_KEY: json.dumps(meta)},
-                )
-            os.chmod(tmp, 0o644)  # safetensors writes 0600; a policy file is meant to be shared
-            with open(tmp, "rb+") as f:
-                os.fsync(f.fileno())
-    except OSError as exc:
-        raise DcctError(
-            f"could not write {out} ({exc.strerror or exc}); check the folder is writable and has space"
-        ) from None
+        tensors = {f"encoder.{k}": v for k, v in agent.acting_encoder().state_dict().items()}
+        tensors.update({f"actor.{k}": v for k, v in agent.actor.state_dict().items()})
+        data = save(
+            {k: v.detach().cpu().contiguous().clone() for k, v in tensors.items()},
+            metadata={METADATA_KEY: json.dumps(meta)},
+        )
+        write_bytes_whole(out, data)
     return meta
 
 
@@ -101,17 +106,7 @@ class Policy:
     def _batch(self, obs: Mapping[str, Any]) -> tuple[dict[str, torch.Tensor], bool]:
         from dcct.data.augment import center_crop
 
-        missing = [v for v in self.views if v not in obs]
-        if missing:
-            raise DcctError(f"observation lacks the {missing[0]!r} view this policy needs ({', '.join(self.views)})")
-        arrays = {v: np.asarray(obs[v]) for v in self.views}
-        single = arrays[self.views[0]].ndim == 3
-        for v, a in arrays.items():
-            if a.dtype != np.uint8 or a.ndim != (3 if single else 4) or a.shape[-2:] != (self.image_size,) * 2:
-                raise DcctError(
-                    f"view {v!r} is {a.dtype} {a.shape}; this policy takes uint8 (C, {self.image_size}, "
-                    f"{self.image_size}) images, or a batch of them"
-                )
+        arrays, single = check_observation(obs, self.views, self.image_size)
         batch = {v: torch.from_numpy(np.ascontiguousarray(a)).to(self.device) for v, a in arrays.items()}
         if single:
             batch = {v: t.unsqueeze(0) for v, t in batch.items()}
@@ -148,6 +143,9 @@ def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, An
         raise DcctError(
             f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`"
         )
+    bad = next((k for k, t in tensors.items() if t.is_floating_point() and not bool(torch.isfinite(t).all())), None)
+    if bad is not None:
+        raise DcctError(f"{path}: its weight {bad} holds NaN or infinite values, so it cannot act; export it again")
     try:
         meta = json.loads(raw)
     except json.JSONDecodeError as exc:
@@ -177,6 +175,11 @@ def load_policy(path: str | os.PathLike, device: str = "cpu") -> Any:
     tensors, meta = _read_safetensors(path)
     torch_device = resolve_device(device)
     config = config_from_dict(meta["config"])
+    if config.method != meta["method"]:
+        raise DcctError(
+            f"{path}: its metadata names method {meta['method']} but its config {config.method}; export it again"
+        )
+    _check_exportable(config, path)
     encoder = make_encoder(config.method, config.crop_size, config.encoder)
     sac = config.sac
     actor = Actor(encoder.feature_dim, int(meta["action_dim"]), sac.hidden_dim, sac.log_std_min, sac.log_std_max)

@@ -6,8 +6,12 @@ both carry this metadata (JSON) under `METADATA_KEY`.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from dcct.errors import DcctError
 from dcct.methods import get_method
@@ -46,7 +50,18 @@ def policy_metadata(config: Any, step: int, action_dim: int) -> dict[str, Any]:
     }
 
 
+#: The largest rendered image a policy file may ask for (TrainConfig's own bound).
+MAX_IMAGE_SIZE = 480
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 def check_metadata(meta: Any, path: Path) -> dict[str, Any]:
+    """`meta` if it is a dcct policy's metadata with every field of the right type and range."""
+    from dcct.views import ALL_VIEWS
+
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
         raise DcctError(
             f"{path} is not a dcct policy file (no {METADATA_KEY!r} metadata); write one with `dcct export`"
@@ -56,7 +71,74 @@ def check_metadata(meta: Any, path: Path) -> dict[str, Any]:
             f"{path}: dcct policy format {meta.get('version')} is not supported (this dcct reads "
             f"{FORMAT_VERSION}); export it again with this dcct"
         )
+
+    def bad(field: str, expected: str) -> DcctError:
+        return DcctError(
+            f"{path}: its metadata's {field} is {str(meta.get(field))[:60]!r}, not {expected}; the file is damaged, "
+            "export it again"
+        )
+
+    for field in ("method", "task", "saliency"):
+        if not isinstance(meta.get(field), str):
+            raise bad(field, "a string")
+    views = meta.get("views")
+    if (
+        not isinstance(views, list)
+        or not views
+        or any(v not in ALL_VIEWS for v in views)
+        or len(set(views)) < len(views)
+    ):
+        raise bad("views", f"a list of distinct views from {', '.join(ALL_VIEWS)}")
+    size = meta.get("image_size")
+    if not _is_int(size) or not 1 <= size <= MAX_IMAGE_SIZE:
+        raise bad("image_size", f"a whole number of pixels in 1..{MAX_IMAGE_SIZE}")
+    crop = meta.get("crop_size")
+    if not _is_int(crop) or not 1 <= crop <= size:
+        raise bad("crop_size", f"a whole number of pixels in 1..image_size {size}")
+    dim = meta.get("action_dim")
+    if not _is_int(dim) or not 1 <= dim <= 64:
+        raise bad("action_dim", "a whole number in 1..64")
+    for field in ("action_low", "action_high"):
+        bounds = meta.get(field)
+        if (
+            not isinstance(bounds, list)
+            or len(bounds) != dim
+            or not all(isinstance(b, int | float) and not isinstance(b, bool) and math.isfinite(b) for b in bounds)
+        ):
+            raise bad(field, f"a list of {dim} finite numbers")
+    for field, low in (("step", 0), ("action_repeat", 1)):
+        if field in meta and (not _is_int(meta[field]) or meta[field] < low):
+            raise bad(field, f"a whole number >= {low}")
+    if not isinstance(meta.get("config"), dict):
+        raise bad("config", "a config object")
     return meta
+
+
+def check_observation(
+    obs: Mapping[str, Any], views: tuple[str, ...], image_size: int
+) -> tuple[dict[str, np.ndarray], bool]:
+    """The uint8 arrays of `obs` for `views`, and whether it is one observation (C, H, W) rather than
+    a batch (B, C, H, W); anything else is refused. Every policy, torch or ONNX, checks with this."""
+    if not isinstance(obs, Mapping):
+        raise DcctError(f"an observation is a dict of views ({', '.join(views)}), not a {type(obs).__name__}")
+    missing = [v for v in views if v not in obs]
+    if missing:
+        raise DcctError(f"observation lacks the {missing[0]!r} view this policy needs ({', '.join(views)})")
+    from dcct.views import VIEW_CHANNELS
+
+    arrays = {v: np.asarray(obs[v]) for v in views}
+    single = arrays[views[0]].ndim == 3
+    batch = None
+    for v, a in arrays.items():
+        shape = (VIEW_CHANNELS[v], image_size, image_size)
+        if a.dtype != np.uint8 or a.ndim != (3 if single else 4) or a.shape[-3:] != shape or a.size == 0:
+            raise DcctError(
+                f"view {v!r} is {a.dtype} {a.shape}; this policy takes uint8 {shape} images, or a batch of them"
+            )
+        if not single and batch is not None and a.shape[0] != batch:
+            raise DcctError(f"view {v!r} has a batch of {a.shape[0]}, another view {batch}; pass equal batches")
+        batch = batch if single else a.shape[0]
+    return arrays, single
 
 
 def is_policy_file(target: str | Path) -> bool:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -96,6 +96,13 @@ class RunRecord:
     """Library versions it ran with (torch, mujoco, ...)."""
     wall_s: float | None = None
     """Wall seconds so far: summary.json's timers when finished, else the last evaluation's."""
+
+    @property
+    def evaluated_metrics(self) -> RunMetrics:
+        """`metrics`, of a run that has evaluations (as every run `Sweep.group` returns has)."""
+        if self.metrics is None:
+            raise DcctError(f"run {self.entry.name} has no evaluations yet; leave it out of the statistics")
+        return self.metrics
 
     @property
     def name(self) -> str:
@@ -208,25 +215,26 @@ def _read_sweep_file(sweep_dir: Path) -> tuple[dict[str, Any], list[SweepEntry]]
             f"{path} has format {data.get('format')!r}, but this dcct reads format {SWEEP_FORMAT}; "
             "report it with the dcct version that wrote it, or rerun the sweep"
         )
-    for key, ok in (
+    checks: tuple[tuple[str, Callable[[Any], bool]], ...] = (
         ("experiment", lambda v: isinstance(v, str)),
         ("preset", lambda v: isinstance(v, str)),
         ("steps", lambda v: v is None or _is_int(v)),
         ("seeds", lambda v: isinstance(v, list) and all(_is_int(s) for s in v)),
         ("runs", lambda v: isinstance(v, list)),
-    ):
+    )
+    for key, ok in checks:
         if key not in data or not ok(data[key]):
             raise DcctError(f"{path}: field {key!r} is missing or invalid (got {data.get(key)!r}); {fix}")
     entries = [_parse_entry(raw, i, path) for i, raw in enumerate(data["runs"])]
     seen: dict[Any, str] = {}
     for e in entries:
-        for key in (e.name, (e.task, e.label, e.seed)):
-            if key in seen:
+        for run_key in (e.name, (e.task, e.label, e.seed)):
+            if run_key in seen:
                 raise DcctError(
-                    f"{path}: runs {seen[key]} and {e.name} are the same run "
+                    f"{path}: runs {seen[run_key]} and {e.name} are the same run "
                     f"(same name, or task, label and seed); {fix}"
                 )
-            seen[key] = e.name
+            seen[run_key] = e.name
     return data, entries
 
 
@@ -300,7 +308,8 @@ def _load_run(sweep_dir: Path, entry: SweepEntry, preset: str) -> RunRecord:
     if (run_dir / SUMMARY_FILE).is_file():
         summary = _read_json(run_dir / SUMMARY_FILE, f"delete it to count {entry.name} as unfinished, or rerun it")
     finished = summary.get("finished") is True
-    timers = summary.get("timers") if isinstance(summary.get("timers"), dict) else {}
+    raw_timers = summary.get("timers")
+    timers: dict[str, Any] = raw_timers if isinstance(raw_timers, dict) else {}
     curve = _read_curve(run_dir / EVAL_FILE)
     metrics = final_any = None
     wall_s = timers.get("wall_s") if finished else None
@@ -361,7 +370,10 @@ def _check_same_settings(sweep_dir: Path, runs: Sequence[RunRecord]) -> None:
         for key in sorted(reference.keys() | mine.keys()):
             theirs, ours = reference.get(key, absent), mine.get(key, absent)
             if theirs != ours:
-                show = lambda v: "no value" if v is absent else repr(v)  # noqa: E731
+
+                def show(v: object) -> str:
+                    return "no value" if v is absent else repr(v)
+
                 raise _mixed(
                     sweep_dir, run.name, f"has {key} = {show(ours)} but run {started[0].name} has {show(theirs)}"
                 )

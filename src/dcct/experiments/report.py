@@ -103,7 +103,7 @@ def _our_table(sweep: Sweep) -> list[str]:
     for label in sweep.labels:
         cells = [table_cell(sweep.group(t, label)) for t in tasks]
         runs = [r for t in tasks for r in sweep.group(t, label)]
-        ms = [r.metrics.ms_per_step for r in runs]
+        ms = [r.evaluated_metrics.ms_per_step for r in runs]
         devices = {r.device_name for r in runs}
         ms_text = "–" if not ms else f"{np.mean(ms):.1f} (n={len(ms)})" + ("†" if len(devices) > 1 else "")
         any_text = " / ".join("–" if c is None else _pct(c.final_success_any) for c in cells)
@@ -275,7 +275,7 @@ def _robustness_lines(sweep: Sweep) -> list[str]:
     """The robustness table, from the runs that `dcct eval --perturb` has evaluated (none: no section)."""
     from dcct.experiments.robustness import read_robustness, robustness_markdown, robustness_rows
 
-    results: dict[str, list[dict]] = {}
+    results: dict[str, list[dict[str, Any]]] = {}
     for r in sweep.runs:
         data = read_robustness(sweep.path / "runs" / r.name)
         if data is not None:

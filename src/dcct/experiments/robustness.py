@@ -13,6 +13,7 @@ import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -33,13 +34,13 @@ class RobustnessRow:
     """Mean perturbed / mean clean success with its CI; None when clean success is 0 for every seed."""
 
 
-def read_robustness(run_dir: Path) -> dict | None:
+def read_robustness(run_dir: Path) -> dict[str, Any] | None:
     """A run's robustness.json, or None when it has none."""
     path = Path(run_dir) / ROBUSTNESS_FILE
     if not path.exists():
         return None
     try:
-        data = json.loads(path.read_text())
+        data: dict[str, Any] = json.loads(path.read_text())
         data["clean"]["success_last"], data["perturbations"]
     except (OSError, json.JSONDecodeError, KeyError, TypeError) as exc:
         raise DcctError(f"{path} is unreadable ({exc}); rerun `dcct eval {run_dir} --perturb ...`") from None
@@ -55,14 +56,14 @@ def _interval(pairs: np.ndarray, statistic: Callable[[np.ndarray], np.ndarray]) 
 
 
 def _mean_perturbed(x: np.ndarray) -> np.ndarray:
-    return x[..., 1].mean(-1)
+    return np.asarray(x[..., 1].mean(-1))
 
 
 def _kept(x: np.ndarray) -> np.ndarray:
-    return x[..., 1].mean(-1) / np.maximum(x[..., 0].mean(-1), 1e-9)
+    return np.asarray(x[..., 1].mean(-1) / np.maximum(x[..., 0].mean(-1), 1e-9))
 
 
-def robustness_rows(results: Mapping[str, Sequence[dict]]) -> list[RobustnessRow]:
+def robustness_rows(results: Mapping[str, Sequence[dict[str, Any]]]) -> list[RobustnessRow]:
     """Rows for each label (method) and condition ("clean" first), from each seed's robustness.json."""
     rows = []
     for label, per_seed in results.items():

@@ -54,15 +54,15 @@ def table_cell(runs: Sequence[RunRecord]) -> Cell | None:
     runs = [r for r in runs if r.metrics is not None]
     if not runs:
         return None
-    s90, reached = _median_step([r.metrics.steps_to_90 for r in runs])
-    conv, converged = _median_step([r.metrics.steps_to_convergence for r in runs])
+    s90, reached = _median_step([r.evaluated_metrics.steps_to_90 for r in runs])
+    conv, converged = _median_step([r.evaluated_metrics.steps_to_convergence for r in runs])
     return Cell(
         n=len(runs),
         steps_to_90=s90,
         reached_90=reached,
         steps_to_convergence=conv,
         converged=converged,
-        final_success=float(np.mean([r.metrics.final_success for r in runs])),
+        final_success=float(np.mean([r.evaluated_metrics.final_success for r in runs])),
         final_success_any=float(np.mean([r.final_success_any for r in runs])),
         unfinished=sum(r.status == "unfinished" for r in runs),
     )
@@ -90,18 +90,21 @@ def _rliable() -> tuple[ModuleType, ModuleType]:
     return library, metrics
 
 
-def _bootstrap(scores: Mapping[str, Any], func: Callable[..., np.ndarray]) -> tuple[dict, dict]:
+def _bootstrap(
+    scores: Mapping[str, Any], func: Callable[..., np.ndarray]
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     rly, _ = _rliable()
     with warnings.catch_warnings():
         # rliable hands arch the seeded RandomState through arch's deprecated `random_state` argument.
         warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
-        return rly.get_interval_estimates(
+        estimates: tuple[dict[str, np.ndarray], dict[str, np.ndarray]] = rly.get_interval_estimates(
             scores,
             func,
             reps=BOOTSTRAP_REPS,
             confidence_interval_size=CONFIDENCE,
             random_state=np.random.RandomState(0),
         )
+    return estimates
 
 
 def aligned_success(runs: Sequence[RunRecord]) -> tuple[np.ndarray, np.ndarray]:
@@ -129,8 +132,8 @@ def final_scores(sweep: Sweep, label: str, tasks: Sequence[str]) -> tuple[np.nda
 
     Only the seeds that have results on every task are kept.
     """
-    by_task = [{r.entry.seed: r.metrics.final_success for r in sweep.group(t, label)} for t in tasks]
-    seeds = sorted(reduce(set.intersection, (set(d) for d in by_task)))
+    by_task = [{r.entry.seed: r.evaluated_metrics.final_success for r in sweep.group(t, label)} for t in tasks]
+    seeds = sorted(set(by_task[0]).intersection(*by_task[1:])) if by_task else []
     return np.array([[d[s] for d in by_task] for s in seeds], dtype=float).reshape(len(seeds), len(tasks)), seeds
 
 
@@ -177,7 +180,7 @@ def iteration_points(sweep: Sweep) -> list[IterationPoint]:
             groups.setdefault((run.entry.task, run.pretrain_iterations), []).append(run)
     points = []
     for (task, iterations), runs in sorted(groups.items(), key=lambda kv: (TABLE1_TASKS.index(kv[0][0]), kv[0][1])):
-        s90, reached = _median_step([r.metrics.steps_to_90 for r in runs])
+        s90, reached = _median_step([r.evaluated_metrics.steps_to_90 for r in runs])
         points.append(
             IterationPoint(
                 task,
@@ -186,7 +189,7 @@ def iteration_points(sweep: Sweep) -> list[IterationPoint]:
                 s90,
                 reached,
                 max(r.steps_done or 0 for r in runs),
-                np.array([r.metrics.final_success for r in runs]),
+                np.array([r.evaluated_metrics.final_success for r in runs]),
             )
         )
     return points
