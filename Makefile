@@ -29,11 +29,13 @@ run: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# ruff (check and format) and the import layers (pyproject.toml's [tool.ruff] and [tool.importlinter]).
+# ruff (check and format), the import layers and the types (pyproject.toml's [tool.ruff],
+# [tool.importlinter] and [tool.mypy]).
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 # The pure tests only (no MuJoCo, no training run): under a minute.
 test-fast: $(STAMP)
