@@ -33,6 +33,18 @@ def _views(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _seed(text: str) -> int:
+    from dcct.limits import SEED_LIMIT
+
+    try:
+        value = int(text.replace("_", ""))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if not 0 <= value < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"a seed is a whole number in 0..{SEED_LIMIT - 1}, got {value}")
+    return value
+
+
 def _task_list(text: str) -> tuple[str, ...]:
     tasks = tuple(t.strip() for t in text.split(",") if t.strip())
     unknown = [t for t in tasks if t not in TASK_NAMES]
@@ -82,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--views", type=_views, default=None, help="comma-separated views (default: eye_in_hand,eye_to_hand,saliency)"
     )
     p.add_argument("--image-size", type=int, default=100, help="rendered image size in pixels (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="first reset seed to try (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="first reset seed to try (default 0)")
     p.add_argument("--saliency", default="spectral_residual", help="spectral_residual | fine_grained | none")
     p.add_argument(
         "--action-repeat", type=int, default=1, help="Fetch steps each expert action is held for (default 1)"
@@ -93,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="write a PNG with every view side by side, to check the cameras")
     p.add_argument("--task", required=True, choices=TASK_NAMES)
     p.add_argument("--out", required=True, help="output .png file")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--image-size", type=int, default=100)
     p.add_argument(
         "--perturb",
@@ -106,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("experts", help="measure the scripted experts' success rate (last step) over many seeds")
     p.add_argument("--task", default="all", choices=(*TASK_NAMES, "all"))
     p.add_argument("--episodes", type=int, default=100, help="seeds to run per task (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="first seed (default 0)")
     p.set_defaults(func=cmd_experts)
 
     p = sub.add_parser(
@@ -125,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", choices=PRESETS, default=None, help="paper (faithful, GPU) or cpu (2-core CPU)")
     p.add_argument("--steps", type=int, default=None, help="online env steps")
     p.add_argument("--pretrain-iters", type=int, default=None, help="CURL pretraining iterations")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=_seed, default=None)
     p.add_argument("--device", choices=DEVICES, default=None)
     p.add_argument("--out", default=None, help="run directory (default runs/TASK-METHOD-PRESET-sSEED)")
     p.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue a run from its last checkpoint")
@@ -213,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT_OR_POLICY")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument(
-        "--seed", type=int, default=None, help="first evaluation seed (default: the training-time eval seeds)"
+        "--seed", type=_seed, default=None, help="first evaluation seed (default: the training-time eval seeds)"
     )
     p.add_argument("--video", action="store_true", help="also write an MP4 of the first episode next to the checkpoint")
     p.add_argument("--device", choices=DEVICES, default="auto")
@@ -242,6 +254,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DcctError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_status
+    except OSError as exc:  # a write the command did not wrap itself: still one line, and the same status
+        from dcct.files import storage_error
+
+        error = storage_error(exc)
+        print(f"error: {error}", file=sys.stderr)
+        return error.exit_status
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -19,7 +19,7 @@ import torch
 from torch import Tensor, nn
 
 from dcct.errors import DcctError
-from dcct.policy_format import METADATA_KEY, check_metadata
+from dcct.policy_format import METADATA_KEY, check_metadata, check_observation
 
 OPSET = 18
 
@@ -94,12 +94,8 @@ class OnnxPolicy:
         self.action_high = np.asarray(meta["action_high"], np.float32)
 
     def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
-        missing = [v for v in self.views if v not in obs]
-        if missing:
-            raise DcctError(f"observation lacks the {missing[0]!r} view this policy needs ({', '.join(self.views)})")
-        arrays = {v: np.ascontiguousarray(obs[v], dtype=np.uint8) for v in self.views}
-        single = arrays[self.views[0]].ndim == 3
-        feed = {v: a[None] if single else a for v, a in arrays.items()}
+        arrays, single = check_observation(obs, self.views, self.image_size)
+        feed = {v: np.ascontiguousarray(a[None] if single else a) for v, a in arrays.items()}
         (action,) = self.session.run(["action"], feed)
         return action[0] if single else action
 
@@ -121,4 +117,13 @@ def load_onnx(path: Path) -> OnnxPolicy:
         meta = json.loads(raw) if raw is not None else None
     except json.JSONDecodeError:
         meta = None
-    return OnnxPolicy(session, check_metadata(meta, path))
+    meta = check_metadata(meta, path)
+    from onnx import numpy_helper
+
+    for weight in model.graph.initializer:
+        array = numpy_helper.to_array(weight)
+        if array.dtype.kind == "f" and not np.isfinite(array).all():
+            raise DcctError(
+                f"{path}: its weight {weight.name} holds NaN or infinite values, so it cannot act; export it again"
+            )
+    return OnnxPolicy(session, meta)

@@ -149,7 +149,8 @@ def test_a_second_writer_is_refused_and_a_killed_runs_lock_does_not_block(demo_f
         first.send_signal(signal.SIGKILL)
         first.wait()
     assert (out / ".lock").exists()
-    assert main(["train", "--resume", str(out), "--steps", "100", "--quiet"]) == 0
+    step = str(_checkpoint_step(out / "checkpoint.pt"))  # a resume may not go below its step
+    assert main(["train", "--resume", str(out), "--steps", step, "--quiet"]) == 0
 
 
 def _mount_tmpfs(path: Path, options: str) -> bool:

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from dcct.errors import DcctError
-from dcct.files import replacing
+from dcct.files import open_replacing, writing
 
 FORMAT_NAME = "dcct-demos"
 FORMAT_VERSION = 1
@@ -74,7 +74,8 @@ def checksum(arrays: dict[str, np.ndarray]) -> str:
 def save_demos(demos: Demos, path: str | os.PathLike[str]) -> Path:
     """Write atomically: a crash mid-write leaves any previous file at `path` whole."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    with writing(path, "demos"):
+        path.parent.mkdir(parents=True, exist_ok=True)
     arrays: dict[str, Any] = _arrays(demos)  # Any: savez's keywords also include allow_pickle: bool
     meta = dict(
         demos.meta,
@@ -87,10 +88,8 @@ def save_demos(demos: Demos, path: str | os.PathLike[str]) -> Path:
         episode_steps=demos.episode_steps,
         sha256=checksum(arrays),
     )
-    with replacing(path) as tmp, open(tmp, "wb") as f:
+    with open_replacing(path) as f:
         np.savez_compressed(f, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays)
-        f.flush()
-        os.fsync(f.fileno())
     return path
 
 

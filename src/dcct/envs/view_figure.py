@@ -5,10 +5,23 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from dcct.envs.pictures import view_to_rgb
+from dcct.errors import DcctError
+from dcct.files import check_output_file, open_replacing, writing
+
+FIGURE_SUFFIXES = ("", ".png", ".pdf", ".svg", ".jpg", ".jpeg")
+
+
+def check_figure_out(out: str | os.PathLike) -> None:
+    """Refuse, before rendering, an `out` that names no figure format or cannot be written."""
+    suffix = Path(out).suffix.lower()
+    if suffix not in FIGURE_SUFFIXES:
+        raise DcctError(f"--out {out}: {suffix!r} is not a figure format; use one of .png, .pdf, .svg, .jpg")
+    check_output_file(out)
 
 
 def render_views_figure(
@@ -19,6 +32,7 @@ def render_views_figure(
     expert_steps: tuple[int, ...] = (0, 8, 20),
 ) -> Path:
     """Run the scripted expert and save the views at the given steps, one row per step."""
+    check_figure_out(out)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -53,17 +67,14 @@ def render_views_figure(
                 ax.set_ylabel(f"step {step}")
     fig.suptitle(f"{task}, seed {seed}, {image_size}px (scripted expert)")
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def render_perturbations_figure(
     task: str, out: str | os.PathLike[str], perturbations: Sequence[str] | str, seed: int = 0, image_size: int = 100
 ) -> Path:
     """The reset frame of one seed, clean and under each perturbation: one row each, a column per view."""
+    check_figure_out(out)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -97,8 +108,21 @@ def render_perturbations_figure(
                 ax.set_ylabel(label)
     fig.suptitle(f"{task}, seed {seed}, {image_size}px: reset frame, clean and perturbed")
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / fig.get_figheight()))  # room for the title above the view names
+    return save_figure(fig, out)
+
+
+def save_figure(fig: Any, out: str | os.PathLike) -> Path:
+    """Write `fig` whole to `out` (its format from the suffix, PNG without one), then close it."""
+    import matplotlib.pyplot as plt
+
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
+    try:
+        with writing(out, "figure"):
+            out.parent.mkdir(parents=True, exist_ok=True)
+        with open_replacing(out) as f:
+            fig.savefig(f, dpi=100, format=out.suffix.lstrip(".").lower() or "png")
+    except ValueError as exc:  # matplotlib's "Format 'x' is not supported"
+        raise DcctError(f"--out {out}: {str(exc).splitlines()[0]}; name a .png file") from None
+    finally:
+        plt.close(fig)
     return out

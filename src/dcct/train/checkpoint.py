@@ -1,20 +1,26 @@
 """Training checkpoints: atomic save, safe load, the previous checkpoint, and the RNG state of a resume.
 
 A checkpoint is one ``torch.save`` file holding the caller's state dict plus a marker under
-``"_meta"`` (``{"format": "dcct-checkpoint", "version": 2, "dcct": VERSION}``). It holds tensors,
+``"_meta"`` (``{"format": "dcct-checkpoint", "version": 3, "dcct": VERSION, "sha256": HEX}``).
+``sha256`` is the digest of the payload (`payload_digest`: every tensor's dtype, shape and bytes,
+every key and value), checked on load, because torch does not check its zip members' CRCs: a
+flipped byte would otherwise load as a silently wrong weight. Version 2 files (before the digest)
+load unchecked. Every floating-point tensor must be finite on load. It holds tensors,
 numbers, strings, None and plain containers only, so it loads with ``torch.load(weights_only=True)``,
 which never runs code from the file. NumPy arrays are stored as tensors under a one-key dict
 ``{"__ndarray__": tensor}`` and come back as arrays; NumPy scalars are stored as Python numbers.
 
-`save_checkpoint` writes ``<path>.tmp``, fsyncs it, moves the current ``<path>`` to the previous
+`save_checkpoint` writes a private temporary (``.checkpoint.pt.XXXXXXXX.tmp``, made with
+``O_EXCL``, so a planted symlink is never followed), fsyncs it, moves the current ``<path>`` to the previous
 slot (``checkpoint.prev.pt`` beside ``checkpoint.pt``), renames the new file onto `path` and fsyncs
 the directory. A kill or a failed write at any moment leaves a whole checkpoint behind.
 `load_checkpoint` reads one file; `load_latest` falls back to the previous one when the latest is
-damaged, with a warning that names both.
+damaged (unreadable, failing its digest, or non-finite), with a warning that names both.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import pickletools
 import random
@@ -28,10 +34,13 @@ import numpy as np
 import torch
 
 from dcct.errors import DcctError
+from dcct.files import new_temporary, sync_dir, temporaries
 from dcct.version import __version__
 
 FORMAT_NAME = "dcct-checkpoint"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
+#: Versions this dcct reads: 2 has no digest (it loads unchecked), 3 must carry one.
+READABLE_VERSIONS = (2, 3)
 META_KEY = "_meta"
 NDARRAY_KEY = "__ndarray__"
 #: Format 1 (dcct 0.1.0 up to commit 2e0653b) pickled NumPy objects, which safe loading refuses.
@@ -40,6 +49,10 @@ LAST_UNSAFE_FORMAT = 1
 
 class UnsafeCheckpointError(DcctError):
     """The file holds objects beyond tensors, numbers, strings and containers; it is refused unread."""
+
+
+class DamagedCheckpointError(DcctError):
+    """The file does not hold what dcct wrote: unreadable, truncated, failing its digest, or non-finite."""
 
 
 class CheckpointWriteError(DcctError):
@@ -52,18 +65,62 @@ def previous_path(path: str | os.PathLike) -> Path:
     return path.with_name(f"{path.stem}.prev{path.suffix}")
 
 
-def _fsync_dir(directory: Path) -> None:
-    """Make a rename in `directory` durable (POSIX); a no-op where directories can't be opened."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return  # e.g. Windows: the rename is still atomic, only its durability is the OS's business
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+def _update_digest(h: Any, value: Any) -> None:
+    """Feed `value` (what `to_safe` returns) to `h`, tagged by type, in a canonical order."""
+    if isinstance(value, torch.Tensor):
+        t = value.detach().cpu().contiguous().reshape(-1)
+        h.update(f"T{t.dtype}{tuple(value.shape)}".encode())
+        h.update(t.view(torch.uint8).numpy().data if t.numel() else b"")
+    elif isinstance(value, bool):
+        h.update(b"?1" if value else b"?0")
+    elif isinstance(value, int):
+        h.update(f"I{value};".encode())
+    elif isinstance(value, float):
+        h.update(f"F{value.hex()};".encode())
+    elif isinstance(value, str):
+        data = value.encode("utf-8", "surrogatepass")
+        h.update(f"S{len(data)};".encode() + data)
+    elif isinstance(value, bytes):
+        h.update(f"B{len(value)};".encode() + value)
+    elif value is None:
+        h.update(b"N")
+    elif isinstance(value, dict):
+        h.update(f"D{len(value)};".encode())
+        for key, item in value.items():
+            _update_digest(h, key)
+            _update_digest(h, item)
+    elif isinstance(value, list | tuple):
+        h.update(f"{'L' if isinstance(value, list) else 'U'}{len(value)};".encode())
+        for item in value:
+            _update_digest(h, item)
+    else:
+        raise DcctError(f"a {type(value).__name__} has no checkpoint digest; store tensors, numbers and containers")
+
+
+def payload_digest(payload: dict[str, Any]) -> str:
+    """The SHA-256 of a checkpoint's payload (without its marker), as hex."""
+    h = hashlib.sha256()
+    _update_digest(h, {k: v for k, v in payload.items() if k != META_KEY})
+    return h.hexdigest()
+
+
+def _non_finite(value: Any, where: str = "") -> str | None:
+    """The name of the first floating-point tensor in `value` that holds a NaN or an inf (plain numbers
+    may be NaN by design, e.g. the return of an episode not yet finished)."""
+    if isinstance(value, torch.Tensor):
+        if value.is_floating_point() and value.numel() and not bool(torch.isfinite(value).all()):
+            return where or "a tensor"
+    elif isinstance(value, dict):
+        for key, item in value.items():
+            found = _non_finite(item, f"{where}.{key}" if where else str(key))
+            if found:
+                return found
+    elif isinstance(value, list | tuple):
+        for i, item in enumerate(value):
+            found = _non_finite(item, f"{where}[{i}]")
+            if found:
+                return found
+    return None
 
 
 def to_safe(value: Any, where: str = "state") -> Any:
@@ -133,11 +190,19 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previou
     if META_KEY in state:
         raise DcctError(f"checkpoint {path}: the key {META_KEY!r} is reserved for dcct's marker; rename that entry")
     payload = to_safe(dict(state), "checkpoint")
-    payload[META_KEY] = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "dcct": __version__}
-    tmp = path.with_name(path.name + ".tmp")
+    payload[META_KEY] = {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "dcct": __version__,
+        "sha256": payload_digest(payload),
+    }
+    tmp: Path | None = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with open(tmp, "wb") as f:
+        for stale in temporaries(path):  # left by a killed write; the run lock makes this the only writer
+            stale.unlink(missing_ok=True)
+        fd, tmp = new_temporary(path)
+        with os.fdopen(fd, "wb") as f:
             writer = _Writer(f)
             try:
                 torch.save(payload, writer)
@@ -151,7 +216,8 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previou
             os.replace(path, previous_path(path))
         os.replace(tmp, path)
     except (OSError, RuntimeError) as exc:  # torch.save reports a failed write as a RuntimeError
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).splitlines()[0]
         kept = [str(p) for p in (path, previous_path(path)) if p.is_file()]
         raise CheckpointWriteError(
@@ -161,9 +227,10 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previou
         ) from None
     except BaseException:
         # A kill or Ctrl-C mid-write: leave nothing half-written; the checkpoint at `path` is untouched.
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
         raise
-    _fsync_dir(path.parent)
+    sync_dir(path.parent)
     return path
 
 
@@ -242,15 +309,32 @@ def load_checkpoint(path: str | os.PathLike, map_location: Any = "cpu") -> dict[
             ) from None
         raise fail(
             f"unreadable, truncated or corrupted ({type(exc).__name__}: {_reason(text)}); "
-            "delete it to start over, or resume from an older run"
+            "delete it to start over, or resume from an older run",
+            DamagedCheckpointError,
         ) from None
     meta = payload.get(META_KEY) if isinstance(payload, dict) else None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
         raise fail("has no dcct checkpoint marker, so it is not a dcct checkpoint; point to the run's checkpoint file")
-    if meta.get("version") != FORMAT_VERSION:
+    if meta.get("version") not in READABLE_VERSIONS:
         raise fail(
-            f"format version {meta.get('version')} is not supported (this dcct reads {FORMAT_VERSION}); "
-            "resume it with the dcct that wrote it, or start a new run"
+            f"format version {meta.get('version')} is not supported (this dcct reads "
+            f"{', '.join(map(str, READABLE_VERSIONS))}); resume it with the dcct that wrote it, or start a new run"
+        )
+    stored = meta.get("sha256")
+    if stored is not None or meta.get("version") != 2:
+        found = payload_digest(payload)
+        if stored != found:
+            raise fail(
+                f"corrupted: its contents fail the checksum written with them (sha256 {str(stored)[:12]}..., "
+                f"found {found[:12]}...); delete it to start over, or resume from an older run",
+                DamagedCheckpointError,
+            )
+    bad = _non_finite({k: v for k, v in payload.items() if k != META_KEY})
+    if bad:
+        raise fail(
+            f"non-finite: {bad} holds NaN or infinite values, so its networks cannot act or train; "
+            "use an earlier checkpoint, or start a new run",
+            DamagedCheckpointError,
         )
     return from_safe({k: v for k, v in payload.items() if k != META_KEY})
 
@@ -271,7 +355,15 @@ def load_latest(path: str | os.PathLike, map_location: Any = "cpu") -> tuple[dic
         if not previous.is_file():
             raise
         reason = str(exc).removeprefix(f"checkpoint {path}: ")
-        state = load_checkpoint(previous, map_location)
+        try:
+            state = load_checkpoint(previous, map_location)
+        except UnsafeCheckpointError:
+            raise
+        except DcctError as previous_exc:
+            raise type(previous_exc)(
+                f"checkpoint {path}: {reason.split(';')[0]}, and the previous one "
+                f"{str(previous_exc).removeprefix('checkpoint ')}"
+            ) from None
         print(
             f"warning: {path} {reason.split(';')[0]}; using the previous checkpoint {previous} instead", file=sys.stderr
         )

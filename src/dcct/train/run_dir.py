@@ -9,7 +9,9 @@ from typing import Any
 import torch
 
 from dcct.errors import DcctError
+from dcct.files import write_text_whole
 from dcct.train.config import TrainConfig, config_from_dict, save_config
+from dcct.train.config_check import read_json
 from dcct.train.run_lock import LOCK_FILE
 
 CONFIG_FILE = "config.json"
@@ -119,16 +121,32 @@ def load_run_config(run_dir: Path) -> TrainConfig:
     if not path.is_file():
         raise DcctError(f"{run_dir} is not a dcct run directory (no {CONFIG_FILE}); check the path")
     try:
-        data: dict[str, Any] = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DcctError(f"{path} is corrupted ({exc}); the run cannot be resumed") from None
-    except OSError as exc:
-        raise DcctError(f"{path} cannot be read ({exc.strerror}); check its permissions") from None
+        data: dict[str, Any] = read_json(path, "the run's config")
+    except DcctError as exc:
+        raise DcctError(f"{exc}; the run cannot be resumed") from None
     if not isinstance(data, dict):
         raise DcctError(f"{path} holds a JSON {type(data).__name__}, not a config object; the run cannot be resumed")
     data.pop("versions", None)
     data.pop("device_name", None)
     return config_from_dict(data)
+
+
+def check_resume_steps(run_dir: Path, config: TrainConfig, state: dict[str, Any], source: Path) -> None:
+    """Refuse a resume whose ``--steps`` is below the step of the checkpoint it resumes (`state`, read
+    from `source`); save an extension to config.json, so a later resume and `dcct report` see it."""
+    counters = state.get("counters")
+    step = counters.get("step") if isinstance(counters, dict) else None
+    if not isinstance(step, int) or isinstance(step, bool) or step < 0:
+        raise DcctError(f"checkpoint {source} holds no step count; it is damaged, delete it to start over")
+    if config.steps < step:
+        raise DcctError(
+            f"--steps {config.steps} is below the step {step} of {source}; a resumed run only goes on, so pass "
+            f"--steps {step} or more (or leave --steps out)"
+        )
+    path = run_dir / CONFIG_FILE
+    saved = read_json(path, "the run's config")
+    if isinstance(saved, dict) and saved.get("steps") != config.steps:
+        write_text_whole(path, json.dumps({**saved, "steps": config.steps}, indent=2) + "\n")
 
 
 #: Config fields a resumed run may change: they do not change what is learned.

@@ -18,7 +18,7 @@ from types import TracebackType
 from typing import TYPE_CHECKING
 
 from dcct.errors import DcctError
-from dcct.files import write_text_whole
+from dcct.files import open_append, write_text_whole, writing
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
@@ -31,8 +31,20 @@ def read_rows(path: str | os.PathLike) -> list[dict[str, str]]:
     path = Path(path)
     if not path.is_file():
         raise DcctError(f"log {path}: not found; check the run directory")
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+    return list(csv.DictReader(io.StringIO(_read_text(path))))
+
+
+def _read_text(path: Path) -> str:
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            return f.read()
+    except UnicodeDecodeError as exc:
+        raise DcctError(
+            f"log {path}: not UTF-8 text (byte {exc.start} is {exc.object[exc.start : exc.start + 1]!r}), so it is "
+            "damaged; delete it, or restore it from a copy"
+        ) from None
+    except OSError as exc:
+        raise DcctError(f"log {path}: cannot be read ({exc.strerror or exc}); check its permissions") from None
 
 
 class CsvLog:
@@ -46,10 +58,7 @@ class CsvLog:
         if len(set(self.fieldnames)) != len(self.fieldnames):
             raise DcctError(f"log {self.path}: a field is listed twice in {list(self.fieldnames)}; list each once")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        text = ""
-        if self.path.is_file():
-            with open(self.path, newline="") as f:
-                text = f.read()
+        text = _read_text(self.path) if self.path.is_file() else ""
         if text:
             header = next(csv.reader(io.StringIO(text)), [])
             if tuple(header) != self.fieldnames:
@@ -65,7 +74,7 @@ class CsvLog:
         self._open_for_append()
 
     def _open_for_append(self) -> None:
-        self._file = open(self.path, "a", newline="")
+        self._file = open_append(self.path)
         self._writer = csv.DictWriter(self._file, self.fieldnames, restval="", lineterminator="\n")
 
     def _header_text(self) -> str:
@@ -78,8 +87,9 @@ class CsvLog:
         unknown = [k for k in row if k not in self.fieldnames]
         if unknown:
             raise DcctError(f"log {self.path}: unknown field {unknown[0]!r}; the fields are {list(self.fieldnames)}")
-        self._writer.writerow(row)
-        self._file.flush()
+        with writing(self.path, "log"):
+            self._writer.writerow(row)
+            self._file.flush()
 
     def rows(self) -> list[dict[str, str]]:
         """Every row written so far, as strings, header excluded (readable after `close` too)."""
@@ -106,7 +116,8 @@ class CsvLog:
         return len(rows) - len(kept)
 
     def close(self) -> None:
-        self._file.close()
+        with writing(self.path, "log"):
+            self._file.close()
 
     def __enter__(self) -> CsvLog:
         return self
@@ -162,13 +173,15 @@ class RunLogger:
 
             # purge_step makes TensorBoard drop the earlier session's events at steps >= it.
             purge = None if resume_step is None else resume_step + 1
-            self.writer = SummaryWriter(log_dir=str(self.run_dir / "tb"), purge_step=purge)
+            with writing(self.run_dir / "tb", "TensorBoard log"):
+                self.writer = SummaryWriter(log_dir=str(self.run_dir / "tb"), purge_step=purge)
 
     def log_eval(self, step: int, values: Mapping[str, Value]) -> None:
         """One evaluation: a row of eval.csv, and scalars ``eval/<name>`` in TensorBoard."""
         self._log(self.eval, "eval", step, values)
         if self.writer is not None:
-            self.writer.flush()  # evaluations are rare and worth seeing at once
+            with writing(self.run_dir / "tb", "TensorBoard log"):
+                self.writer.flush()  # evaluations are rare and worth seeing at once
 
     def log_train(self, step: int, values: Mapping[str, Value]) -> None:
         """Training metrics: a row of train.csv, and scalars ``train/<name>`` in TensorBoard."""
@@ -177,14 +190,28 @@ class RunLogger:
     def _log(self, log: CsvLog, prefix: str, step: int, values: Mapping[str, Value]) -> None:
         log.append({**values, "step": step})
         if self.writer is not None:
-            for name, value in values.items():
-                if isinstance(value, numbers.Real) and name != "step":
-                    self.writer.add_scalar(f"{prefix}/{name}", float(value), step)
+            with writing(self.run_dir / "tb", "TensorBoard log"):
+                for name, value in values.items():
+                    if isinstance(value, numbers.Real) and name != "step":
+                        self.writer.add_scalar(f"{prefix}/{name}", float(value), step)
 
     def close(self) -> None:
-        self.eval.close()
-        self.train.close()
+        """Close every log, even when one fails; then raise the first failure (a `StorageError`)."""
+        first: DcctError | None = None
+        closers = [self.eval.close, self.train.close]
         if self.writer is not None:
+            closers.append(self._close_tensorboard)
+        for close in closers:
+            try:
+                close()
+            except DcctError as exc:
+                first = first or exc
+        if first is not None:
+            raise first
+
+    def _close_tensorboard(self) -> None:
+        assert self.writer is not None
+        with writing(self.run_dir / "tb", "TensorBoard log"):
             self.writer.close()
 
     def __enter__(self) -> RunLogger:

@@ -7,6 +7,7 @@ import shutil
 from pathlib import Path
 
 from dcct.errors import DcctError
+from dcct.files import new_temporary, os_error_reason
 
 PROBE_FILE = ".write-probe"
 #: Written, fsynced and removed before training: a directory that cannot take this is full or read-only.
@@ -15,34 +16,33 @@ PROBE_BYTES = 1 << 20
 CHECKPOINTS_AT_PEAK = 3
 
 
-def _why(exc: OSError) -> str:
-    return exc.strerror or type(exc).__name__
-
-
 def make_run_dir(run_dir: Path) -> None:
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise DcctError(f"cannot create --out {run_dir} ({_why(exc)}); choose a writable folder") from None
+        raise DcctError(f"cannot create --out {run_dir} ({os_error_reason(exc)})") from None
 
 
 def check_writable(run_dir: Path) -> None:
-    """Write, fsync and remove `PROBE_BYTES` in `run_dir`: fail now, not hours in, on a full or read-only disk."""
-    probe = run_dir / PROBE_FILE
+    """Write, fsync and remove `PROBE_BYTES` in `run_dir`: fail now, not hours in, on a full or read-only disk.
+
+    The probe is a private temporary (``.write-probe.XXXXXXXX.tmp``), so a symlink planted in the
+    run directory is never written through."""
+    probe: Path | None = None
     try:
-        with open(probe, "wb") as f:
+        fd, probe = new_temporary(run_dir / PROBE_FILE)
+        with os.fdopen(fd, "wb") as f:
             f.write(b"\0" * PROBE_BYTES)
             f.flush()
             os.fsync(f.fileno())
     except OSError as exc:
-        raise DcctError(
-            f"--out {run_dir} is not writable ({_why(exc)}); free space there or choose another --out"
-        ) from None
+        raise DcctError(f"--out {run_dir} is not writable ({os_error_reason(exc)})") from None
     finally:
-        try:
-            probe.unlink(missing_ok=True)
-        except OSError:
-            pass
+        if probe is not None:
+            try:
+                probe.unlink(missing_ok=True)
+            except OSError:
+                pass
 
 
 def _gb(n: float) -> str:

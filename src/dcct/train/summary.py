@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from dcct.files import write_text_whole
 from dcct.metrics import summarize
 from dcct.train.config import TrainConfig
 from dcct.train.run_dir import SUMMARY_FILE, device_name, versions
@@ -45,5 +46,5 @@ def write_summary(
         "pretrain_iterations": pretrain_iterations,
         "config": dataclasses.asdict(config),
     }
-    (run_dir / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+    write_text_whole(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
     return summary

@@ -10,7 +10,7 @@ import numpy as np
 
 from dcct.envs.pictures import views_side_by_side
 from dcct.errors import DcctError
-from dcct.files import replacing
+from dcct.files import replacing, writing
 
 
 def compose_frame(obs: Mapping[str, np.ndarray], scale: int = 2) -> np.ndarray:
@@ -52,9 +52,10 @@ def write_episode_video(
     if any(p.shape != pictures[0].shape for p in pictures):
         raise DcctError(f"video {path}: frames differ in views or size; pass observations of one episode")
 
-    path.parent.mkdir(parents=True, exist_ok=True)
+    with writing(path, "video"):
+        path.parent.mkdir(parents=True, exist_ok=True)
     # ffmpeg picks the container from the extension, so the temporary name keeps ".mp4".
-    with replacing(path, f"{path.stem}.tmp{path.suffix}") as tmp:
+    with replacing(path, f".tmp{path.suffix}") as tmp:
         # macro_block_size=1: imageio would otherwise resize frames to multiples of 16.
         writer = imageio.get_writer(
             tmp,
