@@ -163,7 +163,7 @@ def _mount_tmpfs(path: Path, options: str) -> bool:
     "options, message",
     [
         ("ro,size=1m", "cannot create --out"),
-        ("size=512k", "is not writable (No space left on device)"),
+        ("size=512k", "is not writable (No space left on device; free space there"),
         ("size=8m", "but this run's checkpoints need about"),
     ],
 )
