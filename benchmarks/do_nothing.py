@@ -14,8 +14,8 @@ import argparse
 import time
 
 import numpy as np
-from _machine import write_results
 
+from _machine import write_results
 from dcct.envs.fetch_state import FetchStateEnv
 from dcct.registry import TABLE1_TASKS
 from dcct.train.evaluate import EVAL_SEED_BASE, evaluate

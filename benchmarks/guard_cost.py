@@ -32,6 +32,7 @@ def main() -> None:
         encoder_config=c.encoder,
         curl_config=c.curl,
         svea_config=c.svea,
+        actor_own_head=bool(c.actor_own_head),
     )
     guard = DivergenceGuard(agent)
     for module in (agent.critic, agent.actor):  # gradients, and Adam moments after one step

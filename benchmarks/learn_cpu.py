@@ -23,6 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
 from dcct.metrics import format_steps, summarize  # noqa: E402
+from dcct.registry import TASK_NAMES  # noqa: E402
 from dcct.train.run_logs import read_rows  # noqa: E402
 
 RUNS = Path("benchmarks/runs")
@@ -83,7 +84,8 @@ def measure(out: Path, command: list[str] | None) -> dict:
         "finished": bool(summary.get("finished")),
         "steps_planned": config["steps"],
         "wall_s": wall[-1],
-        "command": " ".join(command) if command else "(reported, not run, by this call)",
+        # The interpreter as `python`, so that no machine's paths are recorded.
+        "command": " ".join(["python", *command[1:]]) if command else "(reported, not run, by this call)",
         "device": config.get("device_name"),
         "machine": describe_machine(),
         "run_commit": summary.get("versions", {}).get("dcct_commit") or config.get("versions", {}).get("dcct_commit"),
@@ -92,7 +94,7 @@ def measure(out: Path, command: list[str] | None) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--task", required=True, choices=("reach", "push", "pick_and_place"))
+    parser.add_argument("--task", required=True, choices=TASK_NAMES)
     parser.add_argument("--method", required=True, help="dcct, dcct-2view, ferm, ..., or state-sac")
     parser.add_argument(
         "--run-dir", type=Path, help="the run directory (default benchmarks/runs/<task>-<method>-cpu-s<seed>)"

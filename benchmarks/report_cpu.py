@@ -17,6 +17,7 @@ import numpy as np
 
 from dcct.experiments.figures import SeedCurve, seed_curves_figure
 from dcct.metrics import format_steps
+from dcct.registry import TASK_NAMES
 from dcct.train.run_logs import read_rows
 
 RESULTS = Path("docs/results")
@@ -64,7 +65,7 @@ def plot(records: list[dict], folder: Path, title: str, do_nothing: float | None
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--task", required=True, choices=("reach", "push", "pick_and_place"))
+    parser.add_argument("--task", required=True, choices=TASK_NAMES)
     parser.add_argument("--results-dir", type=Path, help="the results folder (default docs/results/cpu_<task>)")
     parser.add_argument("--title", default="cpu recipe", help="the recipe's name in the plot title")
     args = parser.parse_args()

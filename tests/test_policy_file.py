@@ -13,7 +13,7 @@ import dcct
 from dcct.cli import main
 from dcct.envs import make_env
 from dcct.train.evaluate import evaluate
-from dcct.train.policy import load_policy as load_checkpoint_policy
+from dcct.train.policy import load_checkpoint_policy
 from dcct.views import ALL_VIEWS
 
 pytestmark = pytest.mark.slow
@@ -47,7 +47,8 @@ def test_export_then_eval_reproduces_the_checkpoint_on_the_same_seeds(run, capsy
     out = run / "policy.safetensors"
     assert main(["export", str(run)]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
-    agent, config, _ = load_checkpoint_policy(run, device="cpu")
+    saved = load_checkpoint_policy(run, device="cpu")
+    agent, config = saved.agent, saved.config
     policy = dcct.load_policy(out)
     assert policy.views == ("eye_in_hand", "eye_to_hand", "saliency") and policy.crop_size == config.crop_size
     reference, exported = _episodes(agent, config), _episodes(policy, config)
@@ -104,7 +105,8 @@ def test_an_actor_with_its_own_head_is_exported_with_that_head(demo_file, tmp_pa
     run = tmp_path / "ferm"
     assert main(tiny(demo_file, "--method", "ferm", "--steps", "100", "--out", str(run))) == 0
     assert main(["export", str(run)]) == 0
-    agent, config, _ = load_checkpoint_policy(run, device="cpu")
+    saved = load_checkpoint_policy(run, device="cpu")
+    agent, config = saved.agent, saved.config
     assert agent.actor_head is not None
     policy = dcct.load_policy(run / "policy.safetensors")
     env = make_env(config.task, views=policy.views, image_size=policy.image_size)

@@ -33,7 +33,7 @@ import torch
 
 from dcct.errors import DcctError
 from dcct.files import write_text_whole
-from dcct.methods import METHODS, get_method, get_pixel_method
+from dcct.methods import METHODS, get_pixel_method
 from dcct.paper import paper_ms_per_step, paper_ratio_to_ferm
 from dcct.train.config import TrainConfig, preset
 from dcct.train.run_dir import device_name, resolve_device
@@ -119,16 +119,21 @@ def _rss_bytes() -> int:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
+def device_sync(device: torch.device) -> None:
+    """Wait for `device`'s queued work (CUDA); nothing to wait for on a CPU."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
 def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int, device: torch.device) -> float:
-    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     for _ in range(warmup):
         fn()
-    sync()
+    device_sync(device)
     times = []
     for _ in range(repeats):
         started = time.perf_counter()
         fn()
-        sync()
+        device_sync(device)
         times.append(time.perf_counter() - started)
     return statistics.median(times) * 1000.0
 
@@ -138,17 +143,17 @@ def filled_trainer(config: TrainConfig) -> Iterator[tuple[Trainer, Any]]:
     """A `Trainer` built as `dcct train` builds it, its buffer filled with `batch_size + 2` random
     decisions (no update yet), and an env to step it with. For timing and profiling the update.
     A timed training step is one decision: `action_repeat` env steps, one update."""
-    from dcct.train.loop import Trainer
+    from dcct.train.build import make_trainer
 
     random_steps = (config.sac.batch_size + 2) * config.action_repeat  # env steps, a multiple of the repeat
     config = config.with_overrides({"init_random_steps": random_steps, "eval_every": 0, "video_every": 0})
     with tempfile.TemporaryDirectory(prefix="dcct-bench-") as tmp:
-        trainer = Trainer(config, Path(tmp), quiet=True)
-        env = trainer.make_train_env()
+        trainer = make_trainer(config, Path(tmp), quiet=True)
+        env = trainer.parts.make_train_env()
         try:
             trainer.obs, _ = env.reset(seed=0)
             while trainer.step < config.init_random_steps:
-                trainer._env_step_and_update(env)
+                trainer.step_once(env)
             yield trainer, env
         finally:
             env.close()
@@ -174,9 +179,9 @@ def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming
             trainer.updates += 1
 
         update_ms = _median_ms(update, repeats, warmup, device)
-        step_ms = _median_ms(lambda: trainer._env_step_and_update(env), repeats, warmup, device)
+        step_ms = _median_ms(lambda: trainer.step_once(env), repeats, warmup, device)
         pretrain_ms = None
-        if get_method(config.method).pretrain and trainer.agent.curl is not None:
+        if trainer.agent.curl is not None:
             curl, batch = trainer.agent.curl, config.curl.batch_size
             views = trainer.agent.views
 

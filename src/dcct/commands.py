@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from dcct.errors import DcctError
+from dcct.files import check_output_file
 from dcct.registry import TASK_NAMES
 
 
@@ -22,6 +23,7 @@ def cmd_demos(args: argparse.Namespace) -> None:
         raise DcctError(f"--out {out} is a directory; name a file such as {out / 'demos.npz'}")
     if out.exists() and not args.force:
         raise DcctError(f"{out} exists; pass --force to overwrite it or choose another --out")
+    check_output_file(out)
     started = time.perf_counter()
     demos = record_demos(
         args.task,
@@ -44,6 +46,7 @@ def cmd_render(args: argparse.Namespace) -> None:
 
     if Path(args.out).is_dir():
         raise DcctError(f"--out {args.out} is a directory; name a file such as {Path(args.out) / 'views.png'}")
+    check_output_file(args.out)
 
     if args.perturb is not None:
         out = render_perturbations_figure(args.task, args.out, args.perturb, seed=args.seed, image_size=args.image_size)
@@ -71,7 +74,8 @@ def cmd_experts(args: argparse.Namespace) -> None:
 
 def parse_overrides(extra: list[str]) -> dict[str, object]:
     """`--field-name value` pairs (dotted for nested sections: --sac.batch-size 64) -> typed overrides."""
-    from dcct.train.config import all_fields, current_name, parse_value
+    from dcct.train.config import all_fields, current_name
+    from dcct.train.config_fields import parse_value
 
     fields = all_fields()
     out: dict[str, object] = {}
@@ -97,7 +101,9 @@ def parse_overrides(extra: list[str]) -> dict[str, object]:
 
 
 def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
-    from dcct.train.config import config_from_dict, describe_fields, load_config_file, preset
+    from dcct.train.build import make_trainer
+    from dcct.train.config import load_config_file, resolve_config
+    from dcct.train.config_fields import describe_fields
     from dcct.train.run_dir import (
         check_new_run_dir,
         check_resume_overrides,
@@ -107,7 +113,6 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
     )
     from dcct.train.run_lock import run_lock
     from dcct.train.storage import make_run_dir
-    from dcct.train.trainers import make_trainer
 
     if args.help_config:
         print(describe_fields())
@@ -132,16 +137,9 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
             summary = trainer.run(resume=True)
     else:
         file_values = load_config_file(args.config) if args.config else {}
-        name = args.preset or file_values.get("preset", "paper")
-        task = overrides.get("task", file_values.get("task", "reach"))
-        method = overrides.get("method", file_values.get("method", "dcct"))
-        config = preset(str(name), str(task), str(method))
-        if file_values:
-            config = config_from_dict({**config.to_dict(), **file_values, "preset": name})
-        config = config.with_overrides(overrides)
+        config = resolve_config(args.preset, file_values, overrides)
         run_dir = Path(args.out) if args.out else default_run_dir(config)
         trainer = make_trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
-        trainer.load_demo_file()
         check_new_run_dir(run_dir)
         created = not run_dir.exists()
         make_run_dir(run_dir)
@@ -284,6 +282,7 @@ def cmd_report(args: argparse.Namespace) -> None:
 def cmd_bench(args: argparse.Namespace, extra: list[str]) -> None:
     from dcct.bench import QUICK_OVERRIDES, BenchConfig, format_table, parse_methods, run_bench, write_results
 
+    check_output_file(args.out)  # before the benchmark runs, not after
     overrides = {**(QUICK_OVERRIDES if args.quick else {}), **parse_overrides(extra)}
     repeats, warmup = (3, 1) if args.quick else (20, 5)
     bench = BenchConfig(
@@ -308,6 +307,7 @@ def cmd_floor(args: argparse.Namespace, extra: list[str]) -> None:
     from dcct.bench import QUICK_OVERRIDES, parse_methods, write_results
     from dcct.flops import format_floor, run_floor
 
+    check_output_file(args.out)  # before the count runs, not after
     overrides = {**(QUICK_OVERRIDES if args.quick else {}), **parse_overrides(extra)}
     measured = None
     if args.bench:

@@ -15,7 +15,7 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from dcct.errors import DcctError
 
@@ -48,7 +48,7 @@ def os_error_reason(exc: OSError) -> str:
     return f"{reason}; {fix}"
 
 
-def storage_error(exc: OSError, path: str | os.PathLike | None = None, what: str = "") -> StorageError:
+def storage_error(exc: OSError, path: str | os.PathLike[str] | None = None, what: str = "") -> StorageError:
     """The one-line `StorageError` for `exc`, raised while writing `path` (`what` names the file's role)."""
     where = path if path is not None else exc.filename
     name = f"{what} {where}" if what else str(where if where is not None else "a file")
@@ -56,7 +56,7 @@ def storage_error(exc: OSError, path: str | os.PathLike | None = None, what: str
 
 
 @contextmanager
-def writing(path: str | os.PathLike, what: str = "") -> Iterator[None]:
+def writing(path: str | os.PathLike[str], what: str = "") -> Iterator[None]:
     """Turn an `OSError` raised in the block into `storage_error` for `path`."""
     try:
         yield
@@ -99,7 +99,7 @@ def _sync_path(tmp: Path) -> None:
 
 
 @contextmanager
-def replacing(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+def replacing(path: str | os.PathLike[str], suffix: str = ".tmp") -> Iterator[Path]:
     """A fresh private temporary beside `path` (its name ends in `suffix`), for a writer that takes a
     path (ffmpeg, safetensors, onnx); when the block ends without an error the temporary is synced
     and replaces `path` in one rename, otherwise it is removed. OSErrors become `StorageError`."""
@@ -119,13 +119,13 @@ def replacing(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
 
 
 @contextmanager
-def open_replacing(path: str | os.PathLike, text: bool = False, suffix: str = ".tmp") -> Iterator[IO]:
+def open_replacing(path: str | os.PathLike[str], text: bool = False, suffix: str = ".tmp") -> Iterator[IO[Any]]:
     """`replacing`, but the block writes to an open file (binary, or text with `text`), the temporary's
     own descriptor, so nothing is opened by name."""
     path = Path(path)
     with writing(path):
         fd, tmp = new_temporary(path, suffix)
-    f = os.fdopen(fd, "w" if text else "wb", **({"newline": ""} if text else {}))
+    f: IO[Any] = os.fdopen(fd, "w", newline="") if text else os.fdopen(fd, "wb")
     try:
         with writing(path), f:
             yield f
@@ -139,19 +139,19 @@ def open_replacing(path: str | os.PathLike, text: bool = False, suffix: str = ".
     sync_dir(path.parent)
 
 
-def write_text_whole(path: str | os.PathLike, text: str) -> None:
+def write_text_whole(path: str | os.PathLike[str], text: str) -> None:
     """Write `text` to `path` through `open_replacing`, synced to disk before the rename."""
     with open_replacing(path, text=True) as f:
         f.write(text)
 
 
-def write_bytes_whole(path: str | os.PathLike, data: bytes) -> None:
+def write_bytes_whole(path: str | os.PathLike[str], data: bytes) -> None:
     """Write `data` to `path` through `open_replacing`, synced to disk before the rename."""
     with open_replacing(path) as f:
         f.write(data)
 
 
-def open_append(path: str | os.PathLike) -> IO:
+def open_append(path: str | os.PathLike[str]) -> IO[str]:
     """`path` opened for appending text, refusing to follow a symlink there (`StorageError`)."""
     path = Path(path)
     with writing(path):
@@ -159,7 +159,7 @@ def open_append(path: str | os.PathLike) -> IO:
         return os.fdopen(fd, "a", newline="")
 
 
-def check_output_file(path: str | os.PathLike | None, what: str = "--out") -> None:
+def check_output_file(path: str | os.PathLike[str] | None, what: str = "--out") -> None:
     """Refuse, before any work, an output file that could not be written: a folder at `path`, a file
     where a folder should be, or a read-only or forbidden folder (None: no output asked for)."""
     if path is None:

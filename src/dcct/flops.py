@@ -23,7 +23,7 @@ from typing import Any
 import torch
 from torch.utils.flop_counter import FlopCounterMode, sdpa_backward_flop_count, sdpa_flop_count
 
-from dcct.bench import filled_trainer
+from dcct.bench import device_sync, filled_trainer
 from dcct.errors import DcctError
 from dcct.methods import get_pixel_method
 from dcct.train.config import TrainConfig, preset
@@ -43,12 +43,14 @@ class UpdateFlops:
     ratio_to_ferm: float = float("nan")
 
 
-def _cpu_attention_flops(query, key, value, *args: Any, out_val: Any = None, **kwargs: Any) -> int:
-    return sdpa_flop_count(query, key, value)
+def _cpu_attention_flops(query: Any, key: Any, value: Any, *args: Any, out_val: Any = None, **kwargs: Any) -> int:
+    return int(sdpa_flop_count(query, key, value))  # type: ignore[no-untyped-call]  # torch's counters are unannotated
 
 
-def _cpu_attention_backward_flops(grad_out, query, key, value, *args: Any, out_val: Any = None, **kwargs: Any) -> int:
-    return sdpa_backward_flop_count(grad_out, query, key, value)
+def _cpu_attention_backward_flops(
+    grad_out: Any, query: Any, key: Any, value: Any, *args: Any, out_val: Any = None, **kwargs: Any
+) -> int:
+    return int(sdpa_backward_flop_count(grad_out, query, key, value))  # type: ignore[no-untyped-call]  # as above
 
 
 #: PyTorch's counter knows the CUDA attention kernels but not the CPU one; count it the same way.
@@ -96,16 +98,15 @@ def matmul_peak(
 ) -> float:
     """Measured FLOP/s of a large square matmul on `device` (the mean after 3 warm-ups)."""
     n = size or (8192 if device.type == "cuda" else 2048)
-    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     a = torch.randn(n, n, device=device, dtype=dtype)
     b = torch.randn(n, n, device=device, dtype=dtype)
     for _ in range(3):
         a @ b
-    sync()
+    device_sync(device)
     started = time.perf_counter()
     for _ in range(repeats):
         a @ b
-    sync()
+    device_sync(device)
     return 2 * n**3 * repeats / (time.perf_counter() - started)
 
 

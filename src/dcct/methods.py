@@ -32,8 +32,8 @@ class MethodSpec:
     """How the actor reads the encoder. True, as FERM's, CURL's and SVEA's code: the actor has its own
     Linear -> LayerNorm head over the critic's trunk, detached, recomputed after the critic step.
     False, as DrQ-v2: the actor takes the critic encoder's whole output, detached. Every pixel method
-    takes its own head; dcct and its ablations switched on 2026-12-16, after two seeds of each wiring
-    on Reach (docs/decisions.md)."""
+    takes its own head, chosen by two seeds of each wiring on Reach (docs/decisions.md). The presets
+    write it into `TrainConfig.actor_own_head`, which is what a run builds."""
     observation: Observation = "pixels"
     """`pixels`: rendered views. `state`: Fetch's privileged state vector, nothing rendered (an oracle)."""
 
@@ -71,7 +71,7 @@ def get_method(name: str) -> MethodSpec:
 def get_pixel_method(name: str, tool: str) -> MethodSpec:
     """Like `get_method`, but refuse an oracle: `tool` (e.g. "dcct bench") works on pixels only."""
     spec = get_method(name)
-    if spec.observation != "pixels":
+    if name not in METHODS:
         raise DcctError(
             f"{tool} works on pixel methods only; {name} acts on privileged state and renders "
             f"nothing (choose from {', '.join(METHODS)})"

@@ -31,6 +31,7 @@ from dcct.files import check_output_file, replacing, write_bytes_whole
 from dcct.policy_format import METADATA_KEY, SUFFIXES, check_metadata, check_observation, policy_metadata
 
 if TYPE_CHECKING:
+    from dcct.models.base import Encoder
     from dcct.train.evaluate import EvalResult
 
 
@@ -46,7 +47,7 @@ def _check_target(out: Path) -> None:
     check_output_file(out)
 
 
-def _check_exportable(config: Any, target: str | os.PathLike) -> None:
+def _check_exportable(config: Any, target: str | os.PathLike[str]) -> None:
     """Refuse what `load_policy` could not load back: a policy file holds an image encoder and its actor."""
     from dcct.methods import get_method
 
@@ -57,13 +58,14 @@ def _check_exportable(config: Any, target: str | os.PathLike) -> None:
         )
 
 
-def export_policy(target: str | os.PathLike, out: str | os.PathLike) -> dict[str, Any]:
+def export_policy(target: str | os.PathLike[str], out: str | os.PathLike[str]) -> dict[str, Any]:
     """Write the policy of a run directory or checkpoint to `out` (.safetensors or .onnx), atomically."""
-    from dcct.train.policy import load_policy as load_checkpoint_policy
+    from dcct.train.policy import load_checkpoint_policy
 
     out = Path(out)
     _check_target(out)
-    agent, config, counters = load_checkpoint_policy(target, device="cpu")
+    run = load_checkpoint_policy(Path(target), device="cpu")
+    agent, config, counters = run.agent, run.config, run.counters
     _check_exportable(config, target)
     meta = policy_metadata(config, counters["step"], agent.action_dim)
     if out.suffix == ".onnx":
@@ -92,9 +94,7 @@ class Policy:
     float32, (4,) or (B, 4), within `action_low`..`action_high`.
     """
 
-    def __init__(
-        self, encoder: torch.nn.Module, actor_trunk: torch.nn.Module, meta: dict[str, Any], device: torch.device
-    ):
+    def __init__(self, encoder: Encoder, actor_trunk: torch.nn.Module, meta: dict[str, Any], device: torch.device):
         self.encoder, self.actor_trunk, self.meta, self.device = encoder.eval(), actor_trunk.eval(), meta, device
         self.views: tuple[str, ...] = tuple(meta["views"])
         self.image_size: int = int(meta["image_size"])
@@ -118,7 +118,7 @@ class Policy:
 
         batch, single = self._batch(obs)
         mu, _ = self.actor_trunk(encode(self.encoder, batch, self.device, self.precision)).chunk(2, dim=-1)
-        action = torch.tanh(mu).cpu().numpy()
+        action: np.ndarray = torch.tanh(mu).cpu().numpy()
         return action[0] if single else action
 
     def act(self, obs: Mapping[str, Any], eval_mode: bool = True) -> np.ndarray:
@@ -127,8 +127,8 @@ class Policy:
 
 
 def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file, safe_open
+    from safetensors import SafetensorError, safe_open
+    from safetensors.torch import load_file
 
     try:
         with safe_open(str(path), framework="pt") as f:
@@ -153,7 +153,7 @@ def _read_safetensors(path: Path) -> tuple[dict[str, torch.Tensor], dict[str, An
     return tensors, check_metadata(meta, path)
 
 
-def load_policy(path: str | os.PathLike, device: str = "cpu") -> Any:
+def load_policy(path: str | os.PathLike[str], device: str = "cpu") -> Any:
     """The policy in a `dcct export` file, as a callable from an observation dict to an action.
 
     ``.safetensors`` gives a `Policy` (torch); ``.onnx`` an `dcct.policy_onnx.OnnxPolicy` (onnxruntime).

@@ -9,12 +9,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
 from dcct.errors import DcctError
-from dcct.methods import get_method
 from dcct.version import __version__
 
 FORMAT_NAME = "dcct-policy"
@@ -37,7 +36,7 @@ def policy_metadata(config: Any, step: int, action_dim: int) -> dict[str, Any]:
         "method": config.method,
         "task": config.task,
         "step": int(step),
-        "views": list(get_method(config.method).views),
+        "views": list(config.views),
         "image_size": config.image_size,
         "crop_size": config.crop_size,
         "action_dim": action_dim,
@@ -54,7 +53,7 @@ def policy_metadata(config: Any, step: int, action_dim: int) -> dict[str, Any]:
 MAX_IMAGE_SIZE = 480
 
 
-def _is_int(value: Any) -> bool:
+def _is_int(value: Any) -> TypeGuard[int]:
     return isinstance(value, int) and not isinstance(value, bool)
 
 

@@ -76,6 +76,8 @@ def write_onnx(agent: Any, meta: dict[str, Any], path: Path) -> None:
         raise DcctError(
             f"ONNX export of method {meta['method']} failed ({first}); export .safetensors instead"
         ) from None
+    if program is None:
+        raise DcctError(f"ONNX export of method {meta['method']} gave no program; export .safetensors instead")
     model = program.model_proto
     entry = model.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, json.dumps(meta)
@@ -97,7 +99,8 @@ class OnnxPolicy:
         arrays, single = check_observation(obs, self.views, self.image_size)
         feed = {v: np.ascontiguousarray(a[None] if single else a) for v, a in arrays.items()}
         (action,) = self.session.run(["action"], feed)
-        return action[0] if single else action
+        actions = np.asarray(action, dtype=np.float32)
+        return actions[0] if single else actions
 
     def act(self, obs: Mapping[str, Any], eval_mode: bool = True) -> np.ndarray:
         return self(obs)

@@ -65,6 +65,7 @@ def random_batch(views: Sequence[str] = TWO_VIEWS, size: int = RENDER, batch: in
         not_done=torch.ones(batch, 1),
         is_demo=torch.zeros(batch, dtype=torch.bool),
         discount=torch.full((batch, 1), 0.99),
+        relabelled=torch.zeros(batch, dtype=torch.bool),
     )
 
 

@@ -12,6 +12,7 @@ from dcct.agents import SACAgent, SACConfig
 from dcct.agents.factory import make_agent
 from dcct.errors import DcctError
 from dcct.methods import METHODS
+from dcct.train.config import preset
 from dcct.views import VIEW_CHANNELS
 
 CROP, ACTION_DIM = 8, 4
@@ -92,7 +93,11 @@ def test_own_head_needs_a_split_encoder(tiny_encoder):
 
 @pytest.mark.parametrize("method", ["dcct", "dcct-2view", "ferm", "svea-cnn", "svea-vit"])
 def test_make_agent_gives_each_method_its_own_head(method):
-    agent = make_agent(method, obs_image_size=56, crop_size=48, action_dim=ACTION_DIM, sac_config=SMALL)
+    config = preset("cpu", "reach", method)
+    assert config.actor_own_head is True
+    agent = make_agent(
+        method, obs_image_size=56, crop_size=48, action_dim=ACTION_DIM, sac_config=SMALL, actor_own_head=True
+    )
     assert agent.actor_head is not None
 
 

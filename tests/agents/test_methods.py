@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from dcct.agents import SACConfig, SVEAAgent, make_agent
+from dcct.agents.curl import CurlConfig
 from dcct.data.replay import ReplayBuffer, observation_shapes
 from dcct.errors import DcctError
 from dcct.methods import METHODS
@@ -20,7 +21,10 @@ RENDER, CROP, ACTION_DIM = 52, 48, 4
 def test_one_gradient_step_of_each_method(method):
     spec = METHODS[method]
     torch.manual_seed(0)
-    agent = make_agent(method, RENDER, CROP, ACTION_DIM, "cpu", SACConfig(hidden_dim=32), CPU)
+    # As a run builds it: every method is handed a CURL config; only those that pretrain use it.
+    agent = make_agent(
+        method, RENDER, CROP, ACTION_DIM, "cpu", SACConfig(hidden_dim=32), CPU, CurlConfig(), actor_own_head=True
+    )
     assert isinstance(agent, SVEAAgent) == (spec.rl == "svea")
     assert (agent.curl is not None) == spec.pretrain
     assert agent.views == spec.views
@@ -42,4 +46,4 @@ def test_one_gradient_step_of_each_method(method):
 
 def test_make_agent_rejects_a_crop_larger_than_the_render():
     with pytest.raises(DcctError, match="crop size"):
-        make_agent("ferm", 32, 48, ACTION_DIM)
+        make_agent("ferm", 32, 48, ACTION_DIM, actor_own_head=True)

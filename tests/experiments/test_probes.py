@@ -1,17 +1,10 @@
-"""benchmarks/probe_features.py's ridge probe: R² and the error in cm on features with a known answer."""
+"""The ridge probe (`dcct.experiments.probes`): R² and the error in cm on features with a known answer."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
-import pytest
 
-sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
-from probe_features import ridge_probe  # noqa: E402
-
-pytestmark = pytest.mark.slow  # the script imports the envs
+from dcct.experiments.probes import ridge_probe
 
 EPISODES, EPISODE_LEN, DIM = 40, 10, 64
 

@@ -9,12 +9,11 @@ from dcct.train.config import (
     TrainConfig,
     all_fields,
     config_from_dict,
-    describe_fields,
-    field_docs,
     load_config_file,
-    parse_value,
     preset,
+    resolve_config,
 )
+from dcct.train.config_fields import describe_fields, field_docs, parse_value
 
 
 def test_presets_follow_the_design():
@@ -134,13 +133,13 @@ def test_exploration_replay_and_augmentation_draw_from_independent_streams():
     import numpy as np
     import torch
 
+    from dcct.train.build import make_trainer
     from dcct.train.config import preset
-    from dcct.train.loop import Trainer
 
     config = preset("cpu", "reach", "ferm").with_overrides(
         {"image_size": 48, "crop_size": 44, "replay_capacity": 100, "sac.hidden_dim": 16, "encoder.cnn_filters": 4}
     )
-    trainer = Trainer(config, Path("unused"), quiet=True)
+    trainer = make_trainer(config, Path("unused"), quiet=True)
     explore = trainer.explore_rng.integers(0, 2**62, 8)
     replay = trainer.buffer._rng.integers(0, 2**62, 8)
     assert not np.array_equal(explore, replay), "the replay sampler and exploration share one stream"
@@ -216,3 +215,14 @@ def test_a_saved_config_without_a_wiring_is_read_with_the_wiring_of_its_day():
     assert config_from_dict({"method": "dcct", "preset": "cpu", "actor_own_head": True}).actor_own_head is True
     assert config_from_dict(preset("cpu", "reach", "dcct").to_dict()).actor_own_head is True
     assert config_from_dict({"method": "state-sac", "preset": "cpu"}).actor_own_head is None
+
+
+def test_one_precedence_rule_preset_then_file_then_overrides():
+    file_values = {"preset": "paper", "task": "push", "steps": 123, "sac": {"batch_size": 32}, "svea": {"alpha": 0.2}}
+    config = resolve_config("cpu", file_values, {"steps": 7, "sac.batch_size": 16})
+    assert config.preset == "cpu" and config.task == "push" and config.image_size == 64  # the named preset wins
+    assert config.steps == 7 and config.sac.batch_size == 16  # overrides win over the file
+    assert config.svea.clean_weight == 0.2  # old names in files still work
+    assert resolve_config(None, file_values).preset == "paper"  # the file's preset when none is named
+    assert resolve_config(None, None, {"method": "ferm"}) == preset("paper", "reach", "ferm")
+    assert config_from_dict(config.to_dict()) == config

@@ -11,7 +11,7 @@ from dcct.train.guard import MAX_RETURN, DivergenceGuard, OverestimationWatch, T
 
 
 def _agent():
-    return make_agent("cnn-only", 48, 44, 4, "cpu", encoder_config=EncoderConfig(cnn_filters=4))
+    return make_agent("cnn-only", 48, 44, 4, "cpu", encoder_config=EncoderConfig(cnn_filters=4), actor_own_head=True)
 
 
 def test_a_healthy_agent_passes_and_finite_metrics_pass():

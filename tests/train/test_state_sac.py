@@ -11,17 +11,17 @@ import pytest
 import torch
 
 from dcct.agents.factory import make_agent
-from dcct.agents.sac import SACConfig
+from dcct.agents.sac_config import SACConfig
 from dcct.agents.state_sac import StateSACAgent, make_state_agent
 from dcct.cli import main
 from dcct.data.demos import record_demos, record_state_demos
 from dcct.errors import DcctError
 from dcct.models.factory import make_encoder
+from dcct.train.build import make_trainer
 from dcct.train.config import preset
 from dcct.train.run_dir import EVAL_FIELDS
 from dcct.train.seeds import DEMO_SEED_BASE
-from dcct.train.state_loop import StateTrainer
-from dcct.train.trainers import make_trainer
+from dcct.train.wiring import StateWiring
 
 pytestmark = pytest.mark.slow
 
@@ -70,9 +70,9 @@ def test_the_agent_is_sac_on_an_identity_encoder():
     assert list(agent.critic.encoder.parameters()) == [] and agent.curl is None
     obs = {"state": torch.randn(8, 28), "achieved_goal": torch.randn(8, 3)}
     assert agent.augment(obs)["state"] is obs["state"]
-    with pytest.raises(DcctError, match="state vector"):
-        make_agent("state-sac", 64, 56, 4)
-    with pytest.raises(DcctError, match="no image encoder"):
+    with pytest.raises(DcctError, match="pixel methods only"):
+        make_agent("state-sac", 64, 56, 4, actor_own_head=False)
+    with pytest.raises(DcctError, match="pixel methods only"):
         make_encoder("state-sac", 56)
 
 
@@ -112,14 +112,14 @@ def test_stop_and_resume_continue_exactly(tmp_path, monkeypatch):
     stopped = tmp_path / "stopped"
     stopped.mkdir()
     trainer = make_trainer(config, stopped, quiet=True)
-    assert isinstance(trainer, StateTrainer)
-    step_once = trainer._env_step_and_update
+    assert isinstance(trainer.parts.wiring, StateWiring)
+    step_once = trainer.step_once
 
     def step_then_maybe_stop(env):
         step_once(env)
         trainer.stop.flag = trainer.step == 130  # mid-episode, between checkpoints
 
-    monkeypatch.setattr(trainer, "_env_step_and_update", step_then_maybe_stop)
+    monkeypatch.setattr(trainer, "step_once", step_then_maybe_stop)
     with pytest.raises(KeyboardInterrupt):
         trainer.run()
     make_trainer(config, stopped, quiet=True).run(resume=True)

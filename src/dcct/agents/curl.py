@@ -24,6 +24,7 @@ from dcct.agents.optim import adam
 from dcct.agents.precision import encode
 from dcct.data.augment import random_crop
 from dcct.errors import DcctError
+from dcct.limits import check_learning_rate, check_sizes
 from dcct.models.base import Encoder
 
 #: Returns a batch of uint8 observations at the rendered size (view -> (B, C, H, W)), e.g. demo frames.
@@ -51,6 +52,8 @@ class CurlConfig:
     """With `during_rl`: a contrastive step every this many agent updates."""
 
     def __post_init__(self) -> None:
+        check_learning_rate(self.lr, "CURL lr")
+        check_sizes("curl", {"batch_size": self.batch_size})
         for name in ("iterations", "batch_size", "update_every"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < (0 if name == "iterations" else 1):
@@ -85,16 +88,17 @@ class Curl:
         config: CurlConfig | None = None,
         device: torch.device | str = "cpu",
         precision: str = "fp32",
+        generator: torch.Generator | None = None,
     ):
         self.config = config if config is not None else CurlConfig()
         self.device, self.precision = torch.device(device), precision
         self.query_encoder, self.key_encoder = query_encoder, key_encoder
         self.crop_size = crop_size
-        self.generator: torch.Generator | None = None
+        self.generator = generator
         """The random stream of the contrastive crops (None: torch's global one)."""
         dim = query_encoder.feature_dim
         self.W = nn.Parameter(torch.rand(dim, dim, device=device))  # CURL's init
-        # One optimizer over encoder and W: one step per contrastive loss (the old code took two).
+        # One optimizer over encoder and W: one step per contrastive loss (FERM's code took two).
         self.optimizer = adam([*query_encoder.parameters(), self.W], lr=self.config.lr)
 
     def loss(self, obs: Mapping[str, Tensor]) -> Tensor:
@@ -112,7 +116,7 @@ class Curl:
         """
         loss = self.loss(obs)
         self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        torch.autograd.backward(loss)
         self.optimizer.step()
         if ema:
             ema_update(self.query_encoder, self.key_encoder, self.config.key_tau)

@@ -19,7 +19,7 @@ Precision = Literal["fp32", "bf16"]
 PRECISIONS: tuple[str, ...] = ("fp32", "bf16")
 
 
-def autocast(device: torch.device, precision: str) -> contextlib.AbstractContextManager:
+def autocast(device: torch.device, precision: str) -> contextlib.AbstractContextManager[object]:
     """bf16 autocast on `device` for "bf16"; a no-op for "fp32"."""
     if precision == "fp32":
         return contextlib.nullcontext()
@@ -29,4 +29,5 @@ def autocast(device: torch.device, precision: str) -> contextlib.AbstractContext
 def encode(encoder: Encoder, obs: Mapping[str, Tensor], device: torch.device, precision: str) -> Tensor:
     """`encoder(obs)` in `precision`, returned as fp32 features."""
     with autocast(device, precision):
-        return encoder(obs).float()
+        features: Tensor = encoder(obs).float()
+        return features

@@ -14,7 +14,6 @@ import contextlib
 import copy
 import math
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -25,103 +24,15 @@ from torch import Tensor, nn
 from dcct.agents.curl import Curl, CurlConfig
 from dcct.agents.ema import ema_update
 from dcct.agents.optim import adam
-from dcct.agents.precision import PRECISIONS, Precision, autocast, encode
+from dcct.agents.precision import autocast, encode
+from dcct.agents.sac_config import SACConfig
 from dcct.data.augment import center_crop, random_crop
-from dcct.data.replay import Batch
+from dcct.data.batch import Batch
 from dcct.errors import DcctError
 from dcct.models.base import Encoder, SplitEncoder
 from dcct.models.cnn import init_rl_weights
 
 Obs = Mapping[str, Tensor]
-
-
-@dataclass(frozen=True)
-class SACConfig:
-    """SAC hyperparameters; the defaults are FERM's simulation recipe (docs/decisions.md)."""
-
-    batch_size: int = 128
-    """Transitions per update (the training loop samples this many)."""
-    discount: float = 0.99
-    """Discount factor gamma."""
-    actor_lr: float = 1e-3
-    """Adam learning rate of the actor."""
-    critic_lr: float = 1e-3
-    """Adam learning rate of the Q heads and of the encoder the critic owns (FERM: both 1e-3)."""
-    alpha_lr: float = 1e-4
-    """Adam learning rate of log(alpha)."""
-    actor_beta: float = 0.9
-    """Adam beta1 of the actor."""
-    critic_beta: float = 0.9
-    """Adam beta1 of the critic."""
-    alpha_beta: float = 0.5
-    """Adam beta1 of the temperature."""
-    init_temperature: float = 0.1
-    """Initial entropy coefficient alpha."""
-    target_entropy: float | None = None
-    """Target policy entropy; None means -|A| (minus the action dimension)."""
-    critic_tau: float = 0.01
-    """EMA rate of the target Q heads."""
-    encoder_tau: float = 0.05
-    """EMA rate of the target encoder."""
-    actor_update_every: int = 2
-    """Update the actor and alpha every this many calls to `update`."""
-    actor_warmup_updates: int = 0
-    """The first this many updates train the critic only (0: none, as FERM). With a BC-pretrained
-    actor (`bc_pretrain_iterations`), this keeps an untrained critic from pushing it around."""
-    target_update_every: int = 2
-    """Update the target networks every this many calls to `update`."""
-    hidden_dim: int = 1024
-    """Width of the two hidden layers of the actor and of each Q head."""
-    log_std_min: float = -10.0
-    """Lower bound of the actor's log std (reached through a tanh rescale)."""
-    log_std_max: float = 2.0
-    """Upper bound of the actor's log std."""
-    precision: Precision = "fp32"
-    """Precision of the encoders' forward and backward passes: fp32, or bf16 (autocast; the heads, losses
-    and optimizer state stay fp32). Measured in docs/performance.md; check a learning curve before relying on it."""
-    bc_weight: float = 0.0
-    """Weight of a behaviour-cloning term on the demo transitions of each batch (0: off, as the paper).
-    The actor loss adds bc_weight * mean|Q| * ||pi(o) - a_demo||^2 averaged over the batch's demo rows,
-    where pi(o) is the deterministic action; scaling by the batch's mean |Q| (detached) keeps the
-    balance independent of the reward scale, as in TD3+BC (Fujimoto & Gu 2021)."""
-    bc_q_filter: bool = True
-    """Clone a demo action only where the critic rates it above the policy's own action,
-    min Q(o, a_demo) > min Q(o, pi(o)) (the Q-filter of Nair et al. 2018)."""
-    critic_layer_norm: bool = False
-    """LayerNorm after each hidden layer of the Q heads (RLPD, Ball et al. 2023). It bounds how far
-    Q can extrapolate to actions the data never took, the critic's optimism that drives the actor
-    away from the demos."""
-    clip_target_q: bool = False
-    """Clip the Bellman target to [-1/(1-discount), 0], the range of any return of Fetch's sparse
-    -1/0 reward (HER's baselines clip it so). Only valid for rewards in [-1, 0]."""
-    compile: bool = False
-    """torch.compile the critic's encoder and its target copy in place (`nn.Module.compile`), so
-    checkpoints keep their names. The first updates pay the compile time (docs/performance.md)."""
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.actor_warmup_updates, int) or self.actor_warmup_updates < 0:
-            raise DcctError(
-                f"SAC actor_warmup_updates must be a non-negative integer, got {self.actor_warmup_updates!r}"
-            )
-        for name in ("batch_size", "actor_update_every", "target_update_every", "hidden_dim"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise DcctError(f"SAC {name} must be a positive integer, got {value!r}")
-        for name in ("critic_tau", "encoder_tau"):
-            if not 0.0 < getattr(self, name) <= 1.0:
-                raise DcctError(f"SAC {name} must be in (0, 1], got {getattr(self, name)!r}")
-        if not 0.0 <= self.discount <= 1.0:
-            raise DcctError(f"SAC discount must be in [0, 1], got {self.discount!r}")
-        if self.clip_target_q and self.discount >= 1.0:
-            raise DcctError("SAC clip_target_q needs discount < 1 (the bound is -1/(1-discount)); lower --sac.discount")
-        if not self.init_temperature > 0:
-            raise DcctError(f"SAC init_temperature must be > 0, got {self.init_temperature!r}")
-        if self.precision not in PRECISIONS:
-            raise DcctError(f"unknown SAC precision {self.precision!r}; choose from " + ", ".join(PRECISIONS))
-        if not self.bc_weight >= 0:
-            raise DcctError(f"SAC bc_weight must be >= 0, got {self.bc_weight!r}")
-        if not self.log_std_min < self.log_std_max:
-            raise DcctError(f"SAC log_std_min {self.log_std_min} must be below log_std_max {self.log_std_max}")
 
 
 def soft_bellman_target(
@@ -244,6 +155,8 @@ class SACAgent:
         `dcct.agents.curl.Curl.pretrain`) and, with `curl.during_rl`, as an auxiliary loss in `update`.
     actor_own_head: give the actor its own copy of the encoder's head (a `SplitEncoder`), freshly
         initialised, over the critic's detached trunk.
+    augment_generator: the random stream of the training augmentation and of CURL's crops (None:
+        torch's global one).
     """
 
     def __init__(
@@ -255,14 +168,14 @@ class SACAgent:
         config: SACConfig | None = None,
         curl: CurlConfig | None = None,
         actor_own_head: bool = False,
+        augment_generator: torch.Generator | None = None,
     ):
         self.config = config = config if config is not None else SACConfig()
         self.device = torch.device(device)
         self.action_dim = action_dim
         self.crop_size = crop_size
         self.views = tuple(encoder.views)
-        self.augment_generator: torch.Generator | None = None
-        """The random stream of the training augmentation (None: torch's global one)."""
+        self.augment_generator = augment_generator
 
         self.critic = Critic(encoder, action_dim, config.hidden_dim, config.critic_layer_norm).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
@@ -276,8 +189,9 @@ class SACAgent:
         if actor_own_head:
             if not isinstance(encoder, SplitEncoder):
                 raise DcctError(f"{type(encoder).__name__} has no trunk/head split; an actor head of its own needs one")
-            self.actor_head = copy.deepcopy(self.critic.encoder.head)
-            self.actor_head.apply(init_rl_weights)
+            head = copy.deepcopy(encoder.head)
+            head.apply(init_rl_weights)
+            self.actor_head = head
         self.log_alpha = torch.tensor(math.log(config.init_temperature), device=self.device, requires_grad=True)
         self.target_entropy = -float(action_dim) if config.target_entropy is None else config.target_entropy
 
@@ -290,7 +204,15 @@ class SACAgent:
         self.alpha_optimizer = adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999))
         # CURL's key encoder is the critic's target encoder: both are EMAs of the same encoder.
         self.curl = (
-            Curl(self.critic.encoder, self.critic_target.encoder, crop_size, curl, self.device, config.precision)
+            Curl(
+                self.critic.encoder,
+                self.critic_target.encoder,
+                crop_size,
+                curl,
+                self.device,
+                config.precision,
+                augment_generator,
+            )
             if curl is not None
             else None
         )
@@ -303,11 +225,23 @@ class SACAgent:
         """Features of `obs` from `encoder` (the critic's or its target), in the configured precision, as fp32."""
         return encode(encoder, obs, self.device, self.config.precision)
 
-    def actor_and_critic_features(self, obs: Obs) -> tuple[Tensor, Tensor]:
-        """(what the actor reads, the critic's features) of `obs`, both without gradients into the
-        critic's encoder; the actor's own head, when it has one, keeps its gradients."""
+    def actor_features(self, obs: Obs) -> Tensor:
+        """What the actor reads of `obs`: the critic encoder's features, detached, or, with the actor's
+        own head, that head (with its gradients) over the critic's detached trunk."""
         if self.actor_head is None:
-            features = self.encode(self.critic.encoder, obs).detach()
+            return self.encode(self.critic.encoder, obs).detach()
+        encoder = self.critic.encoder
+        assert isinstance(encoder, SplitEncoder)
+        with torch.no_grad(), autocast(self.device, self.config.precision):
+            trunk = encoder.trunk(obs)
+        with autocast(self.device, self.config.precision):
+            return self.actor_head(trunk).float()
+
+    def actor_and_critic_features(self, obs: Obs) -> tuple[Tensor, Tensor]:
+        """(what the actor reads, the critic's features) of `obs`, the trunk run once; no gradients
+        into the critic's encoder, while the actor's own head keeps its gradients."""
+        if self.actor_head is None:
+            features = self.actor_features(obs)
             return features, features
         encoder = self.critic.encoder
         assert isinstance(encoder, SplitEncoder)
@@ -344,7 +278,7 @@ class SACAgent:
         if missing:
             raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(self.views)})")
         batch = {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(self.device).unsqueeze(0) for v in self.views}
-        policy = self.actor(self.actor_and_critic_features(self.acting_view(batch))[0])
+        policy = self.actor(self.actor_features(self.acting_view(batch)))
         action = policy.mean if eval_mode else policy.action
         return action[0].cpu().numpy()
 
@@ -361,7 +295,7 @@ class SACAgent:
             target_q = self._target_q(next_obs, batch.reward, batch.discount)
         critic = self._critic_loss(obs, batch.action, target_q)
         self.critic_optimizer.zero_grad(set_to_none=True)
-        critic.loss.backward()
+        torch.autograd.backward(critic.loss)
         self.critic_optimizer.step()
         metrics.update(critic_loss=critic.loss, q1=critic.q1.mean(), q2=critic.q2.mean(), target_q=target_q.mean())
 
@@ -382,7 +316,7 @@ class SACAgent:
 
     def _target_q(self, next_obs: Obs, reward: Tensor, discount: Tensor) -> Tensor:
         """`discount` is the batch's bootstrap factor, gamma^m * (1 - d) (`Batch.discount`)."""
-        next_policy = self.actor(self.actor_and_critic_features(next_obs)[0])
+        next_policy = self.actor(self.actor_features(next_obs))
         next_q1, next_q2 = self.critic_target.q(self.encode(self.critic_target.encoder, next_obs), next_policy.action)
         target = soft_bellman_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
         if self.config.clip_target_q:
@@ -445,7 +379,7 @@ class SACAgent:
     def bc_pretrain_step(self, batch: Batch) -> float:
         """One actor step on ||pi(o) - a||^2 over `batch` (demo transitions), the deterministic action
         on augmented views. The critic's encoder is not trained (its output is detached)."""
-        actor_features, _ = self.actor_and_critic_features(self.augment({v: batch.obs[v] for v in self.views}))
+        actor_features = self.actor_features(self.augment({v: batch.obs[v] for v in self.views}))
         loss = (self.actor(actor_features).mean - batch.action).pow(2).sum(-1).mean()
         self.actor_optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -488,7 +422,9 @@ class SACAgent:
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.alpha_optimizer.load_state_dict(state["alpha_optimizer"])
-        if (state.get("curl") is None) != (self.curl is None):
+        # A checkpoint may hold a CURL module this agent lacks: SVEA agents used to build one that
+        # nothing trained. The reverse means another method.
+        if self.curl is not None and state.get("curl") is None:
             raise DcctError("checkpoint and agent disagree on CURL; build the agent with the checkpoint's method")
         if self.curl is not None:
             self.curl.load_state_dict(state["curl"])

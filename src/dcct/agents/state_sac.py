@@ -13,7 +13,8 @@ from collections.abc import Mapping
 import torch
 from torch import Tensor
 
-from dcct.agents.sac import SACAgent, SACConfig
+from dcct.agents.sac import SACAgent
+from dcct.agents.sac_config import SACConfig
 from dcct.envs.tasks import STATE_VIEW, state_dim
 from dcct.envs.tasks import action_dim as fetch_action_dim
 from dcct.models.base import Encoder
@@ -28,6 +29,9 @@ class StateEncoder(Encoder):
     `offset` and `scale` start as 0 and 1 (the identity) and are buffers, so checkpoints carry them;
     `fit` sets them from a sample of states (the demos').
     """
+
+    offset: Tensor
+    scale: Tensor
 
     def __init__(self, dim: int):
         super().__init__()

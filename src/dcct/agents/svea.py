@@ -17,7 +17,8 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from dcct.agents.curl import CurlConfig
-from dcct.agents.sac import CriticLoss, Obs, SACAgent, SACConfig
+from dcct.agents.sac import CriticLoss, Obs, SACAgent
+from dcct.agents.sac_config import SACConfig
 from dcct.data.augment import center_crop, random_conv, random_shift
 from dcct.data.pixels import to_unit_float
 from dcct.errors import DcctError
@@ -57,8 +58,9 @@ class SVEAAgent(SACAgent):
         svea: SVEAConfig | None = None,
         curl: CurlConfig | None = None,
         actor_own_head: bool = False,
+        augment_generator: torch.Generator | None = None,
     ):
-        super().__init__(encoder, action_dim, crop_size, device, config, curl, actor_own_head)
+        super().__init__(encoder, action_dim, crop_size, device, config, curl, actor_own_head, augment_generator)
         self.svea = svea if svea is not None else SVEAConfig()
 
     def augment(self, obs: Obs) -> dict[str, Tensor]:

@@ -73,7 +73,7 @@ def crop_offsets(
 ) -> tuple[Tensor, Tensor]:
     """Uniform top-left corners (top, left), each (B,) int64, for `out_size` windows in `in_size` images.
 
-    Offsets run over 0..H-out_size inclusive: every window position is reachable (the old code's
+    Offsets run over 0..H-out_size inclusive: every window position is reachable (FERM's
     crop never drew the last one).
     """
     h, w = in_size

@@ -4,7 +4,7 @@ transition that leaves each one, on the CPU or the training device."""
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -12,6 +12,7 @@ import torch
 from torch import Tensor
 
 from dcct.errors import DcctError
+from dcct.views import VIEW_CHANNELS, check_views
 
 ObsShapes = Mapping[str, tuple[int, ...]]
 Storage = Literal["auto", "cpu", "device"]
@@ -38,16 +39,31 @@ def gib(n: float) -> str:
     return f"{n / 2**30:.2f} GiB"
 
 
+def observation_shapes(views: Sequence[str], image_size: int) -> dict[str, tuple[int, int, int]]:
+    """(C, H, W) of each view rendered at `image_size` x `image_size`."""
+    return {view: (VIEW_CHANNELS[view], image_size, image_size) for view in check_views(views)}
+
+
 class FrameStore:
     """Frames in slots, with the transition (action, reward, not_done, valid) that leaves each one."""
 
     def __init__(
-        self, obs_shapes: ObsShapes, action_dim: int, slots: int, device: torch.device, dtype: torch.dtype = torch.uint8
+        self,
+        obs_shapes: ObsShapes,
+        action_dim: int,
+        slots: int,
+        device: torch.device,
+        dtype: torch.dtype | Mapping[str, torch.dtype] = torch.uint8,
     ):
+        dtypes = {v: dtype[v] if isinstance(dtype, Mapping) else dtype for v in obs_shapes}
         # Images: uninitialised, so a large ring commits no RAM before it fills. State vectors are small,
         # and zeroed so that the n-step and hindsight arithmetic on slots not yet written stays finite.
-        alloc = torch.zeros if dtype.is_floating_point else torch.empty
-        self.frames = {v: alloc((slots, *shape), dtype=dtype, device=device) for v, shape in obs_shapes.items()}
+        self.frames = {
+            v: (torch.zeros if dtypes[v].is_floating_point else torch.empty)(
+                (slots, *shape), dtype=dtypes[v], device=device
+            )
+            for v, shape in obs_shapes.items()
+        }
         self.action = np.zeros((slots, action_dim), dtype=np.float32)
         self.reward = np.zeros(slots, dtype=np.float32)
         self.not_done = np.zeros(slots, dtype=np.float32)

@@ -25,17 +25,16 @@ entry per observation key, any shape), and then may relabel goals in hindsight (
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 from torch import Tensor
 
+from dcct.data.batch import Batch
 from dcct.data.frames import FrameStore, ObsShapes, Storage, choose_storage, copy_into
 from dcct.data.her import HindsightGoals, future_frames, sparse_reward
 from dcct.errors import DcctError
-from dcct.views import VIEW_CHANNELS, check_views
 
 if TYPE_CHECKING:
     from dcct.data.demos import Demos
@@ -43,34 +42,6 @@ if TYPE_CHECKING:
 RewardAt = Callable[[np.ndarray], np.ndarray]
 
 _STATE_VERSION = 1
-
-
-def observation_shapes(views: Sequence[str], image_size: int) -> dict[str, tuple[int, int, int]]:
-    """(C, H, W) of each view rendered at `image_size` x `image_size`."""
-    return {view: (VIEW_CHANNELS[view], image_size, image_size) for view in check_views(views)}
-
-
-@dataclass
-class Batch:
-    """A batch of transitions on the training device. Images are uint8 (B, C, H, W), uncropped (state
-    vectors: float32 (B, D))."""
-
-    obs: dict[str, Tensor]
-    """Observation o, view name -> uint8 (B, C, H, W)."""
-    action: Tensor
-    """Action a, float32 (B, action_dim)."""
-    reward: Tensor
-    """Reward r, float32 (B, 1)."""
-    next_obs: dict[str, Tensor]
-    """Next observation o', view name -> uint8 (B, C, H, W)."""
-    not_done: Tensor
-    """1 - d, float32 (B, 1): 0 where the episode terminated at o' (never in Fetch, whose episodes
-    only truncate), so the agent does not bootstrap from o'."""
-    is_demo: Tensor
-    """bool (B,): True for transitions from the demonstrations."""
-    discount: Tensor
-    """float32 (B, 1): the factor of the bootstrap from o', gamma^m * (1 - d), where m is the number of
-    rewards summed into `reward` (m = `nstep`, fewer where the episode ends first)."""
 
 
 class ReplayBuffer:
@@ -85,7 +56,8 @@ class ReplayBuffer:
         GPU); "auto" picks "device" on a GPU when the frames take at most half its free memory.
     nstep: rewards summed per sampled transition (1: the one-step transition).
     discount: gamma, used to sum the n rewards and in `Batch.discount`.
-    obs_dtype: dtype of the stored observations: uint8 images, or float32 state vectors.
+    obs_dtype: dtype of the stored observations: uint8 images, or float32 state vectors; a mapping
+        gives each entry its own (images and the state vector side by side, for a privileged critic).
     hindsight: relabel that share of each batch's online transitions with future achieved goals
         (vector goals only; None: off). Demo transitions keep their goals.
     """
@@ -101,7 +73,7 @@ class ReplayBuffer:
         seed: int | np.random.SeedSequence | None = None,
         nstep: int = 1,
         discount: float = 0.99,
-        obs_dtype: np.dtype | type = np.uint8,
+        obs_dtype: np.dtype | type | Mapping[str, np.dtype | type] = np.uint8,
         hindsight: HindsightGoals | None = None,
     ):
         if capacity < 2:
@@ -114,11 +86,16 @@ class ReplayBuffer:
             raise DcctError(f"n-step must be a positive integer, got {nstep!r}; use 1 for one-step returns")
         self.nstep = nstep
         self.discount = float(discount)
-        self.obs_dtype = np.dtype(obs_dtype)
-        self._torch_dtype = torch.from_numpy(np.empty(0, self.obs_dtype)).dtype
+        self.obs_dtypes = {
+            v: np.dtype(obs_dtype[v] if isinstance(obs_dtype, Mapping) else obs_dtype) for v in obs_shapes
+        }
+        self._torch_dtypes = {v: torch.from_numpy(np.empty(0, d)).dtype for v, d in self.obs_dtypes.items()}
         if hindsight is not None:
             missing = [v for v in (hindsight.state_view, hindsight.achieved_view) if v not in obs_shapes]
-            if missing or self.obs_dtype.kind != "f" or not 0.0 <= hindsight.ratio <= 1.0:
+            floats = not missing and all(
+                self.obs_dtypes[v].kind == "f" for v in (hindsight.state_view, hindsight.achieved_view)
+            )
+            if missing or not floats or not 0.0 <= hindsight.ratio <= 1.0:
                 raise DcctError(
                     "hindsight relabelling needs float observations holding "
                     f"{hindsight.state_view!r} and {hindsight.achieved_view!r} and a ratio in [0, 1]"
@@ -131,8 +108,8 @@ class ReplayBuffer:
         self.demo_fraction = demo_fraction
         self._rng = np.random.default_rng(seed)
 
-        frame_bytes = sum(int(np.prod(s)) for s in self.obs_shapes.values()) * self.obs_dtype.itemsize
-        ring_bytes = capacity * (frame_bytes + 4 * action_dim + 4 + 4 + 1)
+        frame_bytes = self.bytes_per_slot - (4 * action_dim + 4 + 4 + 1)
+        ring_bytes = capacity * self.bytes_per_slot
         storage_device = choose_storage(storage, self.device, ring_bytes, frame_bytes, capacity)
         self._online = self._store(capacity, storage_device)
         self._demos = self._store(0, storage_device)
@@ -142,12 +119,19 @@ class ReplayBuffer:
         self._last_next: dict[str, np.ndarray] | None = None
 
     def _store(self, slots: int, device: torch.device) -> FrameStore:
-        return FrameStore(self.obs_shapes, self.action_dim, slots, device, self._torch_dtype)
+        return FrameStore(self.obs_shapes, self.action_dim, slots, device, self._torch_dtypes)
 
     @property
     def storage_device(self) -> torch.device:
         """Where the frames live."""
         return self._online.frames[next(iter(self.obs_shapes))].device
+
+    @property
+    def bytes_per_slot(self) -> int:
+        """Bytes one slot holds: its frame (every view, at the observation dtype's size), the action,
+        the reward, not_done and the valid flag."""
+        frame = sum(int(np.prod(s)) * self.obs_dtypes[v].itemsize for v, s in self.obs_shapes.items())
+        return frame + 4 * self.action_dim + 4 + 4 + 1
 
     @property
     def nbytes(self) -> int:
@@ -175,11 +159,11 @@ class ReplayBuffer:
         for view, shape in self.obs_shapes.items():
             if view not in obs:
                 raise DcctError(f"{what} lacks the {view!r} view; the buffer stores {', '.join(self.obs_shapes)}")
-            frame = obs[view]
-            if frame.dtype != self.obs_dtype or tuple(frame.shape) != (*leading, *shape):
-                layout = "CHW, rendered at the buffer's image size" if self.obs_dtype == np.uint8 else "a state vector"
+            frame, dtype = obs[view], self.obs_dtypes[view]
+            if frame.dtype != dtype or tuple(frame.shape) != (*leading, *shape):
+                layout = "CHW, rendered at the buffer's image size" if dtype == np.uint8 else "a state vector"
                 raise DcctError(
-                    f"{what} view {view!r} is {frame.dtype} {tuple(frame.shape)}; the buffer expects {self.obs_dtype} "
+                    f"{what} view {view!r} is {frame.dtype} {tuple(frame.shape)}; the buffer expects {dtype} "
                     f"{(*leading, *shape)} ({layout})"
                 )
 
@@ -336,7 +320,7 @@ class ReplayBuffer:
         pin = storage.type == "cpu" and self.device.type == "cuda"
         out: dict[str, Tensor] = {}
         for view, shape in self.obs_shapes.items():
-            gathered = torch.empty((total, *shape), dtype=self._torch_dtype, device=storage, pin_memory=pin)
+            gathered = torch.empty((total, *shape), dtype=self._torch_dtypes[view], device=storage, pin_memory=pin)
             start = 0
             for store, idx in parts:
                 index = torch.from_numpy(idx).to(storage)
@@ -359,7 +343,7 @@ class ReplayBuffer:
         if reward_at is None:
 
             def reward_at(slots: np.ndarray) -> np.ndarray:
-                return store.reward[slots]
+                return np.asarray(store.reward[slots])
 
         gamma = np.float32(self.discount)
         reward = reward_at(index).astype(np.float32)
@@ -407,6 +391,9 @@ class ReplayBuffer:
 
         is_demo = torch.zeros(batch_size, dtype=torch.bool)
         is_demo[:n_demo] = True
+        relabelled = torch.zeros(batch_size, dtype=torch.bool)
+        if relabel is not None:
+            relabelled[n_demo + relabel[0]] = True
 
         def joined(demo: np.ndarray, online: np.ndarray) -> Tensor:
             return torch.from_numpy(np.concatenate([demo, online]).astype(np.float32)).to(self.device).unsqueeze(1)
@@ -419,6 +406,7 @@ class ReplayBuffer:
             not_done=joined(demo_not_done, online_not_done),
             is_demo=is_demo.to(self.device),
             discount=joined(demo_discount, online_discount),
+            relabelled=relabelled.to(self.device),
         )
 
     def _hindsight_goals(self, online_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, RewardAt] | None:
@@ -437,7 +425,7 @@ class ReplayBuffer:
             reward = store.reward[slots].copy()
             reached = achieved[torch.from_numpy(store.next_slot(slots[rows])).to(achieved.device)].cpu().numpy()
             reward[rows] = sparse_reward(reached, goals, her.threshold)
-            return reward
+            return np.asarray(reward)
 
         return rows, goals, reward_at
 
@@ -458,12 +446,17 @@ class ReplayBuffer:
 
     # ----------------------------------------------------------------- checkpoints
 
+    def _saved_dtypes(self) -> str | dict[str, str]:
+        """The observation dtypes as checkpoints record them: one name when all entries share it."""
+        names = {v: str(d) for v, d in self.obs_dtypes.items()}
+        return next(iter(names.values())) if len(set(names.values())) == 1 else names
+
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume: numpy arrays (the filled part only) and counters."""
         return {
             "version": _STATE_VERSION,
             "obs_shapes": dict(self.obs_shapes),
-            "obs_dtype": str(self.obs_dtype),
+            "obs_dtype": self._saved_dtypes(),
             "action_dim": self.action_dim,
             "capacity": self.capacity,
             "online": self._online.arrays(self._filled),
@@ -483,9 +476,9 @@ class ReplayBuffer:
                 "it was saved by another dcct"
             )
         saved = {v: tuple(s) for v, s in state["obs_shapes"].items()}
-        if np.dtype(state.get("obs_dtype", "uint8")) != self.obs_dtype:
+        if state.get("obs_dtype", "uint8") != self._saved_dtypes():
             raise DcctError(
-                f"replay state holds {state['obs_dtype']} observations; this buffer stores {self.obs_dtype}"
+                f"replay state holds {state['obs_dtype']} observations; this buffer stores {self._saved_dtypes()}"
             )
         if saved != self.obs_shapes or state["action_dim"] != self.action_dim or state["capacity"] != self.capacity:
             raise DcctError(

@@ -16,7 +16,7 @@ from dcct.files import check_output_file, open_replacing, writing
 FIGURE_SUFFIXES = ("", ".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
 
-def check_figure_out(out: str | os.PathLike) -> None:
+def check_figure_out(out: str | os.PathLike[str]) -> None:
     """Refuse, before rendering, an `out` that names no figure format or cannot be written."""
     suffix = Path(out).suffix.lower()
     if suffix not in FIGURE_SUFFIXES:
@@ -111,7 +111,7 @@ def render_perturbations_figure(
     return save_figure(fig, out)
 
 
-def save_figure(fig: Any, out: str | os.PathLike) -> Path:
+def save_figure(fig: Any, out: str | os.PathLike[str]) -> Path:
     """Write `fig` whole to `out` (its format from the suffix, PNG without one), then close it."""
     import matplotlib.pyplot as plt
 

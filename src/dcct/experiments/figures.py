@@ -377,7 +377,7 @@ def final_success_chart(
                 colors=DO_NOTHING_COLOUR,
                 linestyles="--",
                 lw=1,
-                label=DO_NOTHING_LABEL if x == 0 else None,
+                label=DO_NOTHING_LABEL if x == 0 else "_nolegend_",
             )
     ax.set_xticks(range(len(tasks)), [TASKS.get(t, t) for t in tasks])
     ax.set(ylabel="final success (last step)", ylim=(0, 1.05), title=title)

@@ -11,8 +11,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from dcct.errors import DcctError
+from dcct.registry import TABLE1_TASKS
 
-ALL_TASKS: tuple[str, ...] = ("reach", "pick_and_place", "push")  # Table 1's column order
+ALL_TASKS: tuple[str, ...] = TABLE1_TASKS
 PRETRAIN_ITERATIONS: tuple[int, ...] = (0, 100, 1000, 2000, 4000)
 
 

@@ -21,7 +21,7 @@ from dcct.experiments.records import Sweep, load_sweep
 from dcct.experiments.statistics import (
     BOOTSTRAP_REPS,
     CONFIDENCE,
-    Cell,
+    CellStats,
     Interval,
     final_scores,
     improvement_intervals,
@@ -29,6 +29,7 @@ from dcct.experiments.statistics import (
     iteration_points,
     table_cell,
 )
+from dcct.files import write_text_whole
 from dcct.metrics import format_steps
 from dcct.paper import PAPER_TABLE1
 from dcct.registry import TASKS
@@ -54,7 +55,7 @@ def _steps_with_count(step: int | None, k: int, n: int) -> str:
     return format_steps(None) if step is None else f"{format_steps(step)} ({k}/{n})"
 
 
-def _cell_text(cell: Cell | None) -> str:
+def _cell_text(cell: CellStats | None) -> str:
     if cell is None:
         return "no results yet"
     text = (
@@ -320,5 +321,5 @@ def write_report(sweep_dir: Path, out: Path | None = None) -> Path:
     except OSError as exc:
         raise DcctError(f"cannot create the report directory {out} ({exc}); pass another output directory") from None
     path = out / REPORT_FILE
-    path.write_text(render_report(sweep, out))
+    write_text_whole(path, render_report(sweep, out))
     return path

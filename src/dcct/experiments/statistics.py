@@ -23,7 +23,7 @@ CONFIDENCE = 0.95
 
 
 @dataclass(frozen=True)
-class Cell:
+class CellStats:
     """One (task, label) cell of Table 1, aggregated over its seeds."""
 
     n: int
@@ -49,14 +49,14 @@ def _median_step(values: Sequence[int | None]) -> tuple[int | None, int]:
     return (int(round(float(np.median(reached)))) if reached.size else None), int(reached.size)
 
 
-def table_cell(runs: Sequence[RunRecord]) -> Cell | None:
+def table_cell(runs: Sequence[RunRecord]) -> CellStats | None:
     """Aggregate one grid cell's runs (those with metrics); None when none has any."""
     runs = [r for r in runs if r.metrics is not None]
     if not runs:
         return None
     s90, reached = _median_step([r.evaluated_metrics.steps_to_90 for r in runs])
     conv, converged = _median_step([r.evaluated_metrics.steps_to_convergence for r in runs])
-    return Cell(
+    return CellStats(
         n=len(runs),
         steps_to_90=s90,
         reached_90=reached,

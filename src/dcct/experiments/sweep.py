@@ -17,6 +17,7 @@ must then be on a file system that every node sees at the same path.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import signal
@@ -32,7 +33,7 @@ from dcct.errors import DcctError
 from dcct.experiments.grids import get_experiment
 from dcct.files import write_text_whole
 from dcct.registry import PRESETS
-from dcct.train.config import TrainConfig, preset
+from dcct.train.config import TrainConfig, resolve_config
 
 SWEEP_FORMAT = 1
 SWEEP_FILE = "sweep.json"
@@ -113,7 +114,7 @@ def plan(spec: SweepSpec, device: str = "auto") -> list[PlannedRun]:
             values: dict[str, Any] = {**spec.overrides, **cell.overrides, "seed": seed, "device": device}
             if spec.steps is not None:
                 values["steps"] = spec.steps
-            config = preset(spec.preset, cell.task, cell.method).with_overrides(values)
+            config = resolve_config(spec.preset, None, {**values, "task": cell.task, "method": cell.method})
             runs.append(
                 PlannedRun(cell.run_name(seed), cell.task, cell.method, cell.label, seed, cell.overrides, config)
             )
@@ -160,7 +161,7 @@ def train_argv(run: PlannedRun, out: Path, status: str, device: str) -> list[str
         return [*dcct, "--resume", str(run_dir), "--device", device, "--quiet"]
     config_file = out / "configs" / f"{run.name}.json"
     config_file.parent.mkdir(parents=True, exist_ok=True)
-    config_file.write_text(json.dumps(run.config.to_dict(), indent=2) + "\n")
+    write_text_whole(config_file, json.dumps(run.config.to_dict(), indent=2) + "\n")
     return [*dcct, "--config", str(config_file), "--out", str(run_dir), "--quiet"]
 
 
@@ -335,10 +336,10 @@ def _start_ray(address: str | None) -> None:
 
     if address is None:
         # A private local instance; `ray start --head` plus --address joins machines instead.
-        ray.init(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+        ray.init(include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
         return
     try:
-        ray.init(address=address, log_to_driver=False, logging_level="ERROR")
+        ray.init(address=address, log_to_driver=False, logging_level=logging.ERROR)
     except ConnectionError as exc:
         raise DcctError(
             f"cannot join the Ray cluster at {address} ({exc}); check `ray status` on its head node"

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 from dcct.errors import DcctError
+from dcct.limits import check_sizes
 from dcct.registry import PRESETS
 
 Fusion = Literal["flatten", "mean"]
@@ -43,6 +44,7 @@ class TransformerConfig:
     def __post_init__(self) -> None:
         section = self.SECTION
         _require_positive(section, {"embed_dim": self.embed_dim, "depth": self.depth, "num_heads": self.num_heads})
+        check_sizes(section, {"embed_dim": self.embed_dim, "depth": self.depth, "num_heads": self.num_heads})
         if not self.mlp_ratio > 0:
             raise DcctError(f"{section}.mlp_ratio must be > 0, got {self.mlp_ratio!r}; use e.g. 1.0")
         if self.embed_dim % self.num_heads:
@@ -71,6 +73,7 @@ class SveaViTConfig(TransformerConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         _require_positive(self.SECTION, {"patch_size": self.patch_size})
+        check_sizes(self.SECTION, {"patch_size": self.patch_size})
 
 
 @dataclass(frozen=True)
@@ -117,6 +120,7 @@ class EncoderConfig:
         if self.tokenizer_filters is not None:
             positive["tokenizer_filters"] = self.tokenizer_filters
         _require_positive("encoder", positive)
+        check_sizes("encoder", positive)
         if self.first_conv_stride not in (1, 2):
             raise DcctError(f"encoder first_conv_stride must be 1 or 2, got {self.first_conv_stride!r}")
         if self.fusion not in FUSIONS:

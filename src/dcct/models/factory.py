@@ -6,7 +6,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 
 from dcct.errors import DcctError
-from dcct.methods import EncoderKind, get_method
+from dcct.methods import EncoderKind, get_pixel_method
 from dcct.models.base import Encoder
 from dcct.models.cnn import FermCNNEncoder, SveaCNNEncoder
 from dcct.models.config import EncoderConfig
@@ -55,7 +55,5 @@ def make_encoder(
     `image_size` is the side the encoder sees, i.e. after the crop. `views` defaults to the
     method's views; `config` defaults to the `paper` preset.
     """
-    spec = get_method(method)
-    if spec.observation != "pixels":
-        raise DcctError(f"{method} acts on Fetch's state vector and has no image encoder")
+    spec = get_pixel_method(method, "make_encoder")
     return make_encoder_of_kind(spec.encoder, spec.views if views is None else views, image_size, config)

@@ -28,7 +28,7 @@ import re
 import sys
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import torch
@@ -43,7 +43,7 @@ FORMAT_VERSION = 3
 READABLE_VERSIONS = (2, 3)
 META_KEY = "_meta"
 NDARRAY_KEY = "__ndarray__"
-#: Format 1 (dcct 0.1.0 up to commit 2e0653b) pickled NumPy objects, which safe loading refuses.
+#: Format 1 (the first dcct 0.1.0 checkpoints) pickled NumPy objects, which safe loading refuses.
 LAST_UNSAFE_FORMAT = 1
 
 
@@ -59,7 +59,7 @@ class CheckpointWriteError(DcctError):
     """A checkpoint could not be written; the previous one is untouched."""
 
 
-def previous_path(path: str | os.PathLike) -> Path:
+def previous_path(path: str | os.PathLike[str]) -> Path:
     """Where the checkpoint before `path` is kept: ``checkpoint.pt`` -> ``checkpoint.prev.pt``."""
     path = Path(path)
     return path.with_name(f"{path.stem}.prev{path.suffix}")
@@ -160,8 +160,9 @@ def from_safe(value: Any) -> Any:
 class _Writer:
     """A file for torch.save that keeps the first OSError a write raised (torch replaces it with its own)."""
 
-    def __init__(self, f: Any):
-        self.f, self.error = f, None
+    def __init__(self, f: IO[bytes]):
+        self.f = f
+        self.error: OSError | None = None
 
     def write(self, data: bytes) -> int:
         try:
@@ -174,7 +175,7 @@ class _Writer:
         self.f.flush()
 
 
-def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previous: bool = True) -> Path:
+def save_checkpoint(path: str | os.PathLike[str], state: dict[str, Any], keep_previous: bool = True) -> Path:
     """Write `state` (plus the format marker) to `path` atomically and durably; return the path.
 
     `state` may hold tensors, NumPy arrays, numbers, strings, None, lists, tuples and dicts. The key
@@ -205,7 +206,7 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any], keep_previou
         with os.fdopen(fd, "wb") as f:
             writer = _Writer(f)
             try:
-                torch.save(payload, writer)
+                torch.save(payload, writer)  # type: ignore[arg-type]  # any object with write(); torch types it as IO
             except RuntimeError:
                 if writer.error is not None:  # torch reports a failed write without its errno
                     raise writer.error from None
@@ -273,7 +274,7 @@ def _reason(text: str) -> str:
     return (useful or lines or [""])[0]
 
 
-def load_checkpoint(path: str | os.PathLike, map_location: Any = "cpu") -> dict[str, Any]:
+def load_checkpoint(path: str | os.PathLike[str], map_location: Any = "cpu") -> dict[str, Any]:
     """Load a checkpoint written by `save_checkpoint`; return its state without the ``"_meta"`` marker.
 
     ``torch.load(weights_only=True)``: a file that holds anything beyond tensors, numbers, strings
@@ -292,18 +293,18 @@ def load_checkpoint(path: str | os.PathLike, map_location: Any = "cpu") -> dict[
         payload = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # a damaged pickle or zip can raise almost any exception type
         text = str(exc)
-        found = re.search(r"unsupported global:? (?:GLOBAL )?([\w.]+)", text, re.IGNORECASE)
-        if found:  # the file names a Python callable: what a code payload needs
+        called = re.search(r"unsupported global:? (?:GLOBAL )?([\w.]+)", text, re.IGNORECASE)
+        if called:  # the file names a Python callable: what a code payload needs
             version = _unsafe_format_version(path)
             if version is not None and version <= LAST_UNSAFE_FORMAT:
                 raise fail(
-                    f"was written by dcct 0.1.0 in checkpoint format {version} (commit 2e0653b or earlier), "
+                    f"was written by dcct 0.1.0 in checkpoint format {version}, "
                     "which safe loading cannot read; resume or evaluate it with that dcct, or start a new run",
                     UnsafeCheckpointError,
                 ) from None
             raise fail(
                 f"refused: it holds more than tensors, numbers, strings and containers "
-                f"(it calls {found.group(1)}), so loading it could run code; "
+                f"(it calls {called.group(1)}), so loading it could run code; "
                 "load only checkpoints written by dcct",
                 UnsafeCheckpointError,
             ) from None
@@ -336,10 +337,11 @@ def load_checkpoint(path: str | os.PathLike, map_location: Any = "cpu") -> dict[
             "use an earlier checkpoint, or start a new run",
             DamagedCheckpointError,
         )
-    return from_safe({k: v for k, v in payload.items() if k != META_KEY})
+    state: dict[str, Any] = from_safe({k: v for k, v in payload.items() if k != META_KEY})
+    return state
 
 
-def load_latest(path: str | os.PathLike, map_location: Any = "cpu") -> tuple[dict[str, Any], Path]:
+def load_latest(path: str | os.PathLike[str], map_location: Any = "cpu") -> tuple[dict[str, Any], Path]:
     """Load the checkpoint at `path`, or, when that one is missing or damaged, the previous one.
 
     Returns the state and the file it came from. Falling back prints a warning naming both files.

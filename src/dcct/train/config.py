@@ -8,22 +8,23 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import itertools
 import json
-import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dcct.agents.curl import CurlConfig
-from dcct.agents.sac import SACConfig
+from dcct.agents.sac_config import SACConfig
 from dcct.agents.svea import SVEAConfig
 from dcct.envs.tasks import check_action_repeat, get_task
 from dcct.errors import DcctError
-from dcct.methods import get_method
+from dcct.files import write_text_whole
+from dcct.limits import check_seed
+from dcct.methods import METHODS, ORACLES, MethodSpec, get_method
 from dcct.models.config import CPU, PAPER, EncoderConfig
 from dcct.registry import DEVICES, PRESETS
+from dcct.train.config_check import check_config_tree, read_json
 
 #: The goals `hindsight_rerender` relabels with (HER's strategies that fit whole-episode copies).
 HINDSIGHT_STRATEGIES = ("final", "future")
@@ -109,13 +110,21 @@ class TrainConfig:
     actor_own_head: bool | None = None
     """How the actor reads the pixels. True: its own Linear -> LayerNorm head over the critic's detached
     trunk, as FERM's and SVEA's code (every pixel method's wiring, `MethodSpec.actor_own_head`). False:
-    the critic encoder's whole output, detached, as DrQ-v2 (dcct's wiring before 2026-12-16). Both
-    presets set the method's own; None (outside a preset) means the same. A saved config without it
-    is read with the wiring of its day (`WIRING_BEFORE_SWITCH`)."""
+    the critic encoder's whole output, detached, as DrQ-v2. Both presets set the method's own; None
+    (outside a preset) means the same. A saved config without it is read with the wiring it was
+    trained with (`WIRING_BEFORE_SWITCH`)."""
     her_ratio: float = 0.0
-    """state-sac only: share of each batch's online transitions relabelled with a goal their episode
-    achieved later (HER's "future" strategy; 0.8 is SB3/Zoo's n_sampled_goal 4), rewards recomputed with
-    Fetch's 0.05 m rule. 0: off (the paper preset). Pixel methods cannot use it: their goal is in pixels."""
+    """state-sac and `privileged_critic` only: share of each batch's online transitions relabelled with a
+    goal their episode achieved later (HER's "future" strategy; 0.8 is SB3/Zoo's n_sampled_goal 4),
+    rewards recomputed with Fetch's 0.05 m rule. 0: off (the paper preset). A pixel method alone cannot
+    use it: its goal is in pixels."""
+    privileged_critic: bool = False
+    """PRIVILEGED TRAINING (results name it `<method>-asym`): train the method's pixel encoder and actor
+    against the `state-sac` oracle as critic (asymmetric actor-critic, Pinto et al. 2017). The critic
+    reads Fetch's state and relabels its goals with `her_ratio`; the actor maximises its Q at the
+    episode's real goal on the rows that were not relabelled, with the Q-filtered BC term, and is all
+    that is deployed: evaluation and exported policies read pixels only. The `sac` fields set both
+    halves. False: the method itself (both presets)."""
 
     state_normalize: bool = True
     """state-sac only: feed the networks (state - mean) / std, with the mean and std of the demos' states
@@ -158,7 +167,12 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         get_task(self.task)
-        get_method(self.method)
+        spec = self.spec  # an unknown method fails here, by name
+        check_seed(self.seed, _flag("seed"))
+        check_seed(self.eval_seed_base + self.eval_episodes - 1, f"{_flag('eval_seed_base')} + eval_episodes - 1")
+        from dcct.envs.saliency import make_saliency  # an unknown --saliency fails before anything is written
+
+        make_saliency(self.saliency)
         if self.preset not in PRESETS:
             raise DcctError(f"unknown preset {self.preset!r}; choose from " + ", ".join(PRESETS))
         if self.device not in DEVICES:
@@ -211,12 +225,6 @@ class TrainConfig:
                 raise DcctError(f"{_flag(name)} must be in [0, 1], got {getattr(self, name)}")
         if not 0 <= self.her_ratio <= 1:
             raise DcctError(f"{_flag('her_ratio')} must be in [0, 1], got {self.her_ratio}")
-        observes_state = get_method(self.method).observation == "state"
-        if self.her_ratio > 0 and not observes_state:
-            raise DcctError(
-                f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
-                "pixels, so it needs --her-ratio 0 (state-sac may use it)"
-            )
         if self.hindsight_strategy not in HINDSIGHT_STRATEGIES:
             raise DcctError(
                 f"{_flag('hindsight_strategy')} {self.hindsight_strategy!r} is unknown; choose from "
@@ -229,35 +237,62 @@ class TrainConfig:
                 f"{_flag('hindsight_copies')} {self.hindsight_copies} would store identical copies: the `final` "
                 f"goal is one goal; use {_flag('hindsight_strategy')} future for several"
             )
-        if observes_state and self.hindsight_rerender:
-            raise DcctError(
-                f"{_flag('hindsight_rerender')} redraws a goal marker in pixels; method {self.method} relabels its "
-                f"vector goals with {_flag('her_ratio')}, so leave it false"
-            )
-        if observes_state and self.actor_own_head is not None:
-            raise DcctError(
-                f"{_flag('actor_own_head')} chooses how an actor reads an image encoder; method {self.method} "
-                "has none, so leave it unset"
-            )
-        if observes_state and self.demos is not None:
-            raise DcctError(f"method {self.method} records its own state demos; {_flag('demos')} is for pixel methods")
+        self._check_fields_of_the_wiring()
         if self.bc_pretrain_iterations and self.demo_episodes == 0 and self.demos is None:
             raise DcctError(
                 f"{_flag('bc_pretrain_iterations')} clones the demos; set {_flag('demo_episodes')} to 1 or more"
             )
-        if self.demo_episodes == 0 and self.demos is None and get_method(self.method).pretrain:
+        if self.demo_episodes == 0 and self.demos is None and spec.pretrain:
             raise DcctError(f"method {self.method} pretrains on demos; set {_flag('demo_episodes')} to 1 or more")
+
+    def _check_fields_of_the_wiring(self) -> None:
+        """Refuse the fields that the method's way of observing cannot use."""
+        observes_state = self.spec.observation == "state"
+        if self.privileged_critic:
+            if observes_state:
+                raise DcctError(
+                    f"{_flag('privileged_critic')} gives a pixel method the oracle as its critic; method "
+                    f"{self.method} is the oracle, so leave it false"
+                )
+            for name in ("hindsight_rerender", "bc_pretrain_iterations"):
+                if getattr(self, name):
+                    raise DcctError(f"{_flag(name)} is not built for {_flag('privileged_critic')}; leave it off")
+        elif self.her_ratio > 0 and not observes_state:
+            raise DcctError(
+                f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
+                "pixels, so it needs --her-ratio 0 (state-sac, or --privileged-critic true, may use it)"
+            )
+        if not observes_state:
+            return
+        if self.hindsight_rerender:
+            raise DcctError(
+                f"{_flag('hindsight_rerender')} redraws a goal marker in pixels; method {self.method} relabels its "
+                f"vector goals with {_flag('her_ratio')}, so leave it false"
+            )
+        if self.actor_own_head is not None:
+            raise DcctError(
+                f"{_flag('actor_own_head')} chooses how an actor reads an image encoder; method {self.method} "
+                "has none, so leave it unset"
+            )
+        if self.demos is not None:
+            raise DcctError(f"method {self.method} records its own state demos; {_flag('demos')} is for pixel methods")
+
+    @property
+    def spec(self) -> MethodSpec:
+        """What the method is made of (`dcct.methods`)."""
+        return get_method(self.method)
 
     @property
     def views(self) -> tuple[str, ...]:
-        return get_method(self.method).views
+        return self.spec.views
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     def with_overrides(self, overrides: dict[str, Any]) -> TrainConfig:
         """A copy with dotted-name overrides applied, e.g. {"sac.batch_size": 64, "steps": 500}."""
-        return _replace(self, {current_name(k): v for k, v in overrides.items()})
+        changed: TrainConfig = _replace(self, {current_name(k): v for k, v in overrides.items()})
+        return changed
 
 
 def _flag(name: str) -> str:
@@ -291,7 +326,7 @@ def _renamed(data: dict[str, Any]) -> dict[str, Any]:
     data = copy.deepcopy(data)
     for old, new in RENAMED_FIELDS.items():
         *old_path, old_leaf = old.split(".")
-        parent = data
+        parent: Any = data
         for part in old_path:
             parent = parent.get(part) if isinstance(parent, dict) else None
         if not isinstance(parent, dict) or old_leaf not in parent:
@@ -313,9 +348,9 @@ CPU_STEPS = {"reach": 10_000, "pick_and_place": 30_000, "push": 40_000}
 
 
 def _wiring(method: str) -> bool | None:
-    """A preset's `actor_own_head`: the method's own, written out so that a saved config keeps it."""
-    spec = get_method(method)
-    return spec.actor_own_head if spec.observation == "pixels" else None
+    """A preset's `actor_own_head`: the method's own, written out so that a saved config keeps it
+    (None for the oracle, which has no image encoder)."""
+    return METHODS[method].actor_own_head if method in METHODS else None
 
 
 def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
@@ -350,7 +385,7 @@ def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
             sac=SACConfig(batch_size=64, bc_weight=0.4),
             curl=CurlConfig(iterations=1000, batch_size=64),
             # The state oracle alone may relabel goals (HER, SB3/Zoo's n_sampled_goal 4): docs/training.md.
-            her_ratio=0.8 if get_method(method).observation == "state" else 0.0,
+            her_ratio=0.8 if method in ORACLES else 0.0,
             actor_own_head=_wiring(method),
         )
     raise DcctError(f"unknown preset {name!r}; choose from " + ", ".join(PRESETS))
@@ -380,35 +415,6 @@ def all_fields(cls: type = TrainConfig, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def parse_value(text: str, tp: Any, name: str) -> Any:
-    """Parse a command-line string into a field's type (int, float, str, bool, Optional, Literal)."""
-    origin = typing.get_origin(tp)
-    args = typing.get_args(tp)
-    if origin in (typing.Union, types.UnionType):
-        if type(None) in args and text.lower() in ("none", "null"):
-            return None
-        (inner,) = [a for a in args if a is not type(None)]
-        return parse_value(text, inner, name)
-    if origin is typing.Literal:
-        if text not in args:
-            raise DcctError(f"{_flag(name)}: {text!r} is not one of " + ", ".join(map(str, args)))
-        return text
-    try:
-        if tp is bool:
-            if text.lower() in ("1", "true", "yes", "on"):
-                return True
-            if text.lower() in ("0", "false", "no", "off"):
-                return False
-            raise ValueError
-        if tp is int:
-            return int(text.replace("_", ""))
-        if tp is float:
-            return float(text)
-    except ValueError:
-        raise DcctError(f"{_flag(name)}: {text!r} is not a valid {tp.__name__}") from None
-    return text
-
-
 def _replace(config: Any, overrides: dict[str, Any]) -> Any:
     nested: dict[str, dict[str, Any]] = {}
     flat: dict[str, Any] = {}
@@ -431,26 +437,44 @@ def _replace(config: Any, overrides: dict[str, Any]) -> Any:
         raise DcctError(f"bad config value: {exc}") from None
 
 
-#: Pixel methods whose actor had its own head before dcct's family switched to it (2026-12-16). A saved
-#: config from before then holds no wiring (null or missing), and is read with this, so that its run
-#: resumes and its checkpoint loads with the networks it saved.
+#: Pixel methods whose actor had its own head before dcct's family took one too (docs/decisions.md,
+#: "Learning core"). A saved config from before then holds no wiring (null or missing), and is read
+#: with this, so that its run resumes and its checkpoint loads with the networks it saved.
 WIRING_BEFORE_SWITCH = frozenset({"ferm", "svea-cnn", "svea-vit"})
 
 
+def resolve_config(
+    preset_name: str | None = None,
+    file_values: dict[str, Any] | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> TrainConfig:
+    """The one precedence rule, for the CLI, sweeps and saved configs alike: the preset's values (for
+    the task and method the overrides or the file name), then the file's (a nested dict, old field
+    names allowed), then the dotted-name overrides. The preset is `preset_name`, else the file's,
+    else `paper`."""
+    values = _renamed(dict(check_config_tree(file_values or {}, TrainConfig)))
+    dotted = {current_name(k): v for k, v in (overrides or {}).items()}
+    name = str(preset_name or values.get("preset", "paper"))
+    task = str(dotted.get("task", values.get("task", "reach")))
+    method = str(dotted.get("method", values.get("method", "dcct")))
+    values["preset"] = name
+    config: TrainConfig = _replace(_replace(preset(name, task, method), values), dotted)
+    return config
+
+
 def config_from_dict(data: dict[str, Any]) -> TrainConfig:
-    """Build a config from a (possibly partial) nested dict, e.g. a saved config.json."""
-    data = _renamed(data)
+    """A saved config (a run's config.json, a checkpoint's, a policy file's), possibly partial or old."""
+    data = _renamed(check_config_tree(data, TrainConfig))
     method = data.get("method", "dcct")
-    if data.get("actor_own_head") is None and get_method(method).observation == "pixels":
+    if data.get("actor_own_head") is None and method in METHODS:
         data["actor_own_head"] = method in WIRING_BEFORE_SWITCH
-    base = preset(data.get("preset", "paper"), data.get("task", "reach"), method)
-    return _replace(base, {current_name(k): v for k, v in data.items()})
+    return resolve_config(None, data)
 
 
 def load_config_file(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        data = read_json(path, "config file")
     except FileNotFoundError:
         raise DcctError(f"config file {path} not found") from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
@@ -467,49 +491,4 @@ def save_config(config: TrainConfig, path: str | Path, extra: dict[str, Any] | N
     payload = config.to_dict()
     if extra:
         payload.update(extra)
-    Path(path).write_text(json.dumps(payload, indent=2) + "\n")
-
-
-def describe_fields() -> str:
-    """One line per config field: dotted name, type, default (paper preset) and docstring."""
-    docs = field_docs()
-    lines = []
-    default = TrainConfig().to_dict()
-    for name, tp in all_fields().items():
-        value: Any = default
-        for part in name.split("."):
-            value = value[part]
-        type_name = getattr(tp, "__name__", str(tp).replace("typing.", ""))
-        lines.append(f"--{name.replace('_', '-'):32s} {type_name:12s} {value!r:>12}  {docs.get(name, '')}")
-    return "\n".join(lines)
-
-
-def field_docs() -> dict[str, str]:
-    """Field docstrings (the string literal after each field), read from the source, by dotted name."""
-    out: dict[str, str] = {}
-    for prefix, cls in _config_sections(TrainConfig):
-        # Base classes first, so that a subclass's own docstring for a field wins.
-        for base in reversed([c for c in cls.__mro__ if dataclasses.is_dataclass(c)]):
-            out.update({prefix + name: doc for name, doc in _class_field_docs(base).items()})
-    return out
-
-
-def _class_field_docs(cls: type) -> dict[str, str]:
-    import ast
-    import inspect
-
-    body = ast.parse(inspect.getsource(cls)).body[0].body  # type: ignore[attr-defined]
-    return {
-        node.target.id: " ".join(str(nxt.value.value).split())  # type: ignore[attr-defined]
-        for node, nxt in itertools.pairwise(body)
-        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
-    }
-
-
-def _config_sections(cls: type, prefix: str = "") -> list[tuple[str, type]]:
-    """(dotted prefix, dataclass) for `cls` and every section nested in it."""
-    out = [(prefix, cls)]
-    for name, tp in field_types(cls).items():
-        if _is_dataclass_type(tp):
-            out += _config_sections(tp, f"{prefix}{name}.")
-    return out
+    write_text_whole(path, json.dumps(payload, indent=2) + "\n")

@@ -6,8 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dcct.agents.sac import SACAgent
-from dcct.envs.fetch_pixels import FetchPixelsEnv
+from dcct.agents.asym_sac import Agent
+from dcct.train.wiring import RunEnv
 
 #: Evaluation episodes use seeds EVAL_SEED_BASE + i, the same for every run, method and seed,
 #: and disjoint from training episodes and demos (see docs/training.md, "Seeds").
@@ -27,8 +27,8 @@ class EvalResult:
 
 
 def evaluate(
-    agent: SACAgent,
-    env: FetchPixelsEnv,
+    agent: Agent,
+    env: RunEnv,
     episodes: int,
     record_first: bool = False,
     seed_base: int = EVAL_SEED_BASE,

@@ -16,39 +16,32 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from dcct.agents.sac import SACAgent
-from dcct.data.demos import Demos, load_demos, record_demos, save_demos
-from dcct.data.replay import ReplayBuffer, observation_shapes
-from dcct.envs import make_env
-from dcct.envs.fetch_pixels import FetchPixelsEnv
-from dcct.envs.tasks import EPISODE_STEPS, action_dim
+from dcct.envs.tasks import EPISODE_STEPS
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
-from dcct.methods import get_method
-from dcct.train.agent import agent_for
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
-from dcct.train.config import TrainConfig
 from dcct.train.evaluate import evaluate
 from dcct.train.guard import DivergenceGuard, OverestimationWatch, TrainingDiverged, float_tensors
+from dcct.train.parts import RunParts
 from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
     CHECKPOINT_FILE,
     EVAL_FIELDS,
     TRAIN_FIELDS,
+    check_resume_steps,
     checkpoint_config_differences,
     clear_logs,
     device_name,
-    resolve_device,
 )
 from dcct.train.run_logs import RunLogger
-from dcct.train.seeds import DEMO_SEED_BASE, seed_everything, train_episode_seed
+from dcct.train.seeds import train_episode_seed
 from dcct.train.stop import StopRequested
 from dcct.train.storage import check_free_space, check_writable
 from dcct.train.summary import write_summary
 from dcct.train.video import write_episode_video
-from dcct.views import ALL_VIEWS
+from dcct.train.wiring import RunEnv
 
 #: Chunk of pretraining iterations between progress updates and interrupt checks.
 PRETRAIN_CHUNK = 50
@@ -62,37 +55,27 @@ def write_losses(path: Path, column: str, losses: list[float]) -> None:
 
 
 class Trainer:
-    """One run of a pixel method. `dcct.train.trainers.make_trainer` picks the right trainer for a method."""
+    """One run: demos, pretraining, then the online loop, on the parts `dcct.train.build.build_run`
+    made (`dcct.train.build.make_trainer` builds them from a config)."""
 
-    #: Whether evaluation episodes can be saved as videos (the state oracle renders nothing).
-    renders = True
-
-    def __init__(self, config: TrainConfig, run_dir: Path, quiet: bool = False):
-        self.config = config
+    def __init__(self, parts: RunParts, run_dir: Path, quiet: bool = False):
+        self.parts = parts
+        self.config = parts.config
+        self.spec = parts.method
+        self.agent = parts.agent
+        self.buffer = parts.buffer
+        self.device = parts.device
         self.run_dir = run_dir
-        self.device = resolve_device(config.device)
         self.quiet = quiet
-        self.spec = get_method(config.method)
         self.stop = StopRequested()
-        self.env_options = dict(
-            views=self.spec.views,
-            image_size=config.image_size,
-            saliency=config.saliency,
-            action_repeat=config.action_repeat,
+        self.action_dim = parts.agent.action_dim
+        streams = parts.streams
+        self.explore_rng, self.curriculum_rng, self.hindsight_rng = (
+            streams.explore,
+            streams.curriculum,
+            streams.hindsight,
         )
-        self.action_dim = action_dim()  # the envs' action space: the agent and the buffer exist before any env
-        torch.set_num_threads(config.threads)  # before any compute
-        seed_everything(config.seed)  # before the networks are initialised
-
-        # Independent streams: exploration, the curriculum (index 1, as before), replay sampling,
-        # augmentation, hindsight goals. Spawned children do not depend on how many are spawned.
-        self._streams = streams = np.random.SeedSequence(config.seed).spawn(5)
-        self.agent: SACAgent = agent_for(config, self.action_dim, self.device)
-        self.buffer: ReplayBuffer = self._make_buffer()
-        self.augment_rng = torch.Generator(device=self.device).manual_seed(int(streams[3].generate_state(1)[0]))
-        self.agent.augment_generator = self.augment_rng
-        if self.agent.curl is not None:
-            self.agent.curl.generator = self.augment_rng
+        self.augment_rng = streams.augment
         self.guard, self.overestimation = DivergenceGuard(self.agent), OverestimationWatch()
         # Counters and timers: all in the checkpoint.
         self.step = 0
@@ -104,72 +87,35 @@ class Trainer:
         self.window: dict[str, list[float]] = defaultdict(list)
         self.last_episode = {"episode_return": float("nan"), "episode_success": float("nan")}
         self.episode_return = 0.0
-        self.explore_rng = np.random.default_rng(streams[0])
-        self.curriculum_rng = np.random.default_rng(streams[1])
-        self.hindsight_rng = np.random.default_rng(streams[4])
         # The step of the last checkpoint written (None: none yet), and whether the file at
         # checkpoint.pt is whole (False after a resume fell back to checkpoint.prev.pt).
         self.saved_step: int | None = None
         self.saved_path = run_dir / CHECKPOINT_FILE
         self.latest_whole = True
         self.obs: dict[str, np.ndarray] | None = None
-        self._demo_file: Demos | None = None
         self._wall_origin = time.perf_counter()
 
+    @property
+    def train_fields(self) -> tuple[str, ...]:
+        """The columns of train.csv: every run's, then its wiring's own."""
+        return TRAIN_FIELDS + self.parts.wiring.train_fields
+
+    @property
+    def renders(self) -> bool:
+        """Whether evaluation episodes can be saved as videos (the state oracle renders nothing)."""
+        return self.parts.wiring.renders
+
     # ------------------------------------------------------------------ setup
-
-    def _make_buffer(self) -> ReplayBuffer:
-        return self._replay(observation_shapes(self.spec.views, self.config.image_size))
-
-    def _replay(self, shapes: dict[str, tuple[int, ...]], **options: Any) -> ReplayBuffer:
-        """The run's replay buffer for observations of `shapes`, sized and sampled as the config says;
-        `options` are further `ReplayBuffer` arguments (a subclass's observation dtype, hindsight)."""
-        cfg = self.config
-        return ReplayBuffer(
-            shapes,
-            self.action_dim,
-            cfg.replay_capacity,
-            self.device,
-            demo_fraction=cfg.demo_fraction,
-            seed=self._streams[2],
-            nstep=cfg.nstep,
-            discount=cfg.sac.discount,
-            **options,
-        )
-
-    def load_demo_file(self) -> None:
-        """Load and check `--demos` now, so that a bad file fails before anything is written."""
-        if self.config.demos is not None and self._demo_file is None:
-            cfg = self.config
-            self._demo_file = load_demos(
-                cfg.demos, task=cfg.task, image_size=cfg.image_size, action_repeat=cfg.action_repeat
-            )
 
     def _demos(self, progress: RunProgress) -> None:
         cfg = self.config
         if cfg.demo_episodes == 0 and cfg.demos is None:
             return
-        if cfg.demos is not None:
-            self.load_demo_file()
-            demos, self._demo_file = self._demo_file, None
-        else:
-            path = self.run_dir / "demos.npz"
-            if path.exists():
-                demos = load_demos(path, task=cfg.task, image_size=cfg.image_size, action_repeat=cfg.action_repeat)
-            else:
-                progress.phase("demos", cfg.demo_episodes)
-                demos = record_demos(
-                    cfg.task,
-                    cfg.demo_episodes,
-                    views=ALL_VIEWS,
-                    image_size=cfg.image_size,
-                    first_seed=DEMO_SEED_BASE,
-                    saliency=cfg.saliency,
-                    action_repeat=cfg.action_repeat,
-                )
-                save_demos(demos, path)
-                progress.advance(cfg.demo_episodes)
+        progress.phase("demos", cfg.demo_episodes)
+        demos = self.parts.wiring.demos(self.run_dir)
         self.buffer.add_demos(demos)
+        self.parts.wiring.fit_to_demos(self.agent, demos)
+        progress.advance(cfg.demo_episodes)
 
     def _pretrain(self, progress: RunProgress) -> None:
         iterations = self.config.curl.iterations if self.spec.pretrain else 0
@@ -182,7 +128,7 @@ class Trainer:
         started = time.perf_counter()
         while len(self.pretrain_losses) < iterations and not self.stop.flag:
             chunk = min(PRETRAIN_CHUNK, iterations - len(self.pretrain_losses))
-            losses = curl.pretrain(lambda: self.buffer.sample_observations(batch_size, demos_only=True), chunk)
+            losses = curl.pretrain(lambda: self._demo_views(batch_size), chunk)
             bad = next((i for i, loss in enumerate(losses) if not np.isfinite(loss)), None)
             if bad is not None:
                 raise self._diverged(
@@ -205,15 +151,22 @@ class Trainer:
             f"{np.mean(self.pretrain_losses[-50:]):.3f}"
         )
 
+    def _demo_views(self, batch_size: int) -> dict[str, Any]:
+        """A batch of demo observations, the agent's views only (the buffer may hold a critic's state too)."""
+        obs = self.buffer.sample_observations(batch_size, demos_only=True)
+        return {v: obs[v] for v in self.agent.views}
+
     def _bc_pretrain(self, progress: RunProgress) -> None:
         """MoDem's seeding: behaviour cloning of the demos by the actor alone, before any env step."""
         cfg = self.config
         if cfg.bc_pretrain_iterations == 0:
             return
+        agent = self.agent
+        assert isinstance(agent, SACAgent), "the config refuses BC pretraining with a privileged critic"
         progress.phase("BC pretraining", cfg.bc_pretrain_iterations)
-        started, losses = time.perf_counter(), []
+        started, losses = time.perf_counter(), list[float]()
         while len(losses) < cfg.bc_pretrain_iterations and not self.stop.flag:
-            losses.append(self.agent.bc_pretrain_step(self.buffer.sample(cfg.sac.batch_size, demos_only=True)))
+            losses.append(agent.bc_pretrain_step(self.buffer.sample(cfg.sac.batch_size, demos_only=True)))
             if len(losses) % PRETRAIN_CHUNK == 0:
                 progress.advance(len(losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
@@ -229,7 +182,7 @@ class Trainer:
 
     # ------------------------------------------------------------------ checkpoints
 
-    def state_dict(self, env: FetchPixelsEnv) -> dict[str, Any]:
+    def state_dict(self, env: RunEnv) -> dict[str, Any]:
         return {
             "config": json.dumps(self.config.to_dict()),
             "counters": {
@@ -253,7 +206,7 @@ class Trainer:
             "hindsight_rng": self.hindsight_rng.bit_generator.state,
         }
 
-    def load_state_dict(self, state: dict[str, Any], env: FetchPixelsEnv, path: Path | None = None) -> None:
+    def load_state_dict(self, state: dict[str, Any], env: RunEnv, path: Path | None = None) -> None:
         path = path or self.run_dir / CHECKPOINT_FILE
         diff = checkpoint_config_differences(json.loads(state["config"]), self.config)
         if diff:
@@ -279,7 +232,7 @@ class Trainer:
         if "hindsight_rng" in state:  # checkpoints before `hindsight_strategy` never drew from it
             self.hindsight_rng.bit_generator.state = state["hindsight_rng"]
 
-    def save(self, env: FetchPixelsEnv) -> None:
+    def save(self, env: RunEnv) -> None:
         """Write a checkpoint, after checking that the state is finite: a poisoned state is never saved."""
         self._check_state()
         self.timers["wall_s"] = self._wall()
@@ -307,7 +260,7 @@ class Trainer:
         """About how big this run's last checkpoint will be: the replay frames it will hold, plus the
         networks with their targets and Adam moments (three times the weights)."""
         cfg = self.config
-        per_slot = sum(int(np.prod(s)) for s in self.buffer.obs_shapes.values()) + 4 * self.action_dim + 4 + 4 + 1
+        per_slot = self.buffer.bytes_per_slot
         decisions, per_episode = cfg.steps // cfg.action_repeat, EPISODE_STEPS // cfg.action_repeat
         episodes = decisions // per_episode
         frames = decisions + episodes + 1
@@ -327,25 +280,15 @@ class Trainer:
 
     # ------------------------------------------------------------------ the run
 
-    def make_train_env(self) -> FetchPixelsEnv | ThreadedEnv:
-        """The env training steps: in a worker thread of its own with `overlap_env`."""
-        options = {**self.env_options, "record_episodes": self.config.hindsight_rerender}
-        if self.config.overlap_env:
-            return ThreadedEnv(lambda: make_env(self.config.task, **options))
-        return make_env(self.config.task, **options)
-
-    def make_eval_env(self) -> FetchPixelsEnv:
-        """Evaluation renders every view, so videos always show the saliency; the agent reads its own."""
-        return make_env(self.config.task, **{**self.env_options, "views": ALL_VIEWS})
-
     def run(self, resume: bool = False) -> dict[str, Any]:
         cfg = self.config
         checkpoint = self.run_dir / CHECKPOINT_FILE
         state: dict[str, Any] | None = None
         if resume and (checkpoint.exists() or previous_path(checkpoint).exists()):
             state, source = load_latest(checkpoint)  # a refused or damaged file fails before any env is built
-        env = self.make_train_env()
-        eval_env = self.make_eval_env()
+            check_resume_steps(self.run_dir, cfg, state, source)
+        env = self.parts.make_train_env()
+        eval_env = self.parts.make_eval_env()
         logger: RunLogger | None = None
         try:
             resume_step = None
@@ -357,7 +300,7 @@ class Trainer:
             elif resume:  # stopped before its first checkpoint: nothing to resume, start over
                 clear_logs(self.run_dir)
             self._wall_origin = time.perf_counter() - self.timers["wall_s"]
-            logger = RunLogger(self.run_dir, EVAL_FIELDS[1:], TRAIN_FIELDS[1:], resume_step=resume_step)
+            logger = RunLogger(self.run_dir, EVAL_FIELDS[1:], self.train_fields[1:], resume_step=resume_step)
             with self.stop.installed(), RunProgress(self.quiet) as progress:
                 if resume_step is not None:
                     progress.log(f"resumed {self.run_dir} at step {self.step}")
@@ -378,7 +321,7 @@ class Trainer:
             eval_env.close()
         return self.summary()
 
-    def _train(self, env: FetchPixelsEnv, eval_env: FetchPixelsEnv, logger: RunLogger, progress: RunProgress) -> None:
+    def _train(self, env: RunEnv, eval_env: RunEnv, logger: RunLogger, progress: RunProgress) -> None:
         cfg = self.config
         progress.phase("training", cfg.steps, completed=self.step)
         window_started, window_steps = time.perf_counter(), 0
@@ -388,7 +331,7 @@ class Trainer:
                 progress.log(f"stopped at step {self.step}; checkpoint saved, resume with --resume {self.run_dir}")
                 raise KeyboardInterrupt
             started = time.perf_counter()
-            self._env_step_and_update(env)
+            self.step_once(env)
             self.timers["train_s"] += time.perf_counter() - started
             window_steps += 1
 
@@ -406,7 +349,10 @@ class Trainer:
                 window_started, window_steps = time.perf_counter(), 0
         progress.advance(self.step)
 
-    def _env_step_and_update(self, env: FetchPixelsEnv | ThreadedEnv) -> None:
+    def step_once(self, env: RunEnv) -> None:
+        """One training step, as the loop takes it: act (randomly during `init_random_steps`), step
+        `env` (`action_repeat` env steps), store the transition, update on schedule, and reset at the
+        episode's end. Public for `dcct bench`, which times it."""
         cfg = self.config
         assert self.obs is not None
         if self.step < cfg.init_random_steps:
@@ -437,7 +383,7 @@ class Trainer:
         else:
             self.obs = next_obs
 
-    def _store_hindsight(self, env: FetchPixelsEnv | ThreadedEnv) -> None:
+    def _store_hindsight(self, env: Any) -> None:
         """Store the episode that just ended again, relabelled with goals it reached (`hindsight_strategy`)."""
         cfg = self.config
         if cfg.hindsight_strategy == "final":
@@ -454,7 +400,7 @@ class Trainer:
             return 0.0
         return cfg.expert_reset_share * (1.0 - self.step / end)
 
-    def _reset_train_env(self, env: FetchPixelsEnv | ThreadedEnv) -> dict[str, np.ndarray]:
+    def _reset_train_env(self, env: RunEnv) -> dict[str, np.ndarray]:
         cfg = self.config
         options = None
         share = self.expert_reset_share()
@@ -475,16 +421,14 @@ class Trainer:
                 self.window[name].append(value)
 
     def _log_train(self, logger: RunLogger, sps: float, progress: RunProgress) -> None:
-        row: dict[str, float] = {k: float(np.mean(v)) for k, v in self.window.items() if k in TRAIN_FIELDS and v}
+        row: dict[str, float] = {k: float(np.mean(v)) for k, v in self.window.items() if k in self.train_fields and v}
         if (warning := self.overestimation.check(row.get("q1"), self.step)) is not None:
             progress.log(warning)
         row.update(self.last_episode, updates=self.updates, steps_per_s=sps, wall_s=self._wall())
         logger.log_train(self.step, row)
         self.window.clear()
 
-    def _maybe_evaluate(
-        self, eval_env: FetchPixelsEnv, logger: RunLogger, progress: RunProgress, force: bool = False
-    ) -> bool:
+    def _maybe_evaluate(self, eval_env: RunEnv, logger: RunLogger, progress: RunProgress, force: bool = False) -> bool:
         cfg = self.config
         due = cfg.eval_every > 0 and (force or self.step % cfg.eval_every == 0 or self.step == cfg.steps)
         if not due:

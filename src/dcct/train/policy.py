@@ -4,21 +4,21 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from dcct.agents.sac import SACAgent
-from dcct.envs import FetchPixelsEnv, make_env
-from dcct.envs.fetch_state import FetchStateEnv
-from dcct.envs.tasks import action_dim
+from dcct.agents.asym_sac import Agent
 from dcct.errors import DcctError
-from dcct.methods import get_method, get_pixel_method
-from dcct.train.agent import agent_for
+from dcct.files import write_text_whole
+from dcct.methods import get_pixel_method
+from dcct.train.build import build_policy
 from dcct.train.checkpoint import load_latest, previous_path
 from dcct.train.config import TrainConfig, config_from_dict
 from dcct.train.evaluate import EVAL_SEED_BASE, EvalResult, evaluate
 from dcct.train.run_dir import CHECKPOINT_FILE, resolve_device
 from dcct.train.video import write_episode_video
-from dcct.views import ALL_VIEWS
+from dcct.train.wiring import ObservationWiring
 
 #: Written next to the checkpoint by `evaluate_robustness`.
 ROBUSTNESS_FILE = "robustness.json"
@@ -35,21 +35,33 @@ def checkpoint_path(target: str | Path) -> Path:
     return path
 
 
-def load_policy(target: str | Path, device: str = "auto") -> tuple[SACAgent, TrainConfig, dict]:
-    """The agent saved at `target`, its config, and the checkpoint's counters."""
+@dataclass
+class SavedRun:
+    """A training checkpoint's policy: its agent, config, counters, and the wiring that makes its envs."""
+
+    agent: Agent
+    config: TrainConfig
+    counters: dict[str, Any]
+    wiring: ObservationWiring
+    path: Path
+    """The checkpoint file it was read from (checkpoint.prev.pt when the latest was damaged)."""
+
+
+def load_checkpoint_policy(target: str | Path, device: str = "auto") -> SavedRun:
+    """The policy saved in a run directory or a checkpoint file (the whole agent; `dcct.load_policy`
+    reads exported policy files instead)."""
     path = checkpoint_path(target)
-    torch_device = resolve_device(device)
     state, path = load_latest(path)
     if not isinstance(state.get("config"), str) or "agent" not in state:
         raise DcctError(f"checkpoint {path} holds no dcct training state; pass a run directory or its checkpoint.pt")
     config = config_from_dict(json.loads(state["config"]))
-    agent = agent_for(config, action_dim(), torch_device)
+    agent, wiring = build_policy(config, resolve_device(device))
     try:
         agent.load_state_dict(state["agent"])
     except (RuntimeError, KeyError) as exc:
         first = str(exc).strip().splitlines()[0]
         raise DcctError(f"checkpoint {path} does not fit method {config.method} ({first})") from None
-    return agent, config, state["counters"]
+    return SavedRun(agent, config, state["counters"], wiring, path)
 
 
 def evaluate_saved_policy(
@@ -57,8 +69,11 @@ def evaluate_saved_policy(
 ) -> tuple[EvalResult, str]:
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
-    agent, config, counters = load_policy(target, device)
-    env = _eval_env(config, video)
+    run = load_checkpoint_policy(target, device)
+    agent, config, counters = run.agent, run.config, run.counters
+    if video and not run.wiring.renders:
+        raise DcctError(f"{config.method} renders nothing, so it has no video; run `dcct eval` without --video")
+    env = run.wiring.make_eval_env()
     try:
         result = evaluate(agent, env, episodes, record_first=video, seed_base=seed_base)
     finally:
@@ -69,26 +84,6 @@ def evaluate_saved_policy(
             path.parent / "videos" / f"eval_cli_step{counters['step']:07d}_seed{seed_base}.mp4", result.frames
         )
     return result, f"{path} ({config.method} on {config.task}, step {counters['step']})"
-
-
-def _eval_env(config: TrainConfig, video: bool = False) -> FetchPixelsEnv | FetchStateEnv:
-    """The env a saved policy is evaluated in: every view rendered, or the state env for the oracle."""
-    if get_method(config.method).observation == "state":
-        if video:
-            raise DcctError(f"{config.method} renders nothing, so it has no video; run `dcct eval` without --video")
-        return FetchStateEnv(config.task, config.action_repeat)
-    return _pixel_env(config)
-
-
-def _pixel_env(config: TrainConfig) -> FetchPixelsEnv:
-    """Every view rendered, so videos and perturbations see the saliency view too."""
-    return make_env(
-        config.task,
-        views=ALL_VIEWS,
-        image_size=config.image_size,
-        saliency=config.saliency,
-        action_repeat=config.action_repeat,
-    )
 
 
 def _rates(result: EvalResult) -> dict[str, float]:
@@ -107,7 +102,7 @@ def evaluate_robustness(
     seed_base: int = EVAL_SEED_BASE,
     device: str = "auto",
     write: bool = True,
-) -> dict:
+) -> dict[str, Any]:
     """Evaluate a saved policy on the clean env and under each visual perturbation.
 
     Every condition uses the same evaluation seeds (``seed_base + i``), so the episodes differ only
@@ -121,17 +116,18 @@ def evaluate_robustness(
     names = parse_perturbations(perturbations)
     if episodes < 1:
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
-    agent, config, counters = load_policy(target, device)
+    run = load_checkpoint_policy(target, device)
+    agent, config, counters = run.agent, run.config, run.counters
     get_pixel_method(config.method, "dcct eval --perturb")  # visual perturbations need pixels
-    env = _pixel_env(config)
+    env: Any = run.wiring.make_eval_env()
     try:
         clean = _rates(evaluate(agent, env, episodes, seed_base=seed_base))
         perturbed = {}
         for name in names:
             env.set_perturbation(name)
-            rates = _rates(evaluate(agent, env, episodes, seed_base=seed_base))
-            rates["kept"] = rates["success_last"] / clean["success_last"] if clean["success_last"] > 0 else None
-            perturbed[name] = rates
+            measured = _rates(evaluate(agent, env, episodes, seed_base=seed_base))
+            kept = measured["success_last"] / clean["success_last"] if clean["success_last"] > 0 else None
+            perturbed[name] = {**measured, "kept": kept}
     finally:
         env.close()
     report = {
@@ -145,5 +141,5 @@ def evaluate_robustness(
         "perturbations": perturbed,
     }
     if write:
-        robustness_path(target).write_text(json.dumps(report, indent=2) + "\n")
+        write_text_whole(robustness_path(target), json.dumps(report, indent=2) + "\n")
     return report

@@ -7,16 +7,17 @@ from __future__ import annotations
 
 import sys
 import time
+from types import TracebackType
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeRemainingColumn
 
 
 class RunProgress:
     def __init__(self, quiet: bool = False):
         self.quiet = quiet
         self._progress: Progress | None = None
-        self._task = None
+        self._task: TaskID | None = None
         self._success = "–"
         self._sps = 0.0
         self._phase = ""
@@ -39,9 +40,11 @@ class RunProgress:
             self._progress.__enter__()
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(
+        self, kind: type[BaseException] | None, error: BaseException | None, trace: TracebackType | None
+    ) -> None:
         if self._progress is not None:
-            self._progress.__exit__(*exc)
+            self._progress.__exit__(kind, error, trace)
 
     def phase(self, name: str, total: int, completed: int = 0) -> None:
         """Start a phase (demos, pretraining, training) with its own bar."""

@@ -144,6 +144,8 @@ def check_resume_steps(run_dir: Path, config: TrainConfig, state: dict[str, Any]
             f"--steps {step} or more (or leave --steps out)"
         )
     path = run_dir / CONFIG_FILE
+    if not path.exists():  # a Trainer driven from Python, not `dcct train`, keeps no config.json
+        return
     saved = read_json(path, "the run's config")
     if isinstance(saved, dict) and saved.get("steps") != config.steps:
         write_text_whole(path, json.dumps({**saved, "steps": config.steps}, indent=2) + "\n")
@@ -165,7 +167,8 @@ def checkpoint_config_differences(saved: dict[str, Any], config: TrainConfig) ->
     `RESUME_MAY_CHANGE`. A checkpoint from before a field existed gets that field's preset default."""
     old, new = config_from_dict(saved).to_dict(), config.to_dict()
     for key in RESUME_MAY_CHANGE:
-        _pop_dotted(old, key), _pop_dotted(new, key)
+        _pop_dotted(old, key)
+        _pop_dotted(new, key)
     return sorted(k for k in new if new[k] != old.get(k))
 
 

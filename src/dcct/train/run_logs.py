@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import io
-import numbers
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -26,7 +25,7 @@ if TYPE_CHECKING:
 Value = float | int | str
 
 
-def read_rows(path: str | os.PathLike) -> list[dict[str, str]]:
+def read_rows(path: str | os.PathLike[str]) -> list[dict[str, str]]:
     """The rows of a log file (header excluded) as strings, without opening it for writing."""
     path = Path(path)
     if not path.is_file():
@@ -50,7 +49,7 @@ def _read_text(path: Path) -> str:
 class CsvLog:
     """An append-only CSV file with a fixed header, flushed after every row."""
 
-    def __init__(self, path: str | os.PathLike, fieldnames: Sequence[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], fieldnames: Sequence[str]) -> None:
         self.path = Path(path)
         self.fieldnames: tuple[str, ...] = tuple(fieldnames)
         if not self.fieldnames:
@@ -145,7 +144,7 @@ class RunLogger:
 
     def __init__(
         self,
-        run_dir: str | os.PathLike,
+        run_dir: str | os.PathLike[str],
         eval_fields: Sequence[str],
         train_fields: Sequence[str],
         tensorboard: bool = True,
@@ -192,7 +191,7 @@ class RunLogger:
         if self.writer is not None:
             with writing(self.run_dir / "tb", "TensorBoard log"):
                 for name, value in values.items():
-                    if isinstance(value, numbers.Real) and name != "step":
+                    if not isinstance(value, str) and name != "step":  # numbers, numpy's included
                         self.writer.add_scalar(f"{prefix}/{name}", float(value), step)
 
     def close(self) -> None:

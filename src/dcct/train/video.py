@@ -27,7 +27,7 @@ def compose_frame(obs: Mapping[str, np.ndarray], scale: int = 2) -> np.ndarray:
 
 
 def write_episode_video(
-    path: str | os.PathLike,
+    path: str | os.PathLike[str],
     frames: Sequence[Mapping[str, np.ndarray]],
     fps: int = 25,
     scale: int = 2,

@@ -1,0 +1,180 @@
+"""PRIVILEGED TRAINING: a pixel actor trained against a critic that reads Fetch's state (asymmetric
+actor-critic, Pinto et al. 2017). Not a method of the paper: a labelled variant of every pixel method.
+
+Two halves, each with its own data:
+- The critic half is the `state-sac` oracle, whole: twin Q heads on the standardised state vector
+  (observation ++ desired goal), its own state actor for the Bellman targets, the temperature, HER
+  on the state goal and the Q-filtered BC term. It updates exactly as the oracle does, on the state
+  entries of every batch row, relabelled ones included.
+- The deployed half is the method's pixel encoder and an actor on its features. The actor loss,
+  alpha * log pi(a|o) - min Q(s, g, a) at a = pi(o), with the recipe's Q-filtered BC on the demo
+  rows, trains both, since the critic has no encoder of its own here. It uses only the rows that
+  were not relabelled: their pixels show the goal the state critic is asked about. CURL
+  pretrains the encoder on the demos, with an EMA key encoder of its own.
+
+The Bellman targets take the next action from the state actor, not from the pixel actor: a
+relabelled row asks for the value of pursuing a goal its frames do not show, which only a policy
+that reads the goal can answer. So the critic is the oracle's Q, and the pixel actor climbs it.
+Acting, evaluation and export read the pixel views only (`views`); nothing there reads state.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from dcct.agents.curl import Curl, CurlConfig
+from dcct.agents.ema import ema_update
+from dcct.agents.optim import adam
+from dcct.agents.precision import encode
+from dcct.agents.sac import Actor, SACAgent, _frozen
+from dcct.agents.sac_config import SACConfig
+from dcct.agents.state_sac import StateSACAgent
+from dcct.data.augment import center_crop
+from dcct.data.batch import Batch
+from dcct.errors import DcctError
+from dcct.models.base import Encoder
+
+Obs = Mapping[str, Tensor]
+Augment = Callable[[Obs], dict[str, Tensor]]
+
+
+class AsymmetricSACAgent:
+    """A pixel actor (`encoder`, `actor`) and the state oracle (`oracle`) as its critic.
+
+    augment: the weak augmentation of the pixel views in training (the method's own: random crop,
+        or SVEA's shift); acting takes the centre crop.
+    """
+
+    def __init__(
+        self,
+        encoder: Encoder,
+        oracle: StateSACAgent,
+        crop_size: int,
+        augment: Augment,
+        device: torch.device | str = "cpu",
+        config: SACConfig | None = None,
+        curl: CurlConfig | None = None,
+        augment_generator: torch.Generator | None = None,
+    ):
+        self.config = config = config if config is not None else SACConfig()
+        self.device = torch.device(device)
+        self.oracle = oracle
+        self.action_dim = oracle.action_dim
+        self.crop_size = crop_size
+        self.views = tuple(encoder.views)
+        self.state_views = tuple(oracle.views)
+        self.augment_generator = augment_generator
+        self._augment = augment
+        self.encoder = encoder.to(self.device)
+        self.encoder_target = copy.deepcopy(self.encoder).requires_grad_(False)
+        self.actor = Actor(
+            encoder.feature_dim, self.action_dim, config.hidden_dim, config.log_std_min, config.log_std_max
+        ).to(self.device)
+        self.actor_optimizer = adam(
+            [*self.encoder.parameters(), *self.actor.parameters()], lr=config.actor_lr, betas=(config.actor_beta, 0.999)
+        )
+        # The oracle's optimizers, named here too, so that the divergence guard watches them.
+        self.critic_optimizer = oracle.critic_optimizer
+        self.state_actor_optimizer = oracle.actor_optimizer
+        self.alpha_optimizer = oracle.alpha_optimizer
+        self.curl = (
+            Curl(self.encoder, self.encoder_target, crop_size, curl, self.device, config.precision, augment_generator)
+            if curl is not None
+            else None
+        )
+
+    # ----------------------------------------------------------------- acting
+
+    def acting_encoder(self) -> Encoder:
+        """The encoder the deployed policy acts through (what `dcct export` saves)."""
+        return self.encoder
+
+    def acting_view(self, obs: Obs) -> dict[str, Tensor]:
+        return center_crop(obs, self.crop_size)
+
+    @torch.no_grad()
+    def act(self, obs: Mapping[str, np.ndarray], eval_mode: bool) -> np.ndarray:
+        """Action for one observation from its pixel views alone (any state entries are ignored)."""
+        missing = [v for v in self.views if v not in obs]
+        if missing:
+            raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(self.views)})")
+        batch = {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(self.device).unsqueeze(0) for v in self.views}
+        features = encode(self.encoder, self.acting_view(batch), self.device, self.config.precision)
+        policy = self.actor(features)
+        action: np.ndarray = (policy.mean if eval_mode else policy.action)[0].cpu().numpy()
+        return action
+
+    # ----------------------------------------------------------------- learning
+
+    def update(self, batch: Batch, step: int) -> dict[str, float]:
+        """The oracle's update on every row's state, then (on its schedule) the pixel actor's on the
+        rows whose goal was not relabelled."""
+        metrics = self.oracle.update(batch, step)
+        cfg = self.config
+        if step % cfg.actor_update_every == 0 and step >= cfg.actor_warmup_updates:
+            rows = torch.nonzero(~batch.relabelled).squeeze(1)
+            if len(rows) > 0:
+                pixel = self._update_pixel_actor(batch, rows)
+                values = torch.stack(list(pixel.values())).detach().float().tolist()  # one device sync
+                metrics.update({f"pixel_{k}": v for k, v in zip(pixel, values, strict=True)})
+        if step % cfg.target_update_every == 0:
+            ema_update(self.encoder, self.encoder_target, cfg.encoder_tau)
+        return metrics
+
+    def _update_pixel_actor(self, batch: Batch, rows: Tensor) -> dict[str, Tensor]:
+        oracle = self.oracle
+        pixels = self._augment({v: batch.obs[v].index_select(0, rows) for v in self.views})
+        policy = self.actor(encode(self.encoder, pixels, self.device, self.config.precision))
+        with torch.no_grad():
+            state = oracle.encode(
+                oracle.critic.encoder, {v: batch.obs[v].index_select(0, rows) for v in self.state_views}
+            )
+        with _frozen(oracle.critic.q):  # the actor loss trains the encoder and the actor only
+            q = torch.min(*oracle.critic.q(state, policy.action))
+        alpha = oracle.alpha.detach()
+        loss = (alpha * policy.log_prob - q).mean()
+        out: dict[str, Tensor] = {"actor_loss": loss, "entropy": -policy.log_prob.detach().mean(), "q": q.mean()}
+        if self.config.bc_weight > 0:
+            is_demo, action = batch.is_demo.index_select(0, rows), batch.action.index_select(0, rows)
+            bc_loss, out["bc_accepted"] = oracle._bc_loss(state, policy.mean, action, is_demo)
+            loss = loss + self.config.bc_weight * q.detach().abs().mean() * bc_loss
+            out["bc_loss"] = bc_loss
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        torch.autograd.backward(loss)
+        self.actor_optimizer.step()
+        return out
+
+    # ----------------------------------------------------------------- checkpoints
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "oracle": self.oracle.state_dict(),
+            "encoder": self.encoder.state_dict(),
+            "encoder_target": self.encoder_target.state_dict(),
+            "actor": self.actor.state_dict(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "curl": self.curl.state_dict() if self.curl is not None else None,
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        if "oracle" not in state:
+            raise DcctError("checkpoint holds no privileged critic; build the agent with the checkpoint's config")
+        self.oracle.load_state_dict(state["oracle"])
+        self.encoder.load_state_dict(state["encoder"])
+        self.encoder_target.load_state_dict(state["encoder_target"])
+        self.actor.load_state_dict(state["actor"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        if (state.get("curl") is None) != (self.curl is None):
+            raise DcctError("checkpoint and agent disagree on CURL; build the agent with the checkpoint's config")
+        if self.curl is not None:
+            self.curl.load_state_dict(state["curl"])
+
+
+#: Any agent a run trains: the paper's methods, the oracle (`SACAgent` subclasses), or this variant.
+Agent = SACAgent | AsymmetricSACAgent

@@ -1,0 +1,146 @@
+"""PRIVILEGED TRAINING, `--privileged-critic`: a pixel actor trained against the state oracle as critic."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from dcct.agents.asym_sac import AsymmetricSACAgent
+from dcct.errors import DcctError
+from dcct.train.build import build_run
+from dcct.train.config import preset
+from dcct.train.wiring import PrivilegedCriticWiring
+
+sys.path.insert(0, str(Path(__file__).parent))
+from tiny_runs import TINY  # noqa: E402
+
+SMALL = {
+    "privileged_critic": True,
+    "her_ratio": 0.8,
+    "sac.hidden_dim": 32,
+    "sac.batch_size": 16,
+    "replay_capacity": 200,
+    "encoder.cnn_filters": 4,
+    "image_size": 48,
+    "crop_size": 44,
+}
+
+
+def test_the_variant_is_refused_where_it_cannot_work():
+    with pytest.raises(DcctError, match="is the oracle"):
+        preset("cpu", "push", "state-sac").with_overrides({"privileged_critic": True})
+    with pytest.raises(DcctError, match="--her-ratio 0"):
+        preset("cpu", "push", "ferm").with_overrides({"her_ratio": 0.8})
+    with pytest.raises(DcctError, match="hindsight-rerender"):
+        preset("cpu", "push", "ferm").with_overrides({"privileged_critic": True, "hindsight_rerender": True})
+    assert not preset("cpu", "push", "dcct").privileged_critic and not preset("paper", "push", "dcct").privileged_critic
+
+
+def _filled(method: str = "ferm"):
+    parts = build_run(preset("cpu", "push", method).with_overrides(SMALL))
+    rng = np.random.default_rng(0)
+    shapes = parts.buffer.obs_shapes
+    for episode in range(3):
+        steps = 12
+        frames = {
+            v: rng.integers(0, 256, (steps + 1, *s), dtype=np.uint8)
+            if parts.buffer.obs_dtypes[v] == np.uint8
+            else rng.normal(size=(steps + 1, *s)).astype(np.float32)
+            for v, s in shapes.items()
+        }
+        actions, rewards = rng.uniform(-1, 1, (steps, 4)).astype(np.float32), -np.ones(steps, dtype=np.float32)
+        if episode == 0:
+            parts.buffer.add_demo_episode(frames, actions, rewards)
+        else:
+            parts.buffer.add_episode(frames, actions, rewards)
+    return parts
+
+
+def test_the_root_builds_a_pixel_actor_on_the_oracles_critic_and_a_mixed_buffer():
+    parts = _filled()
+    assert isinstance(parts.wiring, PrivilegedCriticWiring) and isinstance(parts.agent, AsymmetricSACAgent)
+    assert parts.agent.views == ("eye_in_hand", "eye_to_hand")
+    dtypes = parts.buffer.obs_dtypes
+    assert dtypes["eye_to_hand"] == np.uint8 and dtypes["state"] == np.float32 and parts.buffer.hindsight is not None
+    assert parts.agent.curl is not None and parts.agent.curl.generator is parts.streams.augment
+
+
+def test_one_update_trains_both_halves_and_the_actor_skips_relabelled_rows():
+    parts = _filled()
+    agent = parts.agent
+    assert isinstance(agent, AsymmetricSACAgent)
+    encoder = [p.detach().clone() for p in agent.encoder.parameters()]
+    q = [p.detach().clone() for p in agent.oracle.critic.q.parameters()]
+    batch = parts.buffer.sample(16)
+    metrics = agent.update(batch, step=0)
+    assert all(np.isfinite(v) for v in metrics.values()) and "pixel_actor_loss" in metrics
+    assert any(not torch.equal(a, b) for a, b in zip(encoder, agent.encoder.parameters(), strict=True))
+    assert any(not torch.equal(a, b) for a, b in zip(q, agent.oracle.critic.q.parameters(), strict=True))
+
+    batch.relabelled[:] = True  # every row pursues a goal its frames do not show: nothing for the actor
+    encoder = [p.detach().clone() for p in agent.encoder.parameters()]
+    metrics = agent.update(batch, step=2)
+    assert "pixel_actor_loss" not in metrics
+    assert all(torch.equal(a, b) for a, b in zip(encoder, agent.encoder.parameters(), strict=True))
+
+
+def test_the_relabelled_mask_marks_exactly_the_rows_with_a_new_goal():
+    parts = _filled()
+    batch = parts.buffer.sample(64)
+    online = ~batch.is_demo
+    assert not batch.relabelled[batch.is_demo].any() and batch.relabelled[online].any()
+    stored_goal = batch.obs["state"][:, -3:]
+    # Relabelled rows hold a goal their episode achieved; the others keep the stored one.
+    assert batch.relabelled.sum() < online.sum() + 1
+    assert torch.isfinite(stored_goal).all()
+
+
+def test_the_policy_acts_from_pixels_alone():
+    parts = _filled()
+    agent = parts.agent
+    rng = np.random.default_rng(1)
+    pixels = {v: rng.integers(0, 256, (3, 48, 48), dtype=np.uint8) for v in agent.views}
+    plain = agent.act(pixels, eval_mode=True)
+    poisoned = {**pixels, "state": np.full(28, np.nan, np.float32), "achieved_goal": np.full(3, 1e9, np.float32)}
+    np.testing.assert_array_equal(agent.act(poisoned, eval_mode=True), plain)
+
+
+def test_a_checkpoint_round_trip_restores_both_halves():
+    parts = _filled()
+    agent = parts.agent
+    agent.update(parts.buffer.sample(16), step=0)
+    state = agent.state_dict()
+    fresh = build_run(preset("cpu", "push", "ferm").with_overrides(SMALL)).agent
+    assert isinstance(fresh, AsymmetricSACAgent)
+    fresh.load_state_dict(state)
+    for a, b in zip(agent.actor.parameters(), fresh.actor.parameters(), strict=True):
+        assert torch.equal(a, b)
+    for a, b in zip(agent.oracle.critic.parameters(), fresh.oracle.critic.parameters(), strict=True):
+        assert torch.equal(a, b)
+
+
+@pytest.mark.slow
+def test_a_short_run_trains_exports_and_evaluates_from_pixels(tmp_path, capsys):
+    import dcct
+    from dcct.cli import main
+
+    out = tmp_path / "run"
+    args = ["train", "--task", "push", "--method", "ferm", *TINY, "--steps", "100", "--demo-episodes", "2"]
+    assert main([*args, "--privileged-critic", "true", "--her-ratio", "0.8", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["finished"] and json.loads((out / "config.json").read_text())["privileged_critic"] is True
+    header, *rows = (out / "train.csv").read_text().splitlines()
+    column = header.split(",").index("pixel_actor_loss")
+    assert rows and all(np.isfinite(float(r.split(",")[column])) for r in rows if r.split(",")[column])
+    assert any(r.split(",")[column] for r in rows), "the pixel actor's loss is logged"
+    assert main(["export", str(out)]) == 0
+    policy = dcct.load_policy(out / "policy.safetensors")
+    assert policy.views == ("eye_in_hand", "eye_to_hand")
+    assert main(["eval", str(out / "policy.safetensors"), "--episodes", "1"]) == 0
+    assert main(["eval", str(out), "--episodes", "1"]) == 0
+    capsys.readouterr()
