@@ -24,7 +24,8 @@ run: $(STAMP)
 	if [ -f $(OUT)/config.json ]; then $(VENV)/bin/dcct train --resume $(OUT); \
 	else $(VENV)/bin/dcct train --preset cpu --task reach --method dcct --out $(OUT); fi
 	$(VENV)/bin/dcct eval $(OUT) --episodes 20 --video
-	@echo "Results in $(OUT): summary.json (Table 1 metrics), eval.csv, train.csv, videos/, tb/ (tensorboard --logdir $(OUT)/tb)"
+	$(VENV)/bin/dcct export $(OUT)
+	@echo "Results in $(OUT): summary.json (Table 1 metrics), eval.csv, train.csv, videos/, tb/ (tensorboard --logdir $(OUT)/tb), policy.safetensors"
 
 test: $(STAMP)
 	$(PY) -m pytest -q

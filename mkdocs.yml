@@ -45,6 +45,8 @@ nav:
       - Learning core: learning_core.md
       - Training: training.md
       - The state oracle: state_sac.md
+      - Privileged critic: privileged_critic.md
+      - How a config becomes a run: build.md
       - Metrics: metrics.md
       - Experiments: experiments.md
       - Robustness: robustness.md

@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from dcct.cli import main
-from dcct.data.replay import ReplayBuffer, observation_shapes
+from dcct.data.frames import observation_shapes
+from dcct.data.replay import ReplayBuffer
 from dcct.errors import DcctError
 from dcct.paper import PAPER_TABLE1
 from dcct.views import ALL_VIEWS

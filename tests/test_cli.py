@@ -62,3 +62,14 @@ def test_bad_input_exits_non_zero_with_one_clear_line(tmp_path, args, message):
     assert message in result.stderr
     assert "Traceback" not in result.stderr
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_the_paper_preset_on_a_cpu_says_what_a_step_costs(capsys):
+    from dcct.commands import warn_if_paper_on_cpu
+
+    warn_if_paper_on_cpu("paper", on_cuda=False, what="this run")
+    note = capsys.readouterr().err
+    assert note.count("\n") == 1 and "14.6 s" in note and "--preset cpu" in note
+    warn_if_paper_on_cpu("paper", on_cuda=True, what="this run")
+    warn_if_paper_on_cpu("cpu", on_cuda=False, what="this run")
+    assert capsys.readouterr().err == ""

@@ -72,6 +72,25 @@ def cmd_experts(args: argparse.Namespace) -> None:
         )
 
 
+#: Seconds per training step at the `paper` preset on a 2-core CPU (AMD EPYC, 2 threads), measured by
+#: `dcct bench --preset paper` (docs/results/perf_cpu.md): what the slow-default note quotes.
+PAPER_PRESET_CPU_STEP_S = {"dcct": 14.6, "ferm": 0.55}
+
+
+def warn_if_paper_on_cpu(preset_name: str, on_cuda: bool, what: str) -> None:
+    """One line on stderr when the GPU-sized `paper` preset is about to run on a CPU."""
+    if preset_name != "paper" or on_cuda:
+        return
+    import sys
+
+    dcct_s, ferm_s = PAPER_PRESET_CPU_STEP_S["dcct"], PAPER_PRESET_CPU_STEP_S["ferm"]
+    print(
+        f"note: {what} uses the paper preset, sized for a GPU; on a 2-core CPU a training step took {dcct_s} s "
+        f"(dcct) and {ferm_s} s (ferm), docs/results/perf_cpu.md; pass --preset cpu for a run sized for a CPU",
+        file=sys.stderr,
+    )
+
+
 def parse_overrides(extra: list[str]) -> dict[str, object]:
     """`--field-name value` pairs (dotted for nested sections: --sac.batch-size 64) -> typed overrides."""
     from dcct.train.config import all_fields, current_name
@@ -140,6 +159,7 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
         config = resolve_config(args.preset, file_values, overrides)
         run_dir = Path(args.out) if args.out else default_run_dir(config)
         trainer = make_trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
+        warn_if_paper_on_cpu(config.preset, trainer.device.type == "cuda", "this run")
         check_new_run_dir(run_dir)
         created = not run_dir.exists()
         make_run_dir(run_dir)
@@ -263,6 +283,9 @@ def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
         )
         if resources.cpus_per_run <= 0 or resources.gpus_per_run < 0:
             raise DcctError("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
+    import torch
+
+    warn_if_paper_on_cpu(spec.preset, args.device != "cpu" and torch.cuda.is_available(), "this sweep")
     outcome = run_sweep(spec, out, device=args.device, address=args.address, resources=resources)
     if outcome.failed:
         names = ", ".join(outcome.failed)

@@ -9,7 +9,8 @@ import torch
 
 import dcct.agents.curl as curl_module
 from dcct.agents import CurlConfig, SACAgent, SACConfig, info_nce
-from dcct.data.replay import ReplayBuffer, observation_shapes
+from dcct.data.frames import observation_shapes
+from dcct.data.replay import ReplayBuffer
 from dcct.errors import DcctError
 from dcct.views import TWO_VIEWS
 

@@ -8,7 +8,8 @@ import torch
 
 from dcct.agents import SACConfig, SVEAAgent, make_agent
 from dcct.agents.curl import CurlConfig
-from dcct.data.replay import ReplayBuffer, observation_shapes
+from dcct.data.frames import observation_shapes
+from dcct.data.replay import ReplayBuffer
 from dcct.errors import DcctError
 from dcct.methods import METHODS
 from dcct.models import CPU

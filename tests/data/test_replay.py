@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from dcct.data.replay import ReplayBuffer, observation_shapes
+from dcct.data.frames import observation_shapes
+from dcct.data.replay import ReplayBuffer
 from dcct.errors import DcctError
 from dcct.views import ALL_VIEWS
 
