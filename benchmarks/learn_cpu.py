@@ -7,8 +7,11 @@ Trains `dcct train --preset cpu` into benchmarks/runs/<task>-<method>-cpu-s<seed
 finished run is not redone, an interrupted one is resumed), then writes what it measured to
 docs/results/cpu_<task>/<method>_s<seed>.json beside a copy of the run's eval.csv
 (<method>_s<seed>_eval.csv): steps and wall-clock to 90%, convergence, final success, ms/step, the
-command, the machine and the commit. With --report-only it reports a run as it stands, finished or
-not (the JSON says which). `state-sac` is PRIVILEGED: it reads Fetch's state vector, not pixels.
+command, the machine and the commit. A finished run also gets its final evaluation: 100 episodes
+on the test seeds, success at the last step and at any step (FERM's count). With --report-only it
+reports a run as it stands, finished or not (the JSON says which). `state-sac` is PRIVILEGED: it
+reads Fetch's state vector, not pixels; a run with `--privileged-critic true` is PRIVILEGED TRAINING
+and is named `<method>-asym` (--name overrides the name).
 """
 
 from __future__ import annotations
@@ -67,11 +70,14 @@ def measure(out: Path, command: list[str] | None) -> dict:
     at90 = next((i for i, s in enumerate(success) if s >= 0.9 - 1e-9), None)
     summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
     config = json.loads((out / "config.json").read_text())
-    privileged = config["method"] == "state-sac"
+    if config["method"] == "state-sac":
+        privileged = "state-sac reads Fetch's state vector (observation + desired goal), not pixels"
+    elif config.get("privileged_critic"):
+        privileged = "PRIVILEGED TRAINING: the critic read Fetch's state; the deployed actor reads pixels only"
+    else:
+        privileged = None
     return {
-        "privileged": "state-sac reads Fetch's state vector (observation + desired goal), not pixels"
-        if privileged
-        else None,
+        "privileged": privileged,
         "task": config["task"],
         "method": config["method"],
         "seed": config["seed"],
@@ -92,6 +98,25 @@ def measure(out: Path, command: list[str] | None) -> dict:
     }
 
 
+#: FERM's evaluation count.
+FINAL_EPISODES = 100
+
+
+def final_evaluation(out: Path, episodes: int) -> dict:
+    """The finished policy on `episodes` test episodes (the reported seeds), as `dcct eval` runs it."""
+    from dcct.train.evaluate import EVAL_SEED_BASE
+    from dcct.train.policy import evaluate_saved_policy
+
+    result, _ = evaluate_saved_policy(out, episodes=episodes, seed_base=EVAL_SEED_BASE, device="cpu")
+    return {
+        "episodes": episodes,
+        "seed_base": EVAL_SEED_BASE,
+        "success_last": result.success_last,
+        "success_any": result.success_any,
+        "mean_return": result.mean_return,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", required=True, choices=TASK_NAMES)
@@ -102,6 +127,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the run (1 beside other runs)")
     parser.add_argument("--report-only", action="store_true", help="report an existing run, train nothing")
+    parser.add_argument("--name", help="the results' name (default the method, <method>-asym with a privileged critic)")
+    parser.add_argument(
+        "--final-episodes", type=int, default=FINAL_EPISODES, help="episodes of a finished run's final evaluation"
+    )
     parser.add_argument(
         "--results-dir",
         type=Path,
@@ -121,7 +150,11 @@ def main() -> None:
     result = measure(out, command)
     results = args.results_dir or RESULTS / f"cpu_{args.task}"
     results.mkdir(parents=True, exist_ok=True)
-    name = f"{args.method}_s{args.seed}"
+    config = json.loads((out / "config.json").read_text())
+    label_name = args.name or (f"{args.method}-asym" if config.get("privileged_critic") else args.method)
+    name = f"{label_name}_s{args.seed}"
+    if result["finished"] and args.final_episodes > 0:
+        result["final_eval"] = final_evaluation(out, args.final_episodes)
     shutil.copyfile(out / "eval.csv", results / f"{name}_eval.csv")
     (results / f"{name}.json").write_text(json.dumps(result, indent=2) + "\n")
     wall90 = "never" if result["wall_s_to_90"] is None else f"{result['wall_s_to_90'] / 60:.1f} min"

@@ -15,7 +15,7 @@ from dcct.methods import METHODS
 from dcct.train.config import preset
 from dcct.views import VIEW_CHANNELS
 
-CROP, ACTION_DIM = 8, 4
+RENDER, CROP, ACTION_DIM = 12, 8, 4
 SMALL = SACConfig(hidden_dim=32)
 
 
@@ -119,3 +119,13 @@ def test_late_fusion_splits_into_the_streams_and_the_fusion_head():
     actor_features, critic_features = agent.actor_and_critic_features(obs)
     assert actor_features.requires_grad and not critic_features.requires_grad
     assert not torch.allclose(actor_features, critic_features), "the actor's head is freshly initialised"
+
+
+def test_acting_with_its_own_head_runs_no_critic_head(tiny_split_encoder):
+    agent = own_head_agent(tiny_split_encoder)
+    calls = []
+    agent.critic.encoder.head.register_forward_hook(lambda *_: calls.append("critic head"))
+    obs = {v: torch.randint(0, 256, (VIEW_CHANNELS[v], RENDER, RENDER), dtype=torch.uint8).numpy() for v in agent.views}
+    agent.act(obs, eval_mode=True)
+    agent.act(obs, eval_mode=False)
+    assert calls == [], "acting computed the critic's head, which it never uses"
