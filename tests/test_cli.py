@@ -73,3 +73,9 @@ def test_the_paper_preset_on_a_cpu_says_what_a_step_costs(capsys):
     warn_if_paper_on_cpu("paper", on_cuda=True, what="this run")
     warn_if_paper_on_cpu("cpu", on_cuda=False, what="this run")
     assert capsys.readouterr().err == ""
+
+
+def test_evaluation_seeds_past_the_last_one_are_refused_first(tmp_path, capsys):
+    assert main(["eval", str(tmp_path / "nowhere"), "--seed", "4294967295", "--episodes", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "runs past the last seed 4294967295" in err and "--seed 4294967294" in err

@@ -59,6 +59,7 @@ def _cases() -> list[str]:
     for base in SEEDED:
         cases += [f"{base} --seed {n}" for n in BAD_NUMBERS]
     cases += [f"eval {{tmp}}/nowhere --seed {n}" for n in BAD_NUMBERS]
+    cases += ["eval {no_agent} --seed 4294967295 --episodes 2", "eval {no_agent} --seed 4294967290 --episodes 20"]
     cases += [f"{TRAIN} --seed {n}" for n in BAD_NUMBERS]
     for field in ("sac.actor-lr", "sac.critic-lr", "sac.alpha-lr", "curl.lr"):
         cases += [f"{TRAIN} --{field} {n}" for n in ("nan", "inf", "-1", "0")]

@@ -91,6 +91,17 @@ def warn_if_paper_on_cpu(preset_name: str, on_cuda: bool, what: str) -> None:
     )
 
 
+def check_episode_seeds(first: int, episodes: int) -> None:
+    """Refuse evaluation episodes whose reset seeds (first, first + 1, ...) would pass 2**32 - 1."""
+    from dcct.limits import SEED_LIMIT
+
+    if episodes >= 1 and first + episodes > SEED_LIMIT:
+        raise DcctError(
+            f"--seed {first} with --episodes {episodes} runs past the last seed {SEED_LIMIT - 1}; "
+            f"pass --seed {SEED_LIMIT - episodes} or lower"
+        )
+
+
 def parse_overrides(extra: list[str]) -> dict[str, object]:
     """`--field-name value` pairs (dotted for nested sections: --sac.batch-size 64) -> typed overrides."""
     from dcct.train.config import all_fields, current_name
@@ -190,6 +201,7 @@ def cmd_eval(args: argparse.Namespace) -> None:
         _eval_robustness(args)
         return
     seed_base = EVAL_SEED_BASE if args.seed is None else args.seed
+    check_episode_seeds(seed_base, args.episodes)
     if is_policy_file(args.target):
         result, where = evaluate_policy_file(Path(args.target), args.episodes, seed_base, args.video, args.device)
     else:
@@ -226,6 +238,7 @@ def _eval_robustness(args: argparse.Namespace) -> None:
     if Path(args.target).suffix in (".safetensors", ".onnx"):
         raise DcctError("--perturb evaluates a checkpoint; pass the run directory instead of an exported policy")
     names = parse_perturbations(args.perturb)  # a bad name fails before the checkpoint is loaded
+    check_episode_seeds(EVAL_SEED_BASE if args.seed is None else args.seed, args.episodes)
     report = evaluate_robustness(
         args.target,
         names,

@@ -21,6 +21,7 @@ from dcct.agents.sac import SACAgent
 from dcct.envs.tasks import EPISODE_STEPS
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
+from dcct.files import write_text_whole
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
 from dcct.train.evaluate import evaluate
 from dcct.train.guard import DivergenceGuard, OverestimationWatch, TrainingDiverged, float_tensors
@@ -49,9 +50,8 @@ PRETRAIN_CHUNK = 50
 
 def write_losses(path: Path, column: str, losses: list[float]) -> None:
     """A pretraining loss curve as CSV: iteration, `column`."""
-    with open(path, "w") as f:
-        f.write(f"iteration,{column}\n")
-        f.writelines(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
+    rows = "".join(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
+    write_text_whole(path, f"iteration,{column}\n{rows}")
 
 
 class Trainer:
