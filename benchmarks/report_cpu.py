@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dcct.experiments.figures import SeedCurve, seed_curves_figure
+from dcct.experiments.figures import SeedCurve, legend_label, seed_curves_figure
 from dcct.metrics import format_steps
 from dcct.registry import TASK_NAMES
 from dcct.train.run_logs import read_rows
@@ -30,7 +30,7 @@ def table(records: list[dict]) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in records:
-        name = f"{r['method']} s{r['seed']}" + (" (PRIVILEGED)" if r.get("privileged") else "")
+        name = legend_label(r["name"], f"{r['name']} s{r['seed']}")
         steps = f"{r['steps_run']:,}" + ("" if r["finished"] else f" of {r['steps_planned']:,} (unfinished)")
         wall90 = "–" if r["wall_s_to_90"] is None else f"{r['wall_s_to_90'] / 60:.0f} min"
         lines.append(
@@ -49,10 +49,10 @@ def do_nothing_success(task: str) -> float | None:
 def plot(records: list[dict], folder: Path, title: str, do_nothing: float | None = None) -> Path:
     curves = []
     for r in records:
-        rows = read_rows(folder / f"{r['method']}_s{r['seed']}_eval.csv")
+        rows = read_rows(folder / f"{r['name']}_s{r['seed']}_eval.csv")
         curves.append(
             SeedCurve(
-                r["method"],
+                r["name"],
                 r["seed"],
                 np.array([int(x["step"]) for x in rows]),
                 np.array([float(x["success_last"]) for x in rows]),
@@ -70,7 +70,10 @@ def main() -> None:
     parser.add_argument("--title", default="cpu recipe", help="the recipe's name in the plot title")
     args = parser.parse_args()
     folder = args.results_dir or RESULTS / f"cpu_{args.task}"
-    records = [json.loads(p.read_text()) for p in sorted(folder.glob("*_s[0-9]*.json"))]
+    # A run's name is its file's: the method, or a labelled variant of it (state-sac-tuned, dcct-asym).
+    records = [
+        {**json.loads(p.read_text()), "name": p.stem.rsplit("_s", 1)[0]} for p in sorted(folder.glob("*_s[0-9]*.json"))
+    ]
     if not records:
         raise SystemExit(f"error: no run results in {folder}; run benchmarks/learn_cpu.py first")
     plot(records, folder, f"{args.task}, {args.title}", do_nothing_success(args.task))

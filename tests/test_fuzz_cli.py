@@ -62,7 +62,8 @@ def _cases() -> list[str]:
     cases += ["eval {no_agent} --seed 4294967295 --episodes 2", "eval {no_agent} --seed 4294967290 --episodes 20"]
     cases += [f"{TRAIN} --seed {n}" for n in BAD_NUMBERS]
     for field in ("sac.actor-lr", "sac.critic-lr", "sac.alpha-lr", "curl.lr"):
-        cases += [f"{TRAIN} --{field} {n}" for n in ("nan", "inf", "-1", "0")]
+        # 0 is a valid alpha-lr: it keeps the temperature fixed (tests/agents/test_sac.py)
+        cases += [f"{TRAIN} --{field} {n}" for n in ("nan", "inf", "-1", *(() if "alpha" in field else ("0",)))]
     for field in ("sac.hidden-dim", "encoder.transformer.embed-dim", "encoder.feature-dim", "sac.batch-size"):
         cases += [f"{TRAIN} --{field} {n}" for n in ("10000000", "0", "-5")]
     cases += [f"{TRAIN} --saliency bogus", f"{TRAIN} --image-size 100000"]

@@ -35,9 +35,12 @@ def check_seed(value: object, name: str = "--seed") -> None:
         raise DcctError(f"{name} must be a whole number in 0..{SEED_LIMIT - 1} (2**32 - 1), got {value!r}")
 
 
-def check_learning_rate(value: object, name: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and value > 0):
-        raise DcctError(f"{name} must be a finite number > 0 (e.g. 1e-3), got {value!r}")
+def check_learning_rate(value: object, name: str, zero_means: str | None = None) -> None:
+    """A finite learning rate above 0, or exactly 0 where `zero_means` says what 0 does."""
+    low_ok = (lambda v: v >= 0) if zero_means else (lambda v: v > 0)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and low_ok(value)):
+        bound = f">= 0 (0 {zero_means})" if zero_means else "> 0"
+        raise DcctError(f"{name} must be a finite number {bound} (e.g. 1e-3), got {value!r}")
 
 
 def check_sizes(section: str, values: Mapping[str, object]) -> None:

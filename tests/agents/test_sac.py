@@ -210,3 +210,13 @@ def test_clip_target_q_bounds_the_target_to_the_sparse_reward_range(tiny_encoder
         assert low.min() == pytest.approx(-1 / (1 - gamma), abs=1e-4)
     else:
         assert high.max() > 10.0 and low.min() < -100.0
+
+
+def test_a_zero_alpha_lr_keeps_the_temperature_fixed(tiny_encoder, batch_factory):
+    config = SACConfig(hidden_dim=32, alpha_lr=0.0, init_temperature=0.05, actor_update_every=1)
+    agent = SACAgent(tiny_encoder(), ACTION_DIM, CROP, "cpu", config)
+    for step in range(3):
+        agent.update(batch_factory(), step)
+    assert agent.alpha.item() == pytest.approx(0.05)
+    with pytest.raises(DcctError, match="alpha_lr must be a finite number >= 0"):
+        SACConfig(alpha_lr=-1e-4)

@@ -22,7 +22,8 @@ class SACConfig:
     critic_lr: float = 1e-3
     """Adam learning rate of the Q heads and of the encoder the critic owns (FERM: both 1e-3)."""
     alpha_lr: float = 1e-4
-    """Adam learning rate of log(alpha)."""
+    """Adam learning rate of log(alpha); 0 keeps alpha fixed at `init_temperature` (SB3's sparse-Fetch
+    recipe fixes it near 0.05)."""
     actor_beta: float = 0.9
     """Adam beta1 of the actor."""
     critic_beta: float = 0.9
@@ -73,8 +74,9 @@ class SACConfig:
     checkpoints keep their names. The first updates pay the compile time (docs/performance.md)."""
 
     def __post_init__(self) -> None:
-        for name in ("actor_lr", "critic_lr", "alpha_lr"):
+        for name in ("actor_lr", "critic_lr"):
             check_learning_rate(getattr(self, name), f"SAC {name}")
+        check_learning_rate(self.alpha_lr, "SAC alpha_lr", zero_means="keeps alpha at init_temperature")
         check_sizes("sac", {"hidden_dim": self.hidden_dim, "batch_size": self.batch_size})
         if not isinstance(self.actor_warmup_updates, int) or self.actor_warmup_updates < 0:
             raise DcctError(

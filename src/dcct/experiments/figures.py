@@ -58,13 +58,22 @@ def method_colour(name: str, labels: Sequence[str] = ()) -> str:
     return _EXTRA_COLOURS[(extras.index(name) if name in extras else len(extras)) % len(_EXTRA_COLOURS)]
 
 
+#: How results name a run of the privileged-critic variant: `<method>-asym`.
+ASYM_SUFFIX = "-asym"
+
+
 def is_privileged(method: str) -> bool:
-    return method in ORACLES
+    """A privileged-state oracle, a labelled variant of one (``state-sac-tuned``), or a run trained
+    with a privileged critic (``<method>-asym``)."""
+    return any(method == o or method.startswith(f"{o}-") for o in ORACLES) or method.endswith(ASYM_SUFFIX)
 
 
 def legend_label(method: str, text: str | None = None) -> str:
-    """`text` (default: the method's name), with PRIVILEGED after it for a privileged-state method."""
+    """`text` (default: the method's name), with PRIVILEGED after it for a privileged-state method, or
+    PRIVILEGED TRAINING for a privileged-critic run (whose policy reads pixels only)."""
     text = method if text is None else text
+    if method.endswith(ASYM_SUFFIX):
+        return f"{text} (PRIVILEGED TRAINING)"
     return f"{text} (PRIVILEGED)" if is_privileged(method) else text
 
 
