@@ -37,8 +37,11 @@ def check_seed(value: object, name: str = "--seed") -> None:
 
 def check_learning_rate(value: object, name: str, zero_means: str | None = None) -> None:
     """A finite learning rate above 0, or exactly 0 where `zero_means` says what 0 does."""
-    low_ok = (lambda v: v >= 0) if zero_means else (lambda v: v > 0)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and low_ok(value)):
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        bad = True
+    else:
+        bad = value < 0 or (value == 0 and not zero_means)
+    if bad:
         bound = f">= 0 (0 {zero_means})" if zero_means else "> 0"
         raise DcctError(f"{name} must be a finite number {bound} (e.g. 1e-3), got {value!r}")
 
