@@ -32,7 +32,7 @@ from dcct.agents.curl import Curl, CurlConfig
 from dcct.agents.ema import ema_update
 from dcct.agents.optim import adam
 from dcct.agents.precision import encode
-from dcct.agents.sac import Actor, SACAgent, _frozen
+from dcct.agents.sac import Actor, SACAgent, _frozen, observation_batch
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.state_sac import StateSACAgent
 from dcct.data.augment import center_crop
@@ -101,10 +101,7 @@ class AsymmetricSACAgent:
     @torch.no_grad()
     def act(self, obs: Mapping[str, np.ndarray], eval_mode: bool) -> np.ndarray:
         """Action for one observation from its pixel views alone (any state entries are ignored)."""
-        missing = [v for v in self.views if v not in obs]
-        if missing:
-            raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(self.views)})")
-        batch = {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(self.device).unsqueeze(0) for v in self.views}
+        batch = observation_batch(obs, self.views, self.device)
         features = encode(self.encoder, self.acting_view(batch), self.device, self.config.precision)
         policy = self.actor(features)
         action: np.ndarray = (policy.mean if eval_mode else policy.action)[0].cpu().numpy()

@@ -69,6 +69,14 @@ def mlp(in_dim: int, hidden_dim: int, out_dim: int, layer_norm: bool = False) ->
     return net
 
 
+def observation_batch(obs: Mapping[str, np.ndarray], views: tuple[str, ...], device: torch.device) -> dict[str, Tensor]:
+    """One observation's `views` (uint8 CHW each) as a batch of one on `device`; other entries are ignored."""
+    missing = [v for v in views if v not in obs]
+    if missing:
+        raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(views)})")
+    return {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(device).unsqueeze(0) for v in views}
+
+
 class PolicyOutput(NamedTuple):
     mean: Tensor
     """tanh(mu): the deterministic action."""
@@ -274,10 +282,7 @@ class SACAgent:
     @torch.no_grad()
     def act(self, obs: Mapping[str, np.ndarray], eval_mode: bool) -> np.ndarray:
         """Action for one observation (view -> uint8 CHW): the mean if `eval_mode`, else a sample."""
-        missing = [v for v in self.views if v not in obs]
-        if missing:
-            raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(self.views)})")
-        batch = {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(self.device).unsqueeze(0) for v in self.views}
+        batch = observation_batch(obs, self.views, self.device)
         policy = self.actor(self.actor_features(self.acting_view(batch)))
         action = policy.mean if eval_mode else policy.action
         return action[0].cpu().numpy()
