@@ -29,9 +29,9 @@ run: $(STAMP)
 	$(VENV)/bin/dcct export $(OUT)
 	@echo "Results in $(OUT): summary.json (Table 1 metrics), eval.csv, train.csv, videos/, tb/ (tensorboard --logdir $(OUT)/tb), policy.safetensors"
 
-# A worker per core (at most 8), a test file per worker at a time: a module's fixtures are built once.
+# A worker per core (at most 8); an idle worker takes tests from a busy one's queue.
 test: $(STAMP)
-	$(PY) -m pytest -q -n auto --maxprocesses 8 --dist loadfile
+	$(PY) -m pytest -q -n auto --maxprocesses 8 --dist worksteal
 
 # ruff (check and format), the import layers and the types (pyproject.toml's [tool.ruff],
 # [tool.importlinter] and [tool.mypy]).

@@ -24,11 +24,12 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = Path("docs/results")
 BEGIN, END = "<!-- status: begin (tools/status_table.py) -->", "<!-- status: end -->"
 ORDER = ("reach", "push", "pick_and_place")
-METHODS = ("dcct", "ferm", "state-sac")
+METHODS = ("dcct", "ferm", "dcct-asym", "state-sac")
 #: Where each task's current runs are: Reach's dcct runs at the current actor wiring have their folder.
 SOURCES = {("reach", "dcct"): RESULTS / "cpu_reach" / "actor_own_head"}
 HEADER = (
     "| task (results page) | [dcct](docs/learning_core.md) | [ferm](docs/learning_core.md) "
+    "| [dcct-asym, PRIVILEGED TRAINING](docs/privileged_critic.md) "
     "| [state-sac, PRIVILEGED](docs/state_sac.md) | doing nothing | [paper](docs/references.md): dcct | paper: FERM |"
 )
 
@@ -49,7 +50,7 @@ def cell(runs: list[dict]) -> str:
 
 def render(root: Path = ROOT) -> str:
     floor = json.loads((root / RESULTS / "do_nothing.json").read_text())["tasks"]
-    lines = [HEADER, "|---|---|---|---|---|---|---|"]
+    lines = [HEADER, "|---|---|---|---|---|---|---|---|"]
     steps = []
     for task in ORDER:
         cells = [cell(records(task, m, root)) for m in METHODS]

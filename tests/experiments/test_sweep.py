@@ -71,7 +71,7 @@ TINY = [
     "--preset",
     "cpu",
     "--steps",
-    "600",
+    "300",
     "--seeds",
     "1",
     "--cpus-per-run",
@@ -83,13 +83,13 @@ TINY = [
     "--init-random-steps",
     "60",
     "--eval-every",
-    "200",
+    "100",
     "--eval-episodes",
     "1",
     "--log-every",
     "20",
     "--checkpoint-every",
-    "100",
+    "50",
     "--video-every",
     "0",
     "--demo-episodes",
@@ -156,7 +156,7 @@ def test_tiny_sweep_through_ray_interrupted_resumed_and_reported(tmp_path):
     assert run_status(interrupted) == "finished"
     steps_after = eval_steps(interrupted)
     assert (
-        steps_after == [0, 200, 400, 600] and steps_after[: len(steps_before)] == steps_before
+        steps_after == [0, 100, 200, 300] and steps_after[: len(steps_before)] == steps_before
     )  # no gap, no duplicate
     assert "resumed" in (out / "logs" / f"{interrupted.name}.log").read_text()
 

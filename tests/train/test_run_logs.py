@@ -123,3 +123,20 @@ def test_run_logger_rejects_unknown_fields(tmp_path):
         with pytest.raises(DcctError, match="unknown field 'loss'"):
             logger.log_eval(1, {"loss": 1.0})
     assert not (tmp_path / "tb").exists()
+
+
+def test_a_resume_in_the_same_second_is_read_after_the_session_it_follows(tmp_path):
+    from tensorboard.summary.writer import event_file_writer
+
+    # The first session's file gets the process's counter 9 and the resume's 10, which sorts first by
+    # name within one second; the logger must wait for the next second.
+    event_file_writer._global_uid._value = 9
+    run = tmp_path / "run"
+    with RunLogger(run, ["success"], ["critic_loss"]) as logger:
+        for step in (1000, 2000, 3000):
+            logger.log_eval(step, {"success": step / 10000})
+    with RunLogger(run, ["success"], ["critic_loss"], resume_step=2000) as logger:
+        logger.log_eval(3000, {"success": 0.9})
+    names = sorted(p.name for p in (run / "tb").glob("events.out.tfevents.*"))
+    assert [name.split(".")[-1] for name in names] == ["9", "10"]
+    assert _scalars(run / "tb", "eval/success") == [(1000, 0.1), (2000, 0.2), (3000, 0.9)]

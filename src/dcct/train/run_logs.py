@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import os
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -134,6 +135,20 @@ def _step_of(row: Mapping[str, str | None]) -> float | None:
         return None
 
 
+def _wait_past_the_newest_event_file(tb_dir: Path) -> None:
+    """Sleep until the clock's second is past the newest event file's.
+
+    TensorBoard reads a folder's event files in name order, and a name starts with the second it was
+    made in, then a per-process counter. A session that starts in the same second as the file it
+    follows could sort before it (counter 10 before 9), and the purge would then drop the wrong
+    events. Only a resume within one second (in one process) can meet this."""
+    seconds = [
+        int(p.name.split(".")[3]) for p in tb_dir.glob("events.out.tfevents.*") if p.name.split(".")[3].isdigit()
+    ]
+    while seconds and time.time() < max(seconds) + 1:
+        time.sleep(0.05)
+
+
 class RunLogger:
     """The logs of one run directory: ``eval.csv``, ``train.csv`` and TensorBoard events in ``tb/``.
 
@@ -172,6 +187,7 @@ class RunLogger:
 
             # purge_step makes TensorBoard drop the earlier session's events at steps >= it.
             purge = None if resume_step is None else resume_step + 1
+            _wait_past_the_newest_event_file(self.run_dir / "tb")
             with writing(self.run_dir / "tb", "TensorBoard log"):
                 self.writer = SummaryWriter(log_dir=str(self.run_dir / "tb"), purge_step=purge)
 
