@@ -27,6 +27,9 @@ ORDER = ("reach", "push", "pick_and_place")
 METHODS = ("dcct", "ferm", "dcct-asym", "state-sac")
 #: Where each task's current runs are: Reach's dcct runs at the current actor wiring have their folder.
 SOURCES = {("reach", "dcct"): RESULTS / "cpu_reach" / "actor_own_head"}
+#: The results' file name where a column shows a labelled variant: the oracle column is the tuned
+#: oracle (the upper bound) on the tasks it was tuned for; Reach's recipe oracle already solves Reach.
+NAMES = {("push", "state-sac"): "state-sac-tuned", ("pick_and_place", "state-sac"): "state-sac-tuned"}
 HEADER = (
     "| task (results page) | [dcct](docs/learning_core.md) | [ferm](docs/learning_core.md) "
     "| [dcct-asym, PRIVILEGED TRAINING](docs/privileged_critic.md) "
@@ -36,7 +39,8 @@ HEADER = (
 
 def records(task: str, method: str, root: Path = ROOT) -> list[dict]:
     folder = root / SOURCES.get((task, method), RESULTS / f"cpu_{task}")
-    return [json.loads(p.read_text()) for p in sorted(folder.glob(f"{method}_s[0-9]*.json"))]
+    name = NAMES.get((task, method), method)
+    return [json.loads(p.read_text()) for p in sorted(folder.glob(f"{name}_s[0-9]*.json"))]
 
 
 def cell(runs: list[dict]) -> str:
@@ -65,7 +69,9 @@ def render(root: Path = ROOT) -> str:
     caption = (
         "Final success: the mean of the last three evaluations, 20 test episodes each, at the `cpu` preset "
         f"({', '.join(steps)} env steps); in bold the mean over the seeds listed. Doing nothing: zero "
-        "actions on the same episodes. The paper's columns are its Table 1, at its own budgets and image size."
+        "actions on the same episodes. state-sac on Push and Pick-and-Place is the tuned oracle (γ 0.95, a fixed "
+        "entropy coefficient of 0.05, 100K steps). The paper's columns are its Table 1, at its own budgets and "
+        "image size."
     )
     lines += ["", textwrap.fill(caption, width=100)]
     return "\n".join(lines)
