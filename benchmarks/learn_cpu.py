@@ -60,6 +60,13 @@ def train_command(out: Path, task: str, method: str, seed: int, threads: int, ex
     ]
 
 
+def portable_command(command: list[str], out: Path) -> str:
+    """The command as it can be recorded: the interpreter as `python` and an absolute run
+    directory as runs/<its name>, so that no machine's paths are committed."""
+    shown = f"runs/{out.name}" if out.is_absolute() else str(out)
+    return " ".join(["python", *(shown if arg == str(out) else arg for arg in command[1:])])
+
+
 def measure(out: Path, command: list[str] | None) -> dict:
     """What the run's eval.csv and summary.json say, ready for JSON."""
     rows = read_rows(out / "eval.csv")
@@ -90,8 +97,7 @@ def measure(out: Path, command: list[str] | None) -> dict:
         "finished": bool(summary.get("finished")),
         "steps_planned": config["steps"],
         "wall_s": wall[-1],
-        # The interpreter as `python`, so that no machine's paths are recorded.
-        "command": " ".join(["python", *command[1:]]) if command else "(reported, not run, by this call)",
+        "command": portable_command(command, out) if command else "(reported, not run, by this call)",
         "device": config.get("device_name"),
         "machine": describe_machine(),
         "run_commit": summary.get("versions", {}).get("dcct_commit") or config.get("versions", {}).get("dcct_commit"),
