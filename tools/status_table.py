@@ -54,7 +54,7 @@ def cell(runs: list[dict]) -> str:
 
 def render(root: Path = ROOT) -> str:
     floor = json.loads((root / RESULTS / "do_nothing.json").read_text())["tasks"]
-    lines = [HEADER, "|---|---|---|---|---|---|---|---|"]
+    lines = [HEADER, "|" + "---|" * (HEADER.count("|") - 1)]  # a separator cell per column
     steps = []
     for task in ORDER:
         cells = [cell(records(task, m, root)) for m in METHODS]
