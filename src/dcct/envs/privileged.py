@@ -22,9 +22,11 @@ class WithPrivilegedState:
     def __init__(self, env: FetchPixelsEnv):
         self.env = env
         self.action_space = env.action_space
+        self._last_state: dict[str, np.ndarray] | None = None
 
     def _with_state(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        return {**obs, **state_observation(self.env.fetch._get_obs())}
+        self._last_state = state_observation(self.env.fetch._get_obs())
+        return {**obs, **self._last_state}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -37,11 +39,22 @@ class WithPrivilegedState:
         return self._with_state(obs), reward, terminated, truncated, info
 
     def get_state(self) -> dict[str, Any]:
-        return self.env.get_state()
+        last = None if self._last_state is None else {k: v.copy() for k, v in self._last_state.items()}
+        return {**self.env.get_state(), "last_state": last}
 
     def set_state(self, state: dict[str, Any]) -> dict[str, np.ndarray] | None:
+        """Restore a `get_state` snapshot; returns the observation it held.
+
+        The state entries are the ones saved, not read again: after a restore, Fetch's site poses
+        come from a fresh forward pass, while the saved ones were one substep stale (Pick-and-Place's
+        gripper position differs), and the replay checks that an episode goes on from its last frame."""
         obs = self.env.set_state(state)
-        return None if obs is None else self._with_state(obs)
+        self._last_state = state.get("last_state")
+        if obs is None:
+            return None
+        if self._last_state is None:  # a snapshot from before the state entries were saved
+            return self._with_state(obs)
+        return {**obs, **self._last_state}
 
     def close(self) -> None:
         self.env.close()
