@@ -11,7 +11,8 @@ command, the machine and the commit. A finished run also gets its final evaluati
 on the test seeds, success at the last step and at any step (FERM's count). With --report-only it
 reports a run as it stands, finished or not (the JSON says which). `state-sac` is PRIVILEGED: it
 reads Fetch's state vector, not pixels; a run with `--privileged-critic true` is PRIVILEGED TRAINING
-and is named `<method>-asym` (--name overrides the name).
+and is named `<method>-asym`, one with `--svea.strong KIND` (other than svea-*'s own conv) is
+named `<method>-aug` (--name overrides the name; the default run directory carries the name).
 """
 
 from __future__ import annotations
@@ -25,12 +26,33 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
+from dcct.commands import parse_overrides  # noqa: E402
 from dcct.metrics import format_steps, summarize  # noqa: E402
 from dcct.registry import TASK_NAMES  # noqa: E402
 from dcct.train.run_logs import read_rows  # noqa: E402
 
 RUNS = Path("benchmarks/runs")
 RESULTS = Path("docs/results")
+
+
+def results_label(method: str, config: dict) -> str:
+    """The results' name of a run of `method` with `config` (a saved config, or dotted overrides):
+    `<method>-asym` with a privileged critic, `<method>-aug` with a strong augmentation that is not
+    the method's own (svea-* have theirs), else the method."""
+
+    def value(dotted: str) -> object:
+        if dotted in config:
+            return config[dotted]
+        head, _, leaf = dotted.partition(".")
+        section = config.get(head)
+        return section.get(leaf) if isinstance(section, dict) and leaf else None
+
+    if value("privileged_critic") in (True, "true", "True"):
+        return f"{method}-asym"
+    strong = value("svea.strong")
+    if strong not in (None, "none") and not (method.startswith("svea-") and strong == "conv"):
+        return f"{method}-aug"
+    return method
 
 
 def train_command(out: Path, task: str, method: str, seed: int, threads: int, extra: list[str]) -> list[str] | None:
@@ -143,7 +165,8 @@ def main() -> None:
         help="where the results go (default docs/results/cpu_<task>; another recipe's own folder)",
     )
     args, extra = parser.parse_known_args()
-    out = args.run_dir or RUNS / f"{args.task}-{args.method}-cpu-s{args.seed}"
+    label_name = args.name or results_label(args.method, parse_overrides(extra))
+    out = args.run_dir or RUNS / f"{args.task}-{label_name}-cpu-s{args.seed}"
     command = None if args.report_only else train_command(out, args.task, args.method, args.seed, args.threads, extra)
     if command is not None:
         print(" ".join(command), flush=True)
@@ -156,8 +179,8 @@ def main() -> None:
     result = measure(out, command)
     results = args.results_dir or RESULTS / f"cpu_{args.task}"
     results.mkdir(parents=True, exist_ok=True)
-    config = json.loads((out / "config.json").read_text())
-    label_name = args.name or (f"{args.method}-asym" if config.get("privileged_critic") else args.method)
+    if args.name is None:  # a resumed or reported run is named by what it was built with
+        label_name = results_label(args.method, json.loads((out / "config.json").read_text()))
     name = f"{label_name}_s{args.seed}"
     if result["finished"] and args.final_episodes > 0:
         result["final_eval"] = final_evaluation(out, args.final_episodes)

@@ -42,6 +42,16 @@ def test_quick_bench_writes_a_table_with_ratios_to_ferm(tmp_path, capsys):
     assert f"| {rows['dcct']['ratio_to_ferm']:.2f} | {PAPER_TABLE1['dcct'].ms_per_step:.1f} | " in dcct_row
 
 
+def test_bench_times_a_strong_augmentation_beside_the_plain_method(tmp_path):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--methods", "dcct", "--strong", "conv,overlay", "--out", str(out)]) == 0
+    results = json.loads(out.read_text())
+    rows = {r["method"]: r for r in results["rows"]}
+    assert list(rows) == ["ferm", "dcct", "dcct-aug"] and results["strong"] == "conv,overlay"
+    assert rows["dcct-aug"]["update_ms"] > 0 and rows["dcct-aug"]["paper_ms"] is None
+    assert main(["bench", "--quick", "--methods", "dcct", "--strong", "none"]) == 2
+
+
 def test_bench_rejects_an_unknown_method(capsys):
     assert main(["bench", "--quick", "--methods", "dcct,fern"]) == 2
     assert "unknown method 'fern'" in capsys.readouterr().err

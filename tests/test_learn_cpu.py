@@ -19,3 +19,14 @@ def test_a_relative_run_directory_is_kept():
     out = Path("benchmarks/runs/reach-dcct-cpu-s0")
     command = ["python3", "-m", "dcct.cli", "train", "--resume", str(out)]
     assert portable_command(command, out) == "python -m dcct.cli train --resume benchmarks/runs/reach-dcct-cpu-s0"
+
+
+def test_a_run_is_named_by_what_it_was_built_with():
+    from dcct.commands import parse_overrides
+    from learn_cpu import results_label
+
+    assert results_label("dcct", parse_overrides(["--privileged-critic", "true", "--her-ratio", "0.8"])) == "dcct-asym"
+    assert results_label("dcct", parse_overrides(["--svea.strong", "conv,overlay"])) == "dcct-aug"
+    assert results_label("svea-cnn", parse_overrides(["--svea.strong", "conv"])) == "svea-cnn"
+    assert results_label("svea-cnn", {"svea": {"strong": "overlay"}}) == "svea-cnn-aug"
+    assert results_label("dcct", {"svea": {"strong": "none"}, "privileged_critic": False}) == "dcct"

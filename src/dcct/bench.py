@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from dcct.agents.strong_augment import parse_strong
 from dcct.errors import DcctError
 from dcct.files import write_text_whole
 from dcct.methods import METHODS, get_pixel_method
@@ -73,10 +74,15 @@ class BenchConfig:
     """Untimed repetitions first (allocator, cuDNN autotuning, lazy init)."""
     overrides: dict[str, Any] = field(default_factory=dict)
     """Config overrides for every method (e.g. {"sac.batch_size": 256})."""
+    strong: str | None = None
+    """Also time each of `methods` with this strong augmentation (`svea.strong`), as `<method>-aug`
+    rows beside the plain ones: what the augmentation costs a training step."""
 
     def __post_init__(self) -> None:
         for method in self.methods:
             get_pixel_method(method, "dcct bench")
+        if self.strong is not None and not parse_strong(self.strong):
+            raise DcctError("--strong none times nothing extra; name conv, overlay or a mix, or leave it out")
         if self.repeats < 1 or self.warmup < 0:
             raise DcctError(f"--repeats must be >= 1 and --warmup >= 0, got {self.repeats} and {self.warmup}")
 
@@ -200,12 +206,16 @@ def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming
 
 def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[str, Any]:
     """Time every method of `bench`; returns the JSON-ready results (machine, config, rows)."""
-    methods = list(dict.fromkeys(["ferm", *bench.methods]))
+    runs: list[tuple[str, str, dict[str, Any]]] = [(m, m, {}) for m in dict.fromkeys(["ferm", *bench.methods])]
+    if bench.strong is not None:
+        runs += [(f"{m}-aug", m, {"svea.strong": bench.strong}) for m in bench.methods]
     timings: dict[str, MethodTiming] = {}
-    for method in methods:
-        config = preset(bench.preset, bench.task, method).with_overrides({**bench.overrides, "device": bench.device})
-        echo(f"timing {method} ...")
-        timings[method] = bench_method(config, bench.repeats, bench.warmup)
+    for label, method, strong in runs:
+        overrides = {**bench.overrides, **strong, "device": bench.device}
+        config = preset(bench.preset, bench.task, method).with_overrides(overrides)
+        echo(f"timing {label} ...")
+        timings[label] = bench_method(config, bench.repeats, bench.warmup)
+        timings[label].method = label
     ferm = timings["ferm"].step_ms
     for t in timings.values():
         t.ratio_to_ferm = t.step_ms / ferm
@@ -217,9 +227,10 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
         "repeats": bench.repeats,
         "warmup": bench.warmup,
         "overrides": bench.overrides,
+        "strong": bench.strong,
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
-        "rows": [asdict(timings[m]) for m in methods],
+        "rows": [asdict(t) for t in timings.values()],
     }
 
 

@@ -194,6 +194,9 @@ def build_parser() -> argparse.ArgumentParser:
     _per_method_arguments(p, preset="cpu", verb="timed")
     p.add_argument("--repeats", type=int, default=None, help="timed repetitions per measurement (default 20)")
     p.add_argument("--warmup", type=int, default=None, help="untimed repetitions first (default 5)")
+    p.add_argument(
+        "--strong", default=None, help="also time each method with this strong augmentation (conv, overlay or a mix)"
+    )
     _quick_and_out_arguments(p, "tiny sizes and 3 repeats: a smoke test of the benchmark")
     p.set_defaults(func=cmd_bench, takes_extra=True)
 

@@ -329,6 +329,7 @@ def cmd_bench(args: argparse.Namespace, extra: list[str]) -> None:
         repeats=repeats if args.repeats is None else args.repeats,
         warmup=warmup if args.warmup is None else args.warmup,
         overrides=overrides,
+        strong=args.strong,
     )
     results = run_bench(bench)
     print(format_table(results))

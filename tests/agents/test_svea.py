@@ -3,7 +3,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-import dcct.agents.svea as svea_module
+import dcct.agents.strong_augment as strong_module
 from dcct.agents import SACAgent, SACConfig, SVEAAgent, SVEAConfig
 from dcct.data.augment import random_conv
 from dcct.data.pixels import to_unit_float
@@ -24,11 +24,15 @@ def make(tiny_encoder, clean_weight: float, aug_weight: float) -> SVEAAgent:
     )
 
 
-def shifted_and_target(agent: SVEAAgent, batch):
-    obs = agent.augment(batch.obs)
+def shifted_strong_and_target(agent: SVEAAgent, batch):
+    """The weak views, their strong copies cut at the same place, and the target, as `update` makes them."""
+    window = agent.draw_window(batch.obs)
+    obs = agent.cut_window(batch.obs, window)
     with torch.no_grad():
         target = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
-    return obs, target
+    torch.manual_seed(1)
+    strong = agent.cut_window(random_conv(batch.obs), window)
+    return obs, strong, target
 
 
 def sac_loss(agent: SVEAAgent, obs, action, target) -> torch.Tensor:
@@ -39,24 +43,21 @@ def sac_loss(agent: SVEAAgent, obs, action, target) -> torch.Tensor:
 def test_svea_loss_is_weighted_clean_plus_augmented(tiny_encoder, batch_factory):
     agent = make(tiny_encoder, clean_weight=0.3, aug_weight=0.7)
     batch = batch_factory()
-    obs, target = shifted_and_target(agent, batch)
+    obs, strong, target = shifted_strong_and_target(agent, batch)
 
-    torch.manual_seed(1)
-    svea = agent._critic_loss(obs, batch.action, target).loss
-    torch.manual_seed(1)  # the same random conv kernels
-    augmented = random_conv(obs)
+    svea = agent._critic_loss(obs, batch.action, target, strong).loss
     clean_loss = sac_loss(agent, {v: to_unit_float(x) for v, x in obs.items()}, batch.action, target)
-    augmented_loss = sac_loss(agent, augmented, batch.action, target)
+    augmented_loss = sac_loss(agent, strong, batch.action, target)
     torch.testing.assert_close(svea, 0.3 * clean_loss + 0.7 * augmented_loss)
 
 
 def test_zero_aug_weight_gives_the_augmented_branch_no_gradient(tiny_encoder, batch_factory):
     agent = make(tiny_encoder, clean_weight=1.0, aug_weight=0.0)
     batch = batch_factory()
-    obs, target = shifted_and_target(agent, batch)
+    obs, strong, target = shifted_strong_and_target(agent, batch)
 
     agent.critic.zero_grad(set_to_none=True)
-    agent._critic_loss(obs, batch.action, target).loss.backward()
+    agent._critic_loss(obs, batch.action, target, strong).loss.backward()
     svea_grads = [p.grad.clone() for p in agent.critic.parameters()]
 
     agent.critic.zero_grad(set_to_none=True)
@@ -65,22 +66,35 @@ def test_zero_aug_weight_gives_the_augmented_branch_no_gradient(tiny_encoder, ba
         torch.testing.assert_close(svea_grad, p.grad)
 
 
-def test_strong_augmentation_reaches_only_the_critic_obs(tiny_encoder, batch_factory, monkeypatch):
+def test_strong_augmentation_acts_once_per_update_on_the_rendered_frames(tiny_encoder, batch_factory, monkeypatch):
     agent = make(tiny_encoder, clean_weight=0.5, aug_weight=0.5)
-    batch = batch_factory(batch=8)
+    batch = batch_factory(batch=8, size=16)
     calls = []
-    real = svea_module.random_conv
+    real = strong_module.random_conv
 
     def spy(obs, generator=None):
         calls.append({v: x.clone() for v, x in obs.items()})
         return real(obs, generator)
 
-    monkeypatch.setattr(svea_module, "random_conv", spy)
+    monkeypatch.setattr(strong_module, "random_conv", spy)
     metrics = agent.update(batch, step=0)  # critic, actor and targets
     assert len(calls) == 1 and "actor_loss" in metrics
-    assert all(x.dtype == torch.uint8 and x.shape[-1] == CROP for x in calls[0].values()), (
-        "conv must act on the shifted obs"
+    assert all(torch.equal(x, batch.obs[v]) for v, x in calls[0].items()), (
+        "conv must act on the rendered frames, before the shift is cut"
     )
+
+
+def test_the_strong_copy_is_cut_where_the_weak_view_is(tiny_encoder, batch_factory):
+    """With a strong augmentation that changes nothing, the loss is (clean + aug weight) x SAC's:
+    the strong copy was cut at the weak view's own shift."""
+    agent = make(tiny_encoder, clean_weight=0.3, aug_weight=0.7)
+    batch = batch_factory(size=16)
+    window = agent.draw_window(batch.obs)
+    obs = agent.cut_window(batch.obs, window)
+    unchanged = agent.cut_window({v: to_unit_float(x) for v, x in batch.obs.items()}, window)
+    target = torch.zeros(batch.action.shape[0], 1)
+    loss = agent._critic_loss(obs, batch.action, target, unchanged).loss
+    torch.testing.assert_close(loss, sac_loss(agent, obs, batch.action, target))
 
 
 def test_weak_augmentation_is_a_shift_of_the_centre_crop(tiny_encoder, batch_factory):

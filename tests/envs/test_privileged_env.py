@@ -7,6 +7,8 @@ import pytest
 from dcct.envs import make_env
 from dcct.envs.privileged import WithPrivilegedState
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize("task", ["push", "pick_and_place"])
 def test_a_snapshot_restores_the_last_observation_exactly(task):

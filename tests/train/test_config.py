@@ -97,6 +97,8 @@ def test_paper_budgets_cover_table_1_and_the_cpu_recipe_is_the_same_for_every_me
     assert (paper.demo_fraction, paper.nstep, paper.expert_reset_share, paper.sac.bc_weight) == (None, 1, 0.0, 0.0)
     for task in table1_largest:
         recipes = {m: preset("cpu", task, m).to_dict() for m in ("dcct", "dcct-2view", "ferm", "svea-cnn", "svea-vit")}
+        for r in recipes.values():  # the method's own strong augmentation is part of the method
+            r["svea"].pop("strong")
         learning = {m: {k: v for k, v in r.items() if k not in ("method", "encoder")} for m, r in recipes.items()}
         assert all(r == learning["dcct"] for r in learning.values()), (
             f"the cpu recipe differs between methods on {task}"
@@ -226,3 +228,29 @@ def test_one_precedence_rule_preset_then_file_then_overrides():
     assert resolve_config(None, file_values).preset == "paper"  # the file's preset when none is named
     assert resolve_config(None, None, {"method": "ferm"}) == preset("paper", "reach", "ferm")
     assert config_from_dict(config.to_dict()) == config
+
+
+def test_presets_write_out_each_methods_own_strong_augmentation():
+    for name in ("paper", "cpu"):
+        assert preset(name, "reach", "dcct").svea.strong == "none"
+        assert preset(name, "reach", "svea-cnn").svea.strong == "conv"
+        assert preset(name, "push", "state-sac").svea.strong is None
+    old = preset("cpu", "reach", "svea-vit").to_dict()
+    del old["svea"]["strong"]  # a config saved before the field existed
+    assert config_from_dict(old).svea.strong == "conv"
+    assert preset("cpu", "reach", "dcct").with_overrides({"svea.strong": "conv,overlay"}).svea.strong == "conv,overlay"
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"method": "svea-cnn", "svea.strong": "none"}, "SVEA because of its strong"),
+        ({"method": "dcct", "svea.strong": "blur"}, "unknown strong augmentation"),
+        ({"method": "dcct", "svea.strong": "overlay", "saliency": "fine_grained"}, "--saliency spectral_residual"),
+        ({"method": "dcct", "svea.strong": "conv", "privileged_critic": True}, "critic reads state"),
+        ({"method": "state-sac", "svea.strong": "conv"}, "reads state"),
+    ],
+)
+def test_a_strong_augmentation_the_run_cannot_use_is_refused(overrides, message):
+    with pytest.raises(DcctError, match=message):
+        resolve_config("cpu", overrides={"task": "push", **overrides})

@@ -7,6 +7,7 @@ import torch
 from dcct.agents.curl import CurlConfig
 from dcct.agents.sac import SACAgent
 from dcct.agents.sac_config import SACConfig
+from dcct.agents.strong_augment import StrongAugmentation
 from dcct.agents.svea import SVEAAgent, SVEAConfig
 from dcct.errors import DcctError
 from dcct.methods import get_pixel_method
@@ -27,13 +28,16 @@ def make_agent(
     *,
     actor_own_head: bool,
     augment_generator: torch.Generator | None = None,
+    saliency: str = "spectral_residual",
 ) -> SACAgent:
     """The agent of `method` (a name in `dcct.methods.METHODS`), with its encoder built for `crop_size`.
 
     Methods that pretrain get a CURL module (`curl_config`, default `CurlConfig()`); the others get
     none, whatever `curl_config` says. SVEA methods get an `SVEAAgent` (`svea_config`, default
-    `SVEAConfig()`). `actor_own_head` wires the actor (`TrainConfig.actor_own_head`);
-    `augment_generator` is the random stream of the augmentation and of CURL's crops.
+    `SVEAConfig()`); any method gets the strong augmentation `svea_config.strong` names (the saliency
+    view made again from the augmented frame when `saliency` is spectral residual). `actor_own_head`
+    wires the actor (`TrainConfig.actor_own_head`); `augment_generator` is the random stream of the
+    augmentation and of CURL's crops.
     """
     spec = get_pixel_method(method, "make_agent")
     if not 0 < crop_size <= obs_image_size:
@@ -42,6 +46,14 @@ def make_agent(
         )
     encoder = make_encoder(method, crop_size, encoder_config)
     curl = (curl_config if curl_config is not None else CurlConfig()) if spec.pretrain else None
+    svea = svea_config if svea_config is not None else SVEAConfig()
+    kinds = svea.strong_kinds(spec.rl == "svea")
+    if spec.rl == "svea" and not kinds:
+        raise DcctError(f"{method} is SVEA because of its strong augmentation; choose conv or overlay, not none")
+    strong = None
+    if kinds:
+        recompute = "saliency" in spec.views and saliency == "spectral_residual"
+        strong = StrongAugmentation(kinds, obs_image_size, device, svea.overlay_alpha, recompute, augment_generator)
     if spec.rl == "svea":
         return SVEAAgent(
             encoder,
@@ -49,10 +61,11 @@ def make_agent(
             crop_size,
             device,
             sac_config,
-            svea_config,
+            svea,
             curl,
             actor_own_head=actor_own_head,
             augment_generator=augment_generator,
+            strong=strong,
         )
     return SACAgent(
         encoder,
@@ -63,4 +76,6 @@ def make_agent(
         curl,
         actor_own_head=actor_own_head,
         augment_generator=augment_generator,
+        strong=strong,
+        svea=svea,
     )

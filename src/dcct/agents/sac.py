@@ -26,13 +26,17 @@ from dcct.agents.ema import ema_update
 from dcct.agents.optim import adam
 from dcct.agents.precision import autocast, encode
 from dcct.agents.sac_config import SACConfig
-from dcct.data.augment import center_crop, random_crop
+from dcct.agents.strong_augment import StrongAugmentation, SVEAConfig
+from dcct.data.augment import center_crop, crop_at, crop_offsets
 from dcct.data.batch import Batch
+from dcct.data.pixels import to_unit_float
 from dcct.errors import DcctError
 from dcct.models.base import Encoder, SplitEncoder
 from dcct.models.cnn import init_rl_weights
 
 Obs = Mapping[str, Tensor]
+Window = tuple[Tensor, ...]
+"""The random part of a batch's weak augmentation (`SACAgent.draw_window`): a crop's or a shift's corners."""
 
 
 def soft_bellman_target(
@@ -165,6 +169,8 @@ class SACAgent:
         initialised, over the critic's detached trunk.
     augment_generator: the random stream of the training augmentation and of CURL's crops (None:
         torch's global one).
+    strong: a strong augmentation for the critic's loss in SVEA's scheme (None: off), weighted by
+        `svea` (`dcct.agents.svea.SVEAConfig`, default SVEA's weights).
     """
 
     def __init__(
@@ -177,8 +183,12 @@ class SACAgent:
         curl: CurlConfig | None = None,
         actor_own_head: bool = False,
         augment_generator: torch.Generator | None = None,
+        strong: StrongAugmentation | None = None,
+        svea: SVEAConfig | None = None,
     ):
         self.config = config = config if config is not None else SACConfig()
+        self.strong = strong
+        self.svea = svea if svea is not None else SVEAConfig()
         self.device = torch.device(device)
         self.action_dim = action_dim
         self.crop_size = crop_size
@@ -271,9 +281,21 @@ class SACAgent:
 
     # ----------------------------------------------------------------- acting
 
+    def draw_window(self, obs: Obs) -> Window:
+        """The random part of the training augmentation for a batch at the rendered size: the crop's
+        corners (top, left)."""
+        b, _, h, w = next(iter(obs.values())).shape
+        return crop_offsets(b, (h, w), self.crop_size, self.device, self.augment_generator)
+
+    def cut_window(self, obs: Obs, window: Window) -> dict[str, Tensor]:
+        """The training augmentation at a drawn `window`: the `crop_size` crop there, for every view."""
+        top, left = window
+        return crop_at(obs, top, left, self.crop_size)
+
     def augment(self, obs: Obs) -> dict[str, Tensor]:
-        """Training augmentation of a uint8 batch at the rendered size: random crop to `crop_size`."""
-        return random_crop(obs, self.crop_size, self.augment_generator)
+        """Training augmentation of a uint8 batch at the rendered size (random crop to `crop_size`);
+        uint8 stays uint8."""
+        return self.cut_window(obs, self.draw_window(obs))
 
     def acting_view(self, obs: Obs) -> dict[str, Tensor]:
         """What the policy sees when acting (in training and in evaluation alike): the centre crop."""
@@ -292,13 +314,16 @@ class SACAgent:
     def update(self, batch: Batch, step: int) -> dict[str, float]:
         """One SAC update (critic; actor and alpha and targets on their schedule; CURL if on)."""
         cfg = self.config
-        obs = self.augment({v: batch.obs[v] for v in self.views})
+        frames = {v: batch.obs[v] for v in self.views}
+        window = self.draw_window(frames)
+        obs = self.cut_window(frames, window)
         next_obs = self.augment({v: batch.next_obs[v] for v in self.views})
         metrics: dict[str, Tensor] = {"batch_reward": batch.reward.mean()}
 
         with torch.no_grad():
             target_q = self._target_q(next_obs, batch.reward, batch.discount)
-        critic = self._critic_loss(obs, batch.action, target_q)
+        strong = None if self.strong is None else self.cut_window(self.strong(frames), window)
+        critic = self._critic_loss(obs, batch.action, target_q, strong)
         self.critic_optimizer.zero_grad(set_to_none=True)
         torch.autograd.backward(critic.loss)
         self.critic_optimizer.step()
@@ -328,12 +353,27 @@ class SACAgent:
             target = target.clamp(-1.0 / (1.0 - self.config.discount), 0.0)
         return target
 
-    def _critic_loss(self, obs: Obs, action: Tensor, target_q: Tensor) -> CriticLoss:
-        """Eq. 3 summed over both heads. SVEA overrides this."""
-        features = self.encode(self.critic.encoder, obs)
-        q1, q2 = self.critic.q(features, action)
-        loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
-        return CriticLoss(loss, features, q1, q2)
+    def _critic_loss(self, obs: Obs, action: Tensor, target_q: Tensor, strong: Obs | None = None) -> CriticLoss:
+        """Eq. 3 summed over both heads; with `strong` views, SVEA's clean_weight * L(obs) +
+        aug_weight * L(strong), both against the same target."""
+        if strong is None:
+            features = self.encode(self.critic.encoder, obs)
+            q1, q2 = self.critic.q(features, action)
+            loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
+            return CriticLoss(loss, features, q1, q2)
+        batch = action.shape[0]
+        # One encoder pass over [clean; augmented]: the encoders are per-sample (no batch norm).
+        both = {v: torch.cat([to_unit_float(obs[v]), strong[v]]) for v in obs}
+        features = self.encode(self.critic.encoder, both)
+        q1, q2 = self.critic.q(features, action.repeat(2, 1))
+        targets = target_q.repeat(2, 1)
+
+        def branch_loss(part: slice) -> Tensor:
+            return F.mse_loss(q1[part], targets[part]) + F.mse_loss(q2[part], targets[part])
+
+        clean, augmented = slice(0, batch), slice(batch, 2 * batch)
+        loss = self.svea.clean_weight * branch_loss(clean) + self.svea.aug_weight * branch_loss(augmented)
+        return CriticLoss(loss, features[clean], q1[clean], q2[clean])
 
     def _update_actor_and_alpha(
         self, actor_features: Tensor, critic_features: Tensor, action: Tensor, is_demo: Tensor

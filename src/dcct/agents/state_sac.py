@@ -13,7 +13,7 @@ from collections.abc import Mapping
 import torch
 from torch import Tensor
 
-from dcct.agents.sac import SACAgent
+from dcct.agents.sac import SACAgent, Window
 from dcct.agents.sac_config import SACConfig
 from dcct.envs.tasks import STATE_VIEW, state_dim
 from dcct.envs.tasks import action_dim as fetch_action_dim
@@ -53,7 +53,10 @@ class StateEncoder(Encoder):
 class StateSACAgent(SACAgent):
     """SAC on state vectors: no crop when training or acting."""
 
-    def augment(self, obs: Mapping[str, Tensor]) -> dict[str, Tensor]:
+    def draw_window(self, obs: Mapping[str, Tensor]) -> Window:
+        return ()
+
+    def cut_window(self, obs: Mapping[str, Tensor], window: Window) -> dict[str, Tensor]:
         return dict(obs)
 
     def acting_view(self, obs: Mapping[str, Tensor]) -> dict[str, Tensor]:

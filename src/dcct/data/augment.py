@@ -2,7 +2,8 @@
 
 Every function takes a batched observation dict (view name -> (B, C, H, W) tensor) and returns a
 new dict. Crops and shifts are pure indexing (unfold views + one advanced index), so uint8 stays
-uint8 and they run on whatever device the images are on. `random_conv` returns float in [0, 1].
+uint8 and they run on whatever device the images are on. `random_conv` and `random_overlay` (the
+strong augmentations) return float in [0, 1].
 
 One window per sample, shared by all views: the saliency view must be cut with the same window as
 its eye-to-hand source (docs/decisions.md, "Saliency and crops"), and using that window for the
@@ -106,16 +107,30 @@ def center_crop(obs: Obs, out_size: int) -> dict[str, Tensor]:
     return {name: x[:, :, top : top + out_size, left : left + out_size] for name, x in obs.items()}
 
 
+def shift_offsets(
+    batch_size: int, pad: int, device: torch.device | str = "cpu", generator: torch.Generator | None = None
+) -> tuple[Tensor, Tensor]:
+    """Random shifts (dy, dx), each (B,) int64 in 0..2*pad: the window corners in the padded image."""
+    shift_y = torch.randint(0, 2 * pad + 1, (batch_size,), device=device, generator=generator)
+    shift_x = torch.randint(0, 2 * pad + 1, (batch_size,), device=device, generator=generator)
+    return shift_y, shift_x
+
+
+def shift_at(obs: Obs, shift_y: Tensor, shift_x: Tensor, pad: int) -> dict[str, Tensor]:
+    """Replicate-pad every view by `pad`, then cut each sample's same-size window at (dy, dx)."""
+    _, h, w, _ = _batch_geometry(obs)
+    return {name: _pick_windows(_replicate_pad(x, pad), shift_y, shift_x, h, w) for name, x in obs.items()}
+
+
 def random_shift(obs: Obs, pad: int = 4, generator: torch.Generator | None = None) -> dict[str, Tensor]:
     """DrQ/SVEA random shift: replicate-pad by `pad`, then a random same-size crop, per sample.
 
     Integer shifts make it identical to DrQ-v2's grid_sample version. The shift is shared by the
     views of a sample, like the crop window. Keeps the dtype (uint8 stays uint8) and the shape.
     """
-    b, h, w, device = _batch_geometry(obs)
-    shift_y = torch.randint(0, 2 * pad + 1, (b,), device=device, generator=generator)
-    shift_x = torch.randint(0, 2 * pad + 1, (b,), device=device, generator=generator)
-    return {name: _pick_windows(_replicate_pad(x, pad), shift_y, shift_x, h, w) for name, x in obs.items()}
+    b, _, _, device = _batch_geometry(obs)
+    shift_y, shift_x = shift_offsets(b, pad, device, generator)
+    return shift_at(obs, shift_y, shift_x, pad)
 
 
 def random_conv(obs: Obs, generator: torch.Generator | None = None) -> dict[str, Tensor]:
@@ -138,4 +153,31 @@ def random_conv(obs: Obs, generator: torch.Generator | None = None) -> dict[str,
             continue
         padded = F.pad(x.reshape(1, b * RGB_CHANNELS, h, w), (1, 1, 1, 1), mode="replicate")
         out[name] = torch.sigmoid(F.conv2d(padded, kernels, groups=b)).reshape(b, RGB_CHANNELS, h, w)
+    return out
+
+
+def random_overlay(
+    obs: Obs, photographs: Tensor, alpha: float = 0.5, generator: torch.Generator | None = None
+) -> dict[str, Tensor]:
+    """SVEA's random overlay: (1 - alpha) * frame + alpha * photograph, per sample, on RGB views.
+
+    `photographs` is a uint8 (N, 3, S, S) bank (`dcct.data.overlay_images.photograph_bank`) with S at
+    least the frame size. Each sample draws one photograph, one frame-sized window of it and a
+    horizontal flip, the same for all its RGB views (as random_conv's kernel). Views that are not
+    RGB pass through unchanged (as float). Output: float in [0, 1].
+    """
+    b, h, w, device = _batch_geometry(obs)
+    n, _, side, _ = photographs.shape
+    if side < max(h, w):
+        raise DcctError(f"overlay photographs are {side} px, smaller than the {h}x{w} frames; build the bank larger")
+    index = torch.randint(0, n, (b,), device=device, generator=generator)
+    top = torch.randint(0, side - h + 1, (b,), device=device, generator=generator)
+    left = torch.randint(0, side - w + 1, (b,), device=device, generator=generator)
+    flip = torch.rand(b, device=device, generator=generator) < 0.5
+    windows = photographs.unfold(2, h, 1).unfold(3, w, 1).permute(0, 2, 3, 1, 4, 5)[index, top, left]
+    overlay = to_unit_float(torch.where(flip[:, None, None, None], windows.flip(-1), windows))
+    out: dict[str, Tensor] = {}
+    for name, x in obs.items():
+        x = to_unit_float(x)
+        out[name] = x if x.shape[1] != RGB_CHANNELS else (1 - alpha) * x + alpha * overlay
     return out

@@ -16,6 +16,7 @@ from typing import Any
 
 from dcct.agents.curl import CurlConfig
 from dcct.agents.sac_config import SACConfig
+from dcct.agents.strong_augment import check_strong_for
 from dcct.agents.svea import SVEAConfig
 from dcct.envs.tasks import check_action_repeat, get_task
 from dcct.errors import DcctError
@@ -163,7 +164,8 @@ class TrainConfig:
     curl: CurlConfig = field(default_factory=CurlConfig)
     """Contrastive pretraining, for the methods that pretrain."""
     svea: SVEAConfig = field(default_factory=SVEAConfig)
-    """SVEA's loss weights, for svea-cnn and svea-vit."""
+    """SVEA's scheme: svea-cnn and svea-vit, and any pixel method with a strong augmentation
+    (`svea.strong`, results named `<method>-aug`; `none` for every other method in both presets)."""
 
     def __post_init__(self) -> None:
         get_task(self.task)
@@ -238,6 +240,7 @@ class TrainConfig:
                 f"goal is one goal; use {_flag('hindsight_strategy')} future for several"
             )
         self._check_fields_of_the_wiring()
+        check_strong_for(self.svea, spec, saliency=self.saliency, privileged=self.privileged_critic)
         if self.bc_pretrain_iterations and self.demo_episodes == 0 and self.demos is None:
             raise DcctError(
                 f"{_flag('bc_pretrain_iterations')} clones the demos; set {_flag('demo_episodes')} to 1 or more"
@@ -347,19 +350,20 @@ PAPER_STEPS = {"reach": 25_000, "pick_and_place": 100_000, "push": 250_000}
 CPU_STEPS = {"reach": 10_000, "pick_and_place": 30_000, "push": 40_000}
 
 
-def _wiring(method: str) -> bool | None:
-    """A preset's `actor_own_head`: the method's own, written out so that a saved config keeps it
-    (None for the oracle, which has no image encoder)."""
-    return METHODS[method].actor_own_head if method in METHODS else None
+def _methods_own(method: str) -> dict[str, Any]:
+    """What a preset writes out for the method, so that a saved config keeps it: its `actor_own_head`
+    and its strong augmentation (None for the oracle, which has no image encoder)."""
+    spec = METHODS.get(method)
+    if spec is None:
+        return {"actor_own_head": None, "svea": SVEAConfig()}
+    return {"actor_own_head": spec.actor_own_head, "svea": SVEAConfig(strong="conv" if spec.rl == "svea" else "none")}
 
 
 def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
     """The named preset for a task and method."""
-    task_name = get_task(task).name
+    task_name, own = get_task(task).name, _methods_own(method)
     if name == "paper":
-        return TrainConfig(
-            task=task, method=method, preset="paper", steps=PAPER_STEPS[task_name], actor_own_head=_wiring(method)
-        )
+        return TrainConfig(task=task, method=method, preset="paper", steps=PAPER_STEPS[task_name], **own)
     if name == "cpu":
         # Sized by measurement on a 2-core CPU (docs/training.md): 64 px renders, 56 px crops,
         # batch 64, the cheap lite ViT shape, 1000 CURL iterations. Then the sample-efficiency
@@ -386,7 +390,7 @@ def preset(name: str, task: str = "reach", method: str = "dcct") -> TrainConfig:
             curl=CurlConfig(iterations=1000, batch_size=64),
             # The state oracle alone may relabel goals (HER, SB3/Zoo's n_sampled_goal 4): docs/training.md.
             her_ratio=0.8 if method in ORACLES else 0.0,
-            actor_own_head=_wiring(method),
+            **own,
         )
     raise DcctError(f"unknown preset {name!r}; choose from " + ", ".join(PRESETS))
 

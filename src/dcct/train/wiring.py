@@ -143,6 +143,7 @@ class PixelWiring:
             svea_config=cfg.svea,
             actor_own_head=bool(cfg.actor_own_head),
             augment_generator=augment_generator,
+            saliency=cfg.saliency,
         )
 
     def make_buffer(self, device: torch.device, seed: np.random.SeedSequence) -> ReplayBuffer:

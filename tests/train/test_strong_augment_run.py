@@ -1,0 +1,31 @@
+"""A dcct run with SVEA's strong augmentation (`--svea.strong`): it trains, resumes, and its saved
+config says what was built."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from tiny_runs import TINY, rows  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def test_a_dcct_run_with_a_mixed_strong_augmentation_trains_and_resumes(tmp_path, capsys):
+    from dcct.cli import main
+
+    out = tmp_path / "run"
+    args = ["train", "--task", "reach", "--method", "dcct", *TINY, "--demo-episodes", "2", "--out", str(out)]
+    assert main([*args, "--steps", "100", "--svea.strong", "conv,overlay"]) == 0
+    assert json.loads((out / "config.json").read_text())["svea"]["strong"] == "conv,overlay"
+    losses = [float(r["critic_loss"]) for r in rows(out / "train.csv") if r.get("critic_loss")]
+    assert losses and all(math.isfinite(x) for x in losses)
+    assert main(["train", "--resume", str(out), "--steps", "200", "--quiet"]) == 0
+    assert json.loads((out / "summary.json").read_text())["finished"]
+    assert main(["train", "--resume", str(out), "--svea.strong", "none", "--steps", "300", "--quiet"]) == 2
+    capsys.readouterr()
