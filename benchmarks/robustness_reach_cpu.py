@@ -1,97 +1,263 @@
-"""How well the cpu-preset Reach policies hold up under visual perturbations: dcct and ferm, 2 seeds.
+"""How much of its clean success each cpu-preset Reach policy keeps under every visual perturbation.
 
-    python benchmarks/robustness_reach_cpu.py [--methods dcct,ferm] [--seeds 0,1] [--episodes 20] [--report-only]
+    python benchmarks/robustness_reach_cpu.py [--train] [--methods dcct,dcct-aug,...] [--seeds 0,1]
+                                              [--episodes 50] [--strong conv,overlay] [--report-only]
 
-Evaluates the final policy of each Reach run that `benchmarks/learn_cpu.py` trained
-(benchmarks/runs/reach-METHOD-cpu-sSEED) on the clean scene and under every perturbation, with the
-same 20 fixed evaluation seeds for all (`dcct eval RUN --perturb all`), which writes each run's
-robustness.json. Then writes docs/results/robustness_reach_cpu.md with the table and the machine.
+For each method and seed: with --train, trains the policy first if it is missing or unfinished
+(`benchmarks/learn_cpu.py` into benchmarks/runs/reach-<method>-cpu-s<seed>, results under
+docs/results/robustness_reach/training/); a `<method>-aug` label is the method with `--svea.strong
+STRONG`. Then evaluates the final policy on the clean scene and under each perturbation, on the same
+fixed test episodes (`dcct eval RUN --perturb all --episodes N`), and keeps a copy of the run's
+robustness.json in docs/results/robustness_reach/. From those copies it writes retention.csv
+(method,seed,condition,episodes,success), retention.png, frames.png (one episode of the first
+method's seed-0 policy under each condition) and README.md. --report-only rebuilds the page from
+the committed copies alone.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
+import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
+from dcct.envs.perturb import PERTURBATIONS  # noqa: E402
 from dcct.experiments.robustness import (  # noqa: E402
-    read_robustness,
+    RobustnessRow,
+    kept_difference,
+    retention_records,
     robustness_markdown,
     robustness_rows,
     wide_markdown,
 )
-from dcct.train.policy import evaluate_robustness  # noqa: E402
+from dcct.experiments.robustness_figures import episode_frames_figure, retention_chart  # noqa: E402
+from dcct.train.policy import ROBUSTNESS_FILE, evaluate_robustness  # noqa: E402
 
 RUNS = Path("benchmarks/runs")
-OUT = Path("docs/results/robustness_reach_cpu.md")
+OUT = Path("docs/results/robustness_reach")
+METHODS = "dcct,dcct-aug,dcct-2view,dcct-2view-aug,svea-cnn,ferm"
+#: The bars of the issue that asked for this measurement, for the verdict lines.
+KEPT_BAR, CLEAN_BAR = 0.80, 0.85
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--methods", default="dcct,ferm")
-    parser.add_argument("--seeds", default="0,1")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument(
-        "--report-only", action="store_true", help="only rewrite the page from the robustness.json files"
-    )
-    args = parser.parse_args()
-    methods, seeds = args.methods.split(","), [int(s) for s in args.seeds.split(",")]
+def base_method(label: str) -> str:
+    return label.removesuffix("-aug")
 
-    results: dict[str, list[dict]] = {}
-    runs = []
-    for method in methods:
+
+def run_dir(label: str, seed: int) -> Path:
+    return RUNS / f"reach-{label}-cpu-s{seed}"
+
+
+def finished(run: Path) -> bool:
+    summary = run / "summary.json"
+    return summary.exists() and bool(json.loads(summary.read_text()).get("finished"))
+
+
+def train(label: str, seed: int, strong: str) -> None:
+    extra = ["--svea.strong", strong] if label.endswith("-aug") else []
+    command = [
+        sys.executable,
+        str(Path(__file__).parent / "learn_cpu.py"),
+        *("--task", "reach", "--method", base_method(label), "--seed", str(seed), "--name", label),
+        *("--run-dir", str(run_dir(label, seed)), "--results-dir", str(OUT / "training"), *extra),
+    ]
+    print(" ".join(command), flush=True)
+    if subprocess.call(command) != 0:
+        raise SystemExit(f"training {label} seed {seed} failed; rerun to resume it")
+
+
+def evaluate(label: str, seed: int, episodes: int) -> float | None:
+    """Evaluate the run unless its copy already holds this many episodes at its last step; seconds taken."""
+    run, copy = run_dir(label, seed), OUT / f"{label}_s{seed}_robustness.json"
+    if not (run / "config.json").exists():
+        return None
+    if copy.exists():
+        saved = json.loads(copy.read_text())
+        summary = run / "summary.json"
+        steps = json.loads(summary.read_text()).get("steps") if summary.exists() else None
+        if saved["episodes"] == episodes and saved["step"] == steps:
+            return None
+    started = time.perf_counter()
+    evaluate_robustness(run, "all", episodes=episodes, device="cpu")
+    OUT.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(run / ROBUSTNESS_FILE, copy)
+    return time.perf_counter() - started
+
+
+def load(labels: list[str], seeds: list[int]) -> dict[str, dict[int, dict[str, Any]]]:
+    results: dict[str, dict[int, dict[str, Any]]] = {}
+    for label in labels:
         for seed in seeds:
-            run = RUNS / f"reach-{method}-cpu-s{seed}"
-            if not args.report_only:
-                started = time.perf_counter()
-                evaluate_robustness(run, "all", episodes=args.episodes, device="cpu")
-                print(f"{run}: evaluated in {time.perf_counter() - started:.0f} s", flush=True)
-            data = read_robustness(run)
-            if data is None:
-                print(f"{run}: no robustness.json, left out")
-                continue
-            results.setdefault(method, []).append(data)
-            summary = run / "summary.json"
-            finished = summary.exists() and json.loads(summary.read_text()).get("finished")
-            runs.append(
-                f"| {method} | {seed} | {data['step']} | {'finished' if finished else 'unfinished'} | "
-                f"{100 * data['clean']['success_last']:.0f} |"
+            copy = OUT / f"{label}_s{seed}_robustness.json"
+            if copy.exists():
+                results.setdefault(label, {})[seed] = json.loads(copy.read_text())
+    return results
+
+
+def write_csv(records: list[dict[str, Any]]) -> None:
+    with open(OUT / "retention.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["method", "seed", "condition", "episodes", "success"])
+        writer.writeheader()
+        writer.writerows(records)
+
+
+def frames_of(label: str, seed: int) -> dict[str, list[dict[str, Any]]]:
+    """The first test episode of a policy on the clean scene and under each perturbation."""
+    from dcct.train.evaluate import evaluate as run_episodes
+    from dcct.train.policy import load_checkpoint_policy
+
+    saved = load_checkpoint_policy(run_dir(label, seed), "cpu")
+    env: Any = saved.wiring.make_eval_env()
+    frames = {"clean": run_episodes(saved.agent, env, 1, record_first=True).frames}
+    for name in PERTURBATIONS:
+        env.set_perturbation(name)
+        frames[name] = run_episodes(saved.agent, env, 1, record_first=True).frames
+    env.close()
+    return frames
+
+
+def pct(value: tuple[float, float, float] | None) -> str:
+    return "–" if value is None else f"{100 * value[0]:+.0f} [{100 * value[1]:+.0f}, {100 * value[2]:+.0f}]"
+
+
+def saliency_lines(results: dict[str, dict[int, dict[str, Any]]]) -> list[str]:
+    """The third view's effect on the clean success kept, per perturbation, with and without augmentation."""
+    candidates = (("dcct", "dcct-2view"), ("dcct-aug", "dcct-2view-aug"))
+    pairs = [(a, b) for a, b in candidates if a in results and b in results]
+    if not pairs:
+        return ["Not measured yet: it needs dcct and dcct-2view (or their -aug runs)."]
+    lines = ["| perturbation | " + " | ".join(f"{a} − {b} (points kept)" for a, b in pairs) + " |"]
+    lines.append("|---" * (len(pairs) + 1) + "|")
+    for name in PERTURBATIONS:
+        cells = [pct(kept_difference(list(results[a].values()), list(results[b].values()), name)) for a, b in pairs]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def verdict_lines(rows: list[RobustnessRow]) -> list[str]:
+    cell = {(r.label, r.perturbation): r for r in rows}
+    aug = [r for r in rows if r.label == "dcct-aug" and r.perturbation != "clean"]
+    if not aug:
+        return ["dcct-aug is not measured yet."]
+    clean = cell[("dcct-aug", "clean")].success[0]
+    lowest = min(aug, key=lambda r: -1.0 if r.kept is None else r.kept[0])
+    lines = [
+        f"- Clean success {100 * clean:.0f}% (bar {100 * CLEAN_BAR:.0f}%): "
+        f"{'met' if clean >= CLEAN_BAR else 'missed'}.",
+        f"- Lowest share kept: {lowest.perturbation}, "
+        f"{'–' if lowest.kept is None else f'{100 * lowest.kept[0]:.0f}%'} (bar {100 * KEPT_BAR:.0f}% under every "
+        f"perturbation): {'met' if lowest.kept is not None and lowest.kept[0] >= KEPT_BAR else 'missed'}.",
+    ]
+    for name in ("color-hard", "texture"):
+        mine, theirs = cell.get(("dcct-aug", name)), cell.get(("svea-cnn", name))
+        if mine and theirs and mine.kept and theirs.kept:
+            ahead = mine.kept[0] > theirs.kept[0]
+            lines.append(
+                f"- {name}: dcct-aug keeps {100 * mine.kept[0]:.0f}%, svea-cnn {100 * theirs.kept[0]:.0f}%: "
+                f"{'ahead' if ahead else 'not ahead'}."
             )
-    rows = robustness_rows(results)
+    return lines
+
+
+def page(results: dict[str, dict[int, dict[str, Any]]], rows: list[RobustnessRow], strong: str) -> str:
     m = describe_machine()
-    text = "\n".join(
+    policies = [
+        f"| {label} | {seed} | {data['step']} | {data['episodes']} | {100 * data['clean']['success_last']:.0f} |"
+        for label, by_seed in results.items()
+        for seed, data in sorted(by_seed.items())
+    ]
+    return "\n".join(
         [
-            "# Robustness of the cpu-preset Reach policies",
+            "# Robustness on Reach: clean success kept under each visual perturbation",
             "",
-            f"Measured by `python benchmarks/robustness_reach_cpu.py` on {m['cpu']}, {m['cores']} cores, torch "
-            f"{m.get('torch', '?')} on CPU, MuJoCo through Mesa EGL. Each policy is the final checkpoint of a "
-            "`cpu` preset run on FetchReach (docs/results/cpu_reach.md); each condition runs the same "
-            f"{args.episodes} fixed evaluation episodes (seeds 2e9 + i) with the mean action on the centre crop; "
-            "success is `is_success` at the last step. The perturbations are in docs/robustness.md.",
+            "Rebuilt by `python benchmarks/robustness_reach_cpu.py --report-only` from the robustness.json copies "
+            "in this folder; `--train` trains and evaluates what is missing. Last written on "
+            f"{m['cpu']}, {m['cores']} cores, torch {m.get('torch', '?')} on CPU, MuJoCo through Mesa EGL. Each "
+            "policy is the final checkpoint of a `cpu` preset Reach run; every condition runs the same test "
+            "episodes (seeds 2e9 + i) with the mean action on the centre crop; success is `is_success` at the "
+            "last step. `-aug` is the method with SVEA's strong augmentation in its critic loss "
+            f"(`--svea.strong {strong}`, docs/decisions.md); svea-cnn has its own (conv). The perturbations are "
+            "in docs/robustness.md. Intervals: 95% hierarchical bootstrap (seeds, then episodes within a seed, "
+            "paired between the clean and the perturbed run of the same episodes).",
+            "",
+            "![clean success kept](retention.png)",
             "",
             "## Success (%) by condition, mean over seeds",
             "",
             *wide_markdown(rows),
             "",
-            "## With 95% bootstrap CIs over seeds, and the fraction of clean success kept",
+            "## dcct-aug against its bars",
+            "",
+            *verdict_lines(rows),
+            "",
+            "## Does the saliency view help or hurt?",
+            "",
+            "Clean success kept with the three views minus with two (percentage points, 95% CI); above 0: "
+            "the saliency view helps.",
+            "",
+            *saliency_lines(results),
+            "",
+            "## With intervals, and the share of clean success kept",
             "",
             *robustness_markdown(rows),
             "",
+            "## One episode under each condition",
+            "",
+            "![frames](frames.png)",
+            "",
             "## The policies",
             "",
-            "| method | seed | checkpoint step | run | clean success (%) |",
+            "| method | seed | checkpoint step | episodes per condition | clean success (%) |",
             "|---|---|---|---|---|",
-            *runs,
+            *policies,
+            "",
+            "Training curves, commands and wall-clock of each policy: `training/`.",
             "",
         ]
     )
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
-    print(text)
+
+
+def main() -> None:
+    global OUT  # --out moves every file this script writes
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--methods", default=METHODS)
+    parser.add_argument("--seeds", default="0,1")
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--strong", default="conv,overlay", help="the strong augmentation of the -aug runs")
+    parser.add_argument("--train", action="store_true", help="train the missing or unfinished policies first")
+    parser.add_argument("--report-only", action="store_true", help="only rebuild the page from the committed copies")
+    parser.add_argument("--frames-of", default="dcct-aug", help="whose seed-0 episode frames.png shows")
+    parser.add_argument("--out", type=Path, default=OUT, help="where the page and its files go")
+    args = parser.parse_args()
+    OUT = args.out
+    labels, seeds = args.methods.split(","), [int(s) for s in args.seeds.split(",")]
+    if not args.report_only:
+        for label in labels:
+            for seed in seeds:
+                if args.train and not finished(run_dir(label, seed)):
+                    train(label, seed, args.strong)
+                seconds = evaluate(label, seed, args.episodes)
+                if seconds is not None:
+                    print(f"{label} seed {seed}: evaluated in {seconds / 60:.1f} min", flush=True)
+    results = load(labels, seeds)
+    if not results:
+        raise SystemExit(f"no robustness.json copies in {OUT}; run with --train first")
+    OUT.mkdir(parents=True, exist_ok=True)
+    rows = robustness_rows({label: list(by_seed.values()) for label, by_seed in results.items()})
+    write_csv(retention_records(results))
+    retention_chart(rows, OUT / "retention.png", KEPT_BAR)
+    shown = args.frames_of if args.frames_of in results else next(iter(results))
+    if not args.report_only and run_dir(shown, min(results[shown])).exists():
+        episode_frames_figure(frames_of(shown, min(results[shown])), "eye_to_hand", OUT / "frames.png")
+    (OUT / "README.md").write_text(page(results, rows, args.strong))
+    print(f"wrote {OUT}/README.md, retention.csv and the figures")
 
 
 if __name__ == "__main__":

@@ -33,6 +33,8 @@ from dcct.registry import TASKS
 METHOD_COLOURS: dict[str, str] = {
     "dcct": "tab:blue",
     "dcct-2view": "tab:cyan",
+    "dcct-aug": "navy",
+    "dcct-2view-aug": "teal",
     "ferm": "tab:orange",
     "svea-cnn": "tab:green",
     "svea-vit": "tab:olive",

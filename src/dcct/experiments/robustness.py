@@ -3,8 +3,11 @@
 Input: the `robustness.json` that `dcct eval RUN --perturb ...` writes into each run directory.
 Per method and perturbation the table gives the mean last-step success over seeds and the
 fraction of clean success kept (mean perturbed success / mean clean success), each with a 95%
-percentile bootstrap CI over seeds. The bootstrap resamples seeds, keeping each seed's clean and
-perturbed rates together. With 2 seeds these CIs are coarse.
+percentile bootstrap CI. Where every seed's json holds its episodes' outcomes (`successes`), the
+bootstrap is hierarchical: it resamples seeds, then episodes within each seed, the same episodes
+for the clean and the perturbed condition (they share their reset seeds). Older files hold rates
+only, and their bootstrap resamples seeds alone, keeping each seed's clean and perturbed rates
+together; with 2 seeds those CIs are coarse.
 """
 
 from __future__ import annotations
@@ -47,6 +50,37 @@ def read_robustness(run_dir: Path) -> dict[str, Any] | None:
     return data
 
 
+def _outcomes(per_seed: Sequence[dict[str, Any]], condition: str) -> np.ndarray | None:
+    """(seeds, episodes) 0/1 last-step outcomes of `condition` ("clean" or a perturbation), or None
+    when a seed's json has no outcomes or the seeds differ in episodes."""
+    rows = []
+    for r in per_seed:
+        entry = r["clean"] if condition == "clean" else r["perturbations"].get(condition)
+        if entry is None or "successes" not in entry:
+            return None
+        rows.append(entry["successes"])
+    if len({len(x) for x in rows}) != 1:
+        return None
+    return np.asarray(rows, dtype=float)
+
+
+def hierarchical_draws(
+    clean: np.ndarray, perturbed: np.ndarray, reps: int = BOOTSTRAP_REPS, seed: int = 0
+) -> np.ndarray:
+    """(reps, 2) bootstrap draws of (clean, perturbed) mean success from (seeds, episodes) outcomes:
+    seeds resampled, then episodes within each, paired between the two conditions."""
+    rng = np.random.default_rng(seed)
+    seeds, episodes = clean.shape
+    which = rng.integers(0, seeds, size=(reps, seeds))[..., None]
+    picks = rng.integers(0, episodes, size=(reps, seeds, episodes))
+    return np.stack([clean[which, picks].mean((1, 2)), perturbed[which, picks].mean((1, 2))], axis=1)
+
+
+def _from_draws(point: float, draws: np.ndarray) -> tuple[float, float, float]:
+    low, high = np.percentile(draws, [2.5, 97.5])
+    return float(point), float(low), float(high)
+
+
 def _interval(pairs: np.ndarray, statistic: Callable[[np.ndarray], np.ndarray]) -> tuple[float, float, float]:
     """`statistic` of (seeds, 2) [clean, perturbed] rates, with a 95% percentile bootstrap CI over seeds."""
     rng = np.random.default_rng(0)
@@ -82,10 +116,57 @@ def robustness_rows(results: Mapping[str, Sequence[dict[str, Any]]]) -> list[Rob
         )
         for name in names:
             having = [r for r in per_seed if name in r["perturbations"]]
-            pairs = np.array([[r["clean"]["success_last"], r["perturbations"][name]["success_last"]] for r in having])
-            kept = _interval(pairs, _kept) if pairs[:, 0].mean() > 0 else None
-            rows.append(RobustnessRow(label, name, len(having), _interval(pairs, _mean_perturbed), kept))
+            rows.append(_row(label, name, having))
     return rows
+
+
+def _row(label: str, name: str, having: Sequence[dict[str, Any]]) -> RobustnessRow:
+    clean_outcomes, outcomes = _outcomes(having, "clean"), _outcomes(having, name)
+    if clean_outcomes is not None and outcomes is not None and clean_outcomes.shape == outcomes.shape:
+        draws = hierarchical_draws(clean_outcomes, outcomes)
+        clean_mean, mean = clean_outcomes.mean(), outcomes.mean()
+        kept = None
+        if clean_mean > 0:
+            kept = _from_draws(mean / clean_mean, draws[:, 1] / np.maximum(draws[:, 0], 1e-9))
+        return RobustnessRow(label, name, len(having), _from_draws(mean, draws[:, 1]), kept)
+    pairs = np.array([[r["clean"]["success_last"], r["perturbations"][name]["success_last"]] for r in having])
+    kept = _interval(pairs, _kept) if pairs[:, 0].mean() > 0 else None
+    return RobustnessRow(label, name, len(having), _interval(pairs, _mean_perturbed), kept)
+
+
+def kept_difference(
+    first: Sequence[dict[str, Any]], second: Sequence[dict[str, Any]], condition: str
+) -> tuple[float, float, float] | None:
+    """Clean success kept under `condition` by `first`'s seeds minus by `second`'s, with a 95% CI from
+    independent hierarchical bootstraps; None without episode outcomes or without clean success."""
+    kept = []
+    for seed_offset, per_seed in enumerate((first, second)):
+        clean, perturbed = _outcomes(per_seed, "clean"), _outcomes(per_seed, condition)
+        if clean is None or perturbed is None or clean.mean() == 0:
+            return None
+        draws = hierarchical_draws(clean, perturbed, seed=seed_offset)
+        kept.append((perturbed.mean() / clean.mean(), draws[:, 1] / np.maximum(draws[:, 0], 1e-9)))
+    return _from_draws(kept[0][0] - kept[1][0], kept[0][1] - kept[1][1])
+
+
+def retention_records(results: Mapping[str, Mapping[int, dict[str, Any]]]) -> list[dict[str, Any]]:
+    """The machine-readable table: one record per method, seed and condition ("clean" first), with
+    `method, seed, condition, episodes, success` (last-step success as a fraction)."""
+    records = []
+    for label, by_seed in results.items():
+        for seed, data in sorted(by_seed.items()):
+            conditions = {"clean": data["clean"], **data["perturbations"]}
+            for condition, entry in conditions.items():
+                records.append(
+                    {
+                        "method": label,
+                        "seed": seed,
+                        "condition": condition,
+                        "episodes": int(data["episodes"]),
+                        "success": float(entry["success_last"]),
+                    }
+                )
+    return records
 
 
 def _pct_ci(value: tuple[float, float, float] | None) -> str:

@@ -24,6 +24,8 @@ class EvalResult:
     episodes: int
     frames: list[dict[str, np.ndarray]] = field(default_factory=list, repr=False)
     """Observations of the first episode, when asked for (for the video)."""
+    successes: tuple[bool, ...] = ()
+    """`is_success` at the last step of each episode, in seed order (for paired bootstrap intervals)."""
 
 
 def evaluate(
@@ -50,4 +52,5 @@ def evaluate(
         last.append(info["is_success"])
         anywhere.append(hit)
         returns.append(total)
-    return EvalResult(float(np.mean(last)), float(np.mean(anywhere)), float(np.mean(returns)), episodes, frames)
+    rates = float(np.mean(last)), float(np.mean(anywhere)), float(np.mean(returns))
+    return EvalResult(*rates, episodes, frames, tuple(map(bool, last)))

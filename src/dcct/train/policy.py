@@ -86,8 +86,13 @@ def evaluate_saved_policy(
     return result, f"{path} ({config.method} on {config.task}, step {counters['step']})"
 
 
-def _rates(result: EvalResult) -> dict[str, float]:
-    return {"success_last": result.success_last, "success_any": result.success_any, "mean_return": result.mean_return}
+def _rates(result: EvalResult) -> dict[str, Any]:
+    return {
+        "success_last": result.success_last,
+        "success_any": result.success_any,
+        "mean_return": result.mean_return,
+        "successes": [int(x) for x in result.successes],
+    }
 
 
 def robustness_path(target: str | Path) -> Path:
@@ -108,8 +113,9 @@ def evaluate_robustness(
     Every condition uses the same evaluation seeds (``seed_base + i``), so the episodes differ only
     in what the cameras see. Returns (and, with `write`, saves as `robustness_path(target)`):
     ``{"episodes", "seed_base", "method", "task", "step", "clean": {success_last, success_any,
-    mean_return}, "perturbations": {name: {..., "kept"}}}``, where ``kept`` is the perturbed
-    last-step success over the clean one (None when the clean rate is 0).
+    mean_return, successes}, "perturbations": {name: {..., "kept"}}}``, where ``successes`` is each
+    episode's last-step success (0/1, in seed order) and ``kept`` the perturbed last-step success
+    over the clean one (None when the clean rate is 0).
     """
     from dcct.envs.perturb import parse_perturbations
 
