@@ -9,7 +9,8 @@ reports per view: the marker's pixels in the full frame, in the centre crop (wha
 when acting), and in the worst random crop (the fewest over every window position a training crop
 can take), and how often a training crop can cut part or all of the marker off. It does the same
 with the goal moved to the block's centre, which is where a relabelled (hindsight) goal of Push and
-Pick-and-Place sits. Writes docs/results/goal_marker/{README.md, marker_pixels.json, marker.png}.
+Pick-and-Place sits; and again with `--goal-marker visible`. Writes
+docs/results/goal_marker/{README.md, marker_pixels.json, marker.png}.
 """
 
 from __future__ import annotations
@@ -64,8 +65,8 @@ def crop_counts(mask: np.ndarray, crop: int) -> tuple[int, int, int]:
     return int(mask.sum()), int(mask[centre : centre + crop, centre : centre + crop].sum()), int(windows.min())
 
 
-def measure(task: str, size: int, crop: int, episodes: int) -> dict[str, Any]:
-    env = make_env(task, views=VIEWS, image_size=size)
+def measure(task: str, size: int, crop: int, episodes: int, marker: str = "fetch") -> dict[str, Any]:
+    env = make_env(task, views=VIEWS, image_size=size, goal_marker=marker)
     counts: dict[str, dict[str, list[tuple[int, int, int]]]] = {"goal": {}, "goal at the block": {}}
     for i in range(episodes):
         env.reset(seed=SEED_BASE + i)
@@ -96,26 +97,27 @@ def measure(task: str, size: int, crop: int, episodes: int) -> dict[str, Any]:
 
 def picture(task: str, path: Path) -> None:
     """One reset at each size: each view with the marker's pixels ringed and the centre crop boxed,
-    and the eye-to-hand view with the goal at the block."""
-    columns = [(name, size, crop, v) for name, (size, crop) in SIZES.items() for v in VIEWS]
-    fig = Figure(figsize=(2.4 * (len(columns) + 1), 2.8))
+    then the eye-to-hand view with the goal at the block, with Fetch's marker and the visible one."""
+    columns = [(name, size, crop, v, "fetch") for name, (size, crop) in SIZES.items() for v in VIEWS]
+    at_block = [("cpu", *SIZES["cpu"], "eye_to_hand", marker) for marker in ("fetch", "visible")]
+    fig = Figure(figsize=(2.4 * (len(columns) + 2), 2.8))
     FigureCanvasAgg(fig)
-    for col, (name, size, crop, view) in enumerate([*columns, ("cpu", *SIZES["cpu"], "eye_to_hand")]):
-        env = make_env(task, views=VIEWS, image_size=size)
+    for col, (name, size, crop, view, marker) in enumerate([*columns, *at_block]):
+        env = make_env(task, views=VIEWS, image_size=size, goal_marker=marker)
         env.reset(seed=SEED_BASE)
-        at_block = col == len(columns)
-        if at_block:
+        moved = col >= len(columns)
+        if moved:
             move_goal_to_block(env)
         frame = env._renderer.render(env.fetch.data)[view].transpose(1, 2, 0)
         mask = marker_masks(env)[view]
         env.close()
-        ax = fig.add_subplot(1, len(columns) + 1, col + 1)
+        ax = fig.add_subplot(1, len(columns) + 2, col + 1)
         ax.imshow(frame)
         ys, xs = np.nonzero(mask)
         ax.scatter(xs, ys, s=6, facecolors="none", edgecolors="yellow", linewidths=0.6)
         offset = (size - crop) / 2 - 0.5
         ax.add_patch(Rectangle((offset, offset), crop, crop, fill=False, edgecolor="white", linestyle="--"))
-        where = "goal at the block" if at_block else "goal"
+        where = f"goal at the block, {marker} marker" if moved else "goal"
         ax.set_title(f"{name} {size} px, {view}\n{where}: {int(mask.sum())} px", fontsize=7)
         ax.set_xticks([])
         ax.set_yticks([])
@@ -133,7 +135,9 @@ def page(results: dict[str, Any], episodes: int) -> str:
         "(Fetch's 2 cm red sphere `target0`). A pixel is the marker's when the two renders differ there. Worst "
         "crop: the fewest marker pixels over every window a training crop can take. A crop 'cuts' the marker "
         "when some window holds fewer of its pixels than the frame (shares over the frames where it shows). "
-        "'goal at the block': the goal moved to the block's centre, where a relabelled goal sits.",
+        "'goal at the block': the goal moved to the block's centre, where a relabelled goal sits. The `visible` "
+        "marker (`--goal-marker visible`) is a 4 cm half-opaque sphere (dcct.envs.goal_marker); with it, the "
+        "renders without the marker also differ inside the block, which shows through.",
         "",
         "![the marker's pixels](marker.png)",
         "",
@@ -160,7 +164,9 @@ def main() -> None:
     tasks = args.tasks.split(",")
     results = {
         task: {
-            f"{name} ({size}/{crop})": measure(task, size, crop, args.episodes) for name, (size, crop) in SIZES.items()
+            f"{name} ({size}/{crop}), {marker} marker": measure(task, size, crop, args.episodes, marker)
+            for marker in ("fetch", "visible")
+            for name, (size, crop) in SIZES.items()
         }
         for task in tasks
     }

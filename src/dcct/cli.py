@@ -96,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--image-size", type=int, default=100, help="rendered image size in pixels (default 100)")
     p.add_argument("--seed", type=_seed, default=0, help="first reset seed to try (default 0)")
     p.add_argument("--saliency", default="spectral_residual", help="spectral_residual | fine_grained | none")
+    p.add_argument("--goal-marker", default="fetch", help="fetch | visible (dcct.envs.goal_marker)")
     p.add_argument(
         "--action-repeat", type=int, default=1, help="Fetch steps each expert action is held for (default 1)"
     )

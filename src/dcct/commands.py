@@ -33,6 +33,7 @@ def cmd_demos(args: argparse.Namespace) -> None:
         first_seed=args.seed,
         saliency=args.saliency,
         action_repeat=args.action_repeat,
+        goal_marker=args.goal_marker,
     )
     save_demos(demos, out)
     print(

@@ -54,6 +54,9 @@ def test_mismatched_expectations_are_refused(recorded):
         load_demos(path, views=("eye_in_hand", "eye_to_hand"))
     with pytest.raises(DcctError, match="holds 48px images, expected 100px"):
         load_demos(path, image_size=100)
+    with pytest.raises(DcctError, match="rendered with the 'fetch' goal marker, expected 'visible'"):
+        load_demos(path, goal_marker="visible")
+    assert load_demos(path, goal_marker="fetch").meta["goal_marker"] == "fetch"
 
 
 def test_truncated_file_is_refused(recorded, tmp_path):

@@ -254,3 +254,12 @@ def test_presets_write_out_each_methods_own_strong_augmentation():
 def test_a_strong_augmentation_the_run_cannot_use_is_refused(overrides, message):
     with pytest.raises(DcctError, match=message):
         resolve_config("cpu", overrides={"task": "push", **overrides})
+
+
+def test_the_goal_marker_is_checked_and_only_pixel_methods_take_another():
+    assert preset("paper", "push").goal_marker == preset("cpu", "push").goal_marker == "fetch"
+    assert resolve_config("cpu", overrides={"task": "push", "goal_marker": "visible"}).goal_marker == "visible"
+    with pytest.raises(DcctError, match="unknown goal marker"):
+        resolve_config("cpu", overrides={"goal_marker": "huge"})
+    with pytest.raises(DcctError, match="sees none"):
+        resolve_config("cpu", overrides={"task": "push", "method": "state-sac", "goal_marker": "visible"})

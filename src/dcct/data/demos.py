@@ -99,6 +99,7 @@ def load_demos(
     views: Sequence[str] | None = None,
     image_size: int | None = None,
     action_repeat: int | None = None,
+    goal_marker: str | None = None,
 ) -> Demos:
     """Load and verify a demo file; the optional arguments are what the caller expects."""
     path = Path(path)
@@ -141,6 +142,9 @@ def load_demos(
             f"was recorded with action repeat {file_repeat}, expected {action_repeat}; "
             "record demos with that --action-repeat"
         )
+    file_marker = meta.get("goal_marker", "fetch")  # files from before the option: Fetch's marker
+    if goal_marker is not None and file_marker != goal_marker:
+        raise fail(f"was rendered with the {file_marker!r} goal marker, expected {goal_marker!r}; record demos with it")
     return Demos(
         task=meta["task"],
         views=file_views,
@@ -259,6 +263,7 @@ def record_demos(
         kept,
         dict(
             saliency=env_options.get("saliency", "spectral_residual"),
+            goal_marker=env.goal_marker,
             action_repeat=env.action_repeat,
             cameras=asdict(cameras),
             versions=library_versions(),

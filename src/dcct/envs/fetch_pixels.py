@@ -17,6 +17,7 @@ from dcct.envs.fetch_physics import (
     restore_physics,
     step_fetch,
 )
+from dcct.envs.goal_marker import set_goal_marker
 from dcct.envs.mujoco_import import mujoco
 from dcct.envs.perturb import Perturber
 from dcct.envs.rerender import EpisodeRecord, render_with_goal
@@ -50,6 +51,7 @@ class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     ``record_episodes``: keep each episode's physics, actions and achieved goals, so that
     `hindsight_episode` can render it again with the goal it finally achieved (HER for pixels).
+    ``goal_marker``: how the goal is drawn, Fetch's own or `visible` (`dcct.envs.goal_marker`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -67,6 +69,7 @@ class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         perturbation: str | Sequence[str] | None = None,
         action_repeat: int = 1,
         record_episodes: bool = False,
+        goal_marker: str = "fetch",
     ):
         self.task = get_task(task)
         self.views = check_views(views)
@@ -88,6 +91,8 @@ class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         fetch: Any = make_fetch_env(self.task.name).unwrapped  # Gymnasium-Robotics' MujocoFetchEnv, untyped
         self.fetch = fetch
         configure_cameras(self.fetch.model, cameras)
+        set_goal_marker(self.fetch.model, goal_marker)
+        self.goal_marker = goal_marker
         self._renderer = MultiViewRenderer(self.fetch.model, self.views, image_size, make_saliency(saliency))
         self._perturber: Perturber | None = None
         if perturbation:

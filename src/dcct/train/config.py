@@ -26,6 +26,7 @@ from dcct.methods import METHODS, ORACLES, MethodSpec, get_method
 from dcct.models.config import CPU, PAPER, EncoderConfig
 from dcct.registry import DEVICES, PRESETS
 from dcct.train.config_check import check_config_tree, read_json
+from dcct.train.config_rules import check_fields_of_the_wiring
 
 #: The goals `hindsight_rerender` relabels with (HER's strategies that fit whole-episode copies).
 HINDSIGHT_STRATEGIES = ("final", "future")
@@ -67,6 +68,11 @@ class TrainConfig:
     """Size of the random crop in training and the centre crop when acting (FERM: 84)."""
     saliency: str = "spectral_residual"
     """Saliency method of the saliency view: spectral_residual, fine_grained or none."""
+    goal_marker: str = "fetch"
+    """How every render draws the goal (training, evaluation, demos, relabelled copies): `fetch`,
+    Fetch's 2 cm opaque sphere, which the block hides when the goal is its centre; `visible`, a 4 cm
+    half-opaque sphere the block cannot hide. `visible` changes the environment's look: results name
+    it (`dcct.envs.goal_marker`). Pixel methods only; both presets keep `fetch`."""
 
     demo_episodes: int = 10
     """Successful expert demonstrations put in the replay buffer (the paper: 10)."""
@@ -172,9 +178,11 @@ class TrainConfig:
         spec = self.spec  # an unknown method fails here, by name
         check_seed(self.seed, _flag("seed"))
         check_seed(self.eval_seed_base + self.eval_episodes - 1, f"{_flag('eval_seed_base')} + eval_episodes - 1")
+        from dcct.envs.goal_marker import check_goal_marker
         from dcct.envs.saliency import make_saliency  # an unknown --saliency fails before anything is written
 
         make_saliency(self.saliency)
+        check_goal_marker(self.goal_marker)
         if self.preset not in PRESETS:
             raise DcctError(f"unknown preset {self.preset!r}; choose from " + ", ".join(PRESETS))
         if self.device not in DEVICES:
@@ -239,7 +247,7 @@ class TrainConfig:
                 f"{_flag('hindsight_copies')} {self.hindsight_copies} would store identical copies: the `final` "
                 f"goal is one goal; use {_flag('hindsight_strategy')} future for several"
             )
-        self._check_fields_of_the_wiring()
+        check_fields_of_the_wiring(self)
         check_strong_for(self.svea, spec, saliency=self.saliency, privileged=self.privileged_critic)
         if self.bc_pretrain_iterations and self.demo_episodes == 0 and self.demos is None:
             raise DcctError(
@@ -247,38 +255,6 @@ class TrainConfig:
             )
         if self.demo_episodes == 0 and self.demos is None and spec.pretrain:
             raise DcctError(f"method {self.method} pretrains on demos; set {_flag('demo_episodes')} to 1 or more")
-
-    def _check_fields_of_the_wiring(self) -> None:
-        """Refuse the fields that the method's way of observing cannot use."""
-        observes_state = self.spec.observation == "state"
-        if self.privileged_critic:
-            if observes_state:
-                raise DcctError(
-                    f"{_flag('privileged_critic')} gives a pixel method the oracle as its critic; method "
-                    f"{self.method} is the oracle, so leave it false"
-                )
-            for name in ("hindsight_rerender", "bc_pretrain_iterations"):
-                if getattr(self, name):
-                    raise DcctError(f"{_flag(name)} is not built for {_flag('privileged_critic')}; leave it off")
-        elif self.her_ratio > 0 and not observes_state:
-            raise DcctError(
-                f"{_flag('her_ratio')} relabels vector goals; method {self.method} sees its goal only in "
-                "pixels, so it needs --her-ratio 0 (state-sac, or --privileged-critic true, may use it)"
-            )
-        if not observes_state:
-            return
-        if self.hindsight_rerender:
-            raise DcctError(
-                f"{_flag('hindsight_rerender')} redraws a goal marker in pixels; method {self.method} relabels its "
-                f"vector goals with {_flag('her_ratio')}, so leave it false"
-            )
-        if self.actor_own_head is not None:
-            raise DcctError(
-                f"{_flag('actor_own_head')} chooses how an actor reads an image encoder; method {self.method} "
-                "has none, so leave it unset"
-            )
-        if self.demos is not None:
-            raise DcctError(f"method {self.method} records its own state demos; {_flag('demos')} is for pixel methods")
 
     @property
     def spec(self) -> MethodSpec:

@@ -160,6 +160,7 @@ class PixelWiring:
             image_size=cfg.image_size,
             saliency=cfg.saliency,
             action_repeat=cfg.action_repeat,
+            goal_marker=cfg.goal_marker,
             **options,
         )
 
@@ -178,7 +179,9 @@ class PixelWiring:
 
     def _load(self, path: Path) -> Demos:
         cfg = self.config
-        return load_demos(path, task=cfg.task, image_size=cfg.image_size, action_repeat=cfg.action_repeat)
+        return load_demos(
+            path, task=cfg.task, image_size=cfg.image_size, action_repeat=cfg.action_repeat, goal_marker=cfg.goal_marker
+        )
 
     def demos(self, run_dir: Path) -> Demos:
         cfg = self.config
@@ -198,6 +201,7 @@ class PixelWiring:
             first_seed=DEMO_SEED_BASE,
             saliency=cfg.saliency,
             action_repeat=cfg.action_repeat,
+            goal_marker=cfg.goal_marker,
         )
         save_demos(demos, path)
         return demos

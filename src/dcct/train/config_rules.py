@@ -1,0 +1,47 @@
+"""Which config fields a method's way of observing (pixels, state, or a pixel actor on a state
+critic) can use: `TrainConfig`'s check, kept beside it."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from dcct.errors import DcctError
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def check_fields_of_the_wiring(config: Any) -> None:
+    """Refuse the fields of a `TrainConfig` that its method's way of observing cannot use."""
+    observes_state = config.spec.observation == "state"
+    if config.privileged_critic:
+        if observes_state:
+            raise DcctError(
+                f"{_flag('privileged_critic')} gives a pixel method the oracle as its critic; method "
+                f"{config.method} is the oracle, so leave it false"
+            )
+        for name in ("hindsight_rerender", "bc_pretrain_iterations"):
+            if getattr(config, name):
+                raise DcctError(f"{_flag(name)} is not built for {_flag('privileged_critic')}; leave it off")
+    elif config.her_ratio > 0 and not observes_state:
+        raise DcctError(
+            f"{_flag('her_ratio')} relabels vector goals; method {config.method} sees its goal only in "
+            "pixels, so it needs --her-ratio 0 (state-sac, or --privileged-critic true, may use it)"
+        )
+    if not observes_state:
+        return
+    if config.hindsight_rerender:
+        raise DcctError(
+            f"{_flag('hindsight_rerender')} redraws a goal marker in pixels; method {config.method} relabels its "
+            f"vector goals with {_flag('her_ratio')}, so leave it false"
+        )
+    if config.actor_own_head is not None:
+        raise DcctError(
+            f"{_flag('actor_own_head')} chooses how an actor reads an image encoder; method {config.method} "
+            "has none, so leave it unset"
+        )
+    if config.goal_marker != "fetch":
+        raise DcctError(f"{_flag('goal_marker')} changes what cameras see; method {config.method} sees none")
+    if config.demos is not None:
+        raise DcctError(f"method {config.method} records its own state demos; {_flag('demos')} is for pixel methods")
