@@ -11,10 +11,12 @@ run that uses it is labelled (`--goal-marker visible`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import mujoco
+from typing import TYPE_CHECKING
 
 from dcct.errors import DcctError
+
+if TYPE_CHECKING:  # a config checks the marker's name without MuJoCo (exported policies load without it)
+    import mujoco
 
 GOAL_SITE = "target0"
 
@@ -38,6 +40,8 @@ def check_goal_marker(kind: str) -> MarkerLook:
 
 def set_goal_marker(model: mujoco.MjModel, kind: str) -> None:
     """Give the model's goal site the look `kind` names, in place (rendering only)."""
+    import mujoco
+
     look = check_goal_marker(kind)
     site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, GOAL_SITE)
     model.site_size[site] = look.radius
