@@ -12,7 +12,8 @@ on the test seeds, success at the last step and at any step (FERM's count). With
 reports a run as it stands, finished or not (the JSON says which). `state-sac` is PRIVILEGED: it
 reads Fetch's state vector, not pixels; a run with `--privileged-critic true` is PRIVILEGED TRAINING
 and is named `<method>-asym`, one with `--svea.strong KIND` (other than svea-*'s own conv) is
-named `<method>-aug` (--name overrides the name; the default run directory carries the name).
+named `<method>-aug`, IBRL adds `-ibrl` and the visible goal marker `-marker` (--name overrides the
+name; the default run directory carries the name).
 """
 
 from __future__ import annotations
@@ -37,8 +38,9 @@ RESULTS = Path("docs/results")
 
 def results_label(method: str, config: dict) -> str:
     """The results' name of a run of `method` with `config` (a saved config, or dotted overrides):
-    `<method>-asym` with a privileged critic, `<method>-aug` with a strong augmentation that is not
-    the method's own (svea-* have theirs), else the method."""
+    `<method>-asym` with a privileged critic; else the method with `-aug` for a strong augmentation
+    that is not its own (svea-* have theirs), `-ibrl` for IBRL and `-marker` for the visible goal
+    marker, in that order."""
 
     def value(dotted: str) -> object:
         if dotted in config:
@@ -49,10 +51,15 @@ def results_label(method: str, config: dict) -> str:
 
     if value("privileged_critic") in (True, "true", "True"):
         return f"{method}-asym"
+    label = method
     strong = value("svea.strong")
     if strong not in (None, "none") and not (method.startswith("svea-") and strong == "conv"):
-        return f"{method}-aug"
-    return method
+        label += "-aug"
+    if value("ibrl.enabled") in (True, "true", "True"):
+        label += "-ibrl"
+    if value("goal_marker") not in (None, "fetch"):
+        label += "-marker"
+    return label
 
 
 def train_command(out: Path, task: str, method: str, seed: int, threads: int, extra: list[str]) -> list[str] | None:

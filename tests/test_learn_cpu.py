@@ -30,3 +30,5 @@ def test_a_run_is_named_by_what_it_was_built_with():
     assert results_label("svea-cnn", parse_overrides(["--svea.strong", "conv"])) == "svea-cnn"
     assert results_label("svea-cnn", {"svea": {"strong": "overlay"}}) == "svea-cnn-aug"
     assert results_label("dcct", {"svea": {"strong": "none"}, "privileged_critic": False}) == "dcct"
+    both = parse_overrides(["--ibrl.enabled", "true", "--goal-marker", "visible"])
+    assert results_label("dcct", both) == "dcct-ibrl-marker"

@@ -56,6 +56,11 @@ def _check_exportable(config: Any, target: str | os.PathLike[str]) -> None:
             f"{target}: method {config.method} acts on the privileged state, not on images, and a policy file "
             "holds an image policy; evaluate the run with `dcct eval RUN_DIR` instead"
         )
+    if config.ibrl.enabled:
+        raise DcctError(
+            f"{target}: an IBRL policy picks between its RL and BC actors with its critic, and a policy file "
+            "holds one actor; evaluate the run with `dcct eval RUN_DIR` instead"
+        )
 
 
 def export_policy(target: str | os.PathLike[str], out: str | os.PathLike[str]) -> dict[str, Any]:
@@ -158,7 +163,7 @@ def load_policy(path: str | os.PathLike[str], device: str = "cpu") -> Any:
 
     ``.safetensors`` gives a `Policy` (torch); ``.onnx`` an `dcct.policy_onnx.OnnxPolicy` (onnxruntime).
     """
-    from dcct.agents.sac import Actor
+    from dcct.agents.networks import Actor
     from dcct.models.factory import make_encoder
     from dcct.train.config import config_from_dict
     from dcct.train.run_dir import resolve_device

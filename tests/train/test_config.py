@@ -263,3 +263,17 @@ def test_the_goal_marker_is_checked_and_only_pixel_methods_take_another():
         resolve_config("cpu", overrides={"goal_marker": "huge"})
     with pytest.raises(DcctError, match="sees none"):
         resolve_config("cpu", overrides={"task": "push", "method": "state-sac", "goal_marker": "visible"})
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"method": "state-sac", "ibrl.enabled": True}, "the oracle has none"),
+        ({"method": "dcct", "ibrl.enabled": True, "privileged_critic": True, "her_ratio": 0.8}, "--privileged-critic"),
+        ({"method": "ferm", "ibrl.enabled": True, "demo_episodes": 0}, "clones the demos"),
+        ({"method": "dcct", "ibrl.bc_iterations": 0}, "positive integer"),
+    ],
+)
+def test_ibrl_is_refused_where_it_cannot_work(overrides, message):
+    with pytest.raises(DcctError, match=message):
+        resolve_config("cpu", overrides={"task": "push", **overrides})

@@ -3,7 +3,8 @@
 from dcct.agents.curl import Curl, CurlConfig, info_nce
 from dcct.agents.ema import ema_update
 from dcct.agents.factory import make_agent
-from dcct.agents.sac import Actor, Critic, SACAgent, critic_target, soft_bellman_target
+from dcct.agents.networks import Actor, Critic
+from dcct.agents.sac import SACAgent, critic_target, soft_bellman_target
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.svea import SVEAAgent, SVEAConfig
 

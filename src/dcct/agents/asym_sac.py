@@ -30,9 +30,10 @@ from torch import Tensor
 
 from dcct.agents.curl import Curl, CurlConfig
 from dcct.agents.ema import ema_update
+from dcct.agents.networks import Actor
 from dcct.agents.optim import adam
 from dcct.agents.precision import encode
-from dcct.agents.sac import Actor, SACAgent, _frozen, observation_batch
+from dcct.agents.sac import SACAgent, _frozen, observation_batch
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.state_sac import StateSACAgent
 from dcct.data.augment import center_crop

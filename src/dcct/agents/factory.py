@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 
 from dcct.agents.curl import CurlConfig
+from dcct.agents.ibrl import BCActor, IBRLConfig, ImitationProposer
+from dcct.agents.networks import mlp
 from dcct.agents.sac import SACAgent
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.strong_augment import StrongAugmentation
@@ -29,13 +31,16 @@ def make_agent(
     actor_own_head: bool,
     augment_generator: torch.Generator | None = None,
     saliency: str = "spectral_residual",
+    ibrl_config: IBRLConfig | None = None,
 ) -> SACAgent:
     """The agent of `method` (a name in `dcct.methods.METHODS`), with its encoder built for `crop_size`.
 
     Methods that pretrain get a CURL module (`curl_config`, default `CurlConfig()`); the others get
     none, whatever `curl_config` says. SVEA methods get an `SVEAAgent` (`svea_config`, default
     `SVEAConfig()`); any method gets the strong augmentation `svea_config.strong` names (the saliency
-    view made again from the augmented frame when `saliency` is spectral residual). `actor_own_head`
+    view made again from the augmented frame when `saliency` is spectral residual). With
+    `ibrl_config.enabled`, IBRL's BC actor: the method's encoder architecture with its own weights,
+    and a tanh MLP head as wide as SAC's. `actor_own_head`
     wires the actor (`TrainConfig.actor_own_head`); `augment_generator` is the random stream of the
     augmentation and of CURL's crops.
     """
@@ -54,6 +59,12 @@ def make_agent(
     if kinds:
         recompute = "saliency" in spec.views and saliency == "spectral_residual"
         strong = StrongAugmentation(kinds, obs_image_size, device, svea.overlay_alpha, recompute, augment_generator)
+    ibrl = None
+    if ibrl_config is not None and ibrl_config.enabled:
+        hidden = (sac_config or SACConfig()).hidden_dim
+        bc_encoder = make_encoder(method, crop_size, encoder_config)
+        bc_actor = BCActor(bc_encoder, mlp(bc_encoder.feature_dim, hidden, action_dim)).to(device)
+        ibrl = ImitationProposer(bc_actor, ibrl_config)
     if spec.rl == "svea":
         return SVEAAgent(
             encoder,
@@ -66,6 +77,7 @@ def make_agent(
             actor_own_head=actor_own_head,
             augment_generator=augment_generator,
             strong=strong,
+            ibrl=ibrl,
         )
     return SACAgent(
         encoder,
@@ -78,4 +90,5 @@ def make_agent(
         augment_generator=augment_generator,
         strong=strong,
         svea=svea,
+        ibrl=ibrl,
     )

@@ -13,7 +13,9 @@ come from the BC actor with Gaussian noise (`IBRLConfig.warmup_noise`) instead o
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import Tensor, nn
@@ -55,7 +57,7 @@ class BCActor(nn.Module):
         self.encoder = encoder
         self.head = head
 
-    def forward(self, obs: dict[str, Tensor]) -> Tensor:
+    def forward(self, obs: Mapping[str, Tensor]) -> Tensor:
         return torch.tanh(self.head(self.encoder(obs)))
 
 
@@ -68,7 +70,7 @@ class ImitationProposer:
         self.optimizer = adam(actor.parameters(), lr=config.bc_lr, betas=(0.9, 0.999))
         self.frozen = False
 
-    def train_step(self, obs: dict[str, Tensor], action: Tensor) -> float:
+    def train_step(self, obs: Mapping[str, Tensor], action: Tensor) -> float:
         """One BC step, ||mu_BC(o) - a_demo||^2 on (augmented) demo views."""
         if self.frozen:
             raise DcctError("the BC actor is frozen once RL starts; IBRL trains it before the first env step")
@@ -83,8 +85,17 @@ class ImitationProposer:
         self.actor.requires_grad_(False)
 
     @torch.no_grad()
-    def propose(self, obs: dict[str, Tensor]) -> Tensor:
+    def propose(self, obs: Mapping[str, Tensor]) -> Tensor:
         return self.actor(obs)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"actor": self.actor.state_dict(), "optimizer": self.optimizer.state_dict(), "frozen": self.frozen}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        if state["frozen"]:
+            self.freeze()
 
 
 def take_higher(q_rl: Tensor, q_bc: Tensor) -> Tensor:

@@ -23,6 +23,8 @@ from torch import Tensor, nn
 
 from dcct.agents.curl import Curl, CurlConfig
 from dcct.agents.ema import ema_update
+from dcct.agents.ibrl import ImitationProposer, take_higher
+from dcct.agents.networks import Actor, Critic
 from dcct.agents.optim import adam
 from dcct.agents.precision import autocast, encode
 from dcct.agents.sac_config import SACConfig
@@ -58,85 +60,12 @@ def soft_bellman_target(
 critic_target = soft_bellman_target
 
 
-def mlp(in_dim: int, hidden_dim: int, out_dim: int, layer_norm: bool = False) -> nn.Sequential:
-    """Two ReLU hidden layers, orthogonally initialised with zero biases (as in CURL/FERM);
-    `layer_norm` puts a LayerNorm before each ReLU (RLPD's critic)."""
-
-    def hidden(width_in: int) -> list[nn.Module]:
-        return [nn.Linear(width_in, hidden_dim), *([nn.LayerNorm(hidden_dim)] if layer_norm else []), nn.ReLU()]
-
-    net = nn.Sequential(*hidden(in_dim), *hidden(hidden_dim), nn.Linear(hidden_dim, out_dim))
-    for layer in net:
-        if isinstance(layer, nn.Linear):
-            nn.init.orthogonal_(layer.weight)
-            nn.init.zeros_(layer.bias)
-    return net
-
-
 def observation_batch(obs: Mapping[str, np.ndarray], views: tuple[str, ...], device: torch.device) -> dict[str, Tensor]:
     """One observation's `views` (uint8 CHW each) as a batch of one on `device`; other entries are ignored."""
     missing = [v for v in views if v not in obs]
     if missing:
         raise DcctError(f"observation lacks the {missing[0]!r} view the encoder needs ({', '.join(views)})")
     return {v: torch.from_numpy(np.ascontiguousarray(obs[v])).to(device).unsqueeze(0) for v in views}
-
-
-class PolicyOutput(NamedTuple):
-    mean: Tensor
-    """tanh(mu): the deterministic action."""
-    action: Tensor
-    """tanh(mu + std * noise): a sampled action, differentiable in the actor's weights."""
-    log_prob: Tensor
-    """log pi(action | o), (B, 1), with the tanh correction."""
-    log_std: Tensor
-    """The Gaussian's log std before the squash, (B, action_dim)."""
-
-
-class Actor(nn.Module):
-    """Tanh-Gaussian policy on encoder features (the paper's a = tanh(mu + sigma * xi))."""
-
-    def __init__(self, feature_dim: int, action_dim: int, hidden_dim: int, log_std_min: float, log_std_max: float):
-        super().__init__()
-        self.trunk = mlp(feature_dim, hidden_dim, 2 * action_dim)
-        self.log_std_min, self.log_std_max = log_std_min, log_std_max
-
-    def forward(self, features: Tensor) -> PolicyOutput:
-        mu, log_std = self.trunk(features).chunk(2, dim=-1)
-        # CURL/FERM: squash log_std into [min, max] smoothly instead of clamping it
-        log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(log_std) + 1)
-        noise = torch.randn_like(mu)
-        pre_tanh = mu + noise * log_std.exp()
-        gaussian_log_prob = (-0.5 * noise.pow(2) - log_std).sum(-1, keepdim=True) - 0.5 * math.log(
-            2 * math.pi
-        ) * mu.shape[-1]
-        action = torch.tanh(pre_tanh)
-        log_prob = gaussian_log_prob - torch.log(F.relu(1 - action.pow(2)) + 1e-6).sum(-1, keepdim=True)
-        return PolicyOutput(torch.tanh(mu), action, log_prob, log_std)
-
-
-class TwinQ(nn.Module):
-    """Q1 and Q2 heads on (features, action)."""
-
-    def __init__(self, feature_dim: int, action_dim: int, hidden_dim: int, layer_norm: bool = False):
-        super().__init__()
-        self.q1 = mlp(feature_dim + action_dim, hidden_dim, 1, layer_norm)
-        self.q2 = mlp(feature_dim + action_dim, hidden_dim, 1, layer_norm)
-
-    def forward(self, features: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        x = torch.cat([features, action], dim=-1)
-        return self.q1(x), self.q2(x)
-
-
-class Critic(nn.Module):
-    """The encoder and the twin Q heads on its features."""
-
-    def __init__(self, encoder: Encoder, action_dim: int, hidden_dim: int, layer_norm: bool = False):
-        super().__init__()
-        self.encoder = encoder
-        self.q = TwinQ(encoder.feature_dim, action_dim, hidden_dim, layer_norm)
-
-    def forward(self, obs: Obs, action: Tensor) -> tuple[Tensor, Tensor]:
-        return self.q(self.encoder(obs), action)
 
 
 class CriticLoss(NamedTuple):
@@ -171,6 +100,8 @@ class SACAgent:
         torch's global one).
     strong: a strong augmentation for the critic's loss in SVEA's scheme (None: off), weighted by
         `svea` (`dcct.agents.svea.SVEAConfig`, default SVEA's weights).
+    ibrl: IBRL's BC actor (`dcct.agents.ibrl`; None: off). Once it is frozen, it proposes an action
+        beside the RL actor's, in `act` and in the Bellman target, and the target critic picks.
     """
 
     def __init__(
@@ -185,9 +116,11 @@ class SACAgent:
         augment_generator: torch.Generator | None = None,
         strong: StrongAugmentation | None = None,
         svea: SVEAConfig | None = None,
+        ibrl: ImitationProposer | None = None,
     ):
         self.config = config = config if config is not None else SACConfig()
         self.strong = strong
+        self.ibrl = ibrl
         self.svea = svea if svea is not None else SVEAConfig()
         self.device = torch.device(device)
         self.action_dim = action_dim
@@ -304,10 +237,22 @@ class SACAgent:
     @torch.no_grad()
     def act(self, obs: Mapping[str, np.ndarray], eval_mode: bool) -> np.ndarray:
         """Action for one observation (view -> uint8 CHW): the mean if `eval_mode`, else a sample."""
-        batch = observation_batch(obs, self.views, self.device)
-        policy = self.actor(self.actor_features(self.acting_view(batch)))
+        view = self.acting_view(observation_batch(obs, self.views, self.device))
+        policy = self.actor(self.actor_features(view))
         action = policy.mean if eval_mode else policy.action
+        if self.ibrl is not None and self.ibrl.frozen:
+            proposal = self.ibrl.propose(view)
+            features = self.encode(self.critic_target.encoder, view)
+            q_rl, q_bc = (torch.min(*self.critic_target.q(features, a)) for a in (action, proposal))
+            action = torch.where(take_higher(q_rl, q_bc), proposal, action)
         return action[0].cpu().numpy()
+
+    @torch.no_grad()
+    def imitation_action(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """IBRL's BC actor's action for one observation (its warm-up steps)."""
+        if self.ibrl is None:
+            raise DcctError("this agent has no BC actor; build it with IBRL on")
+        return self.ibrl.propose(self.acting_view(observation_batch(obs, self.views, self.device)))[0].cpu().numpy()
 
     # ----------------------------------------------------------------- learning
 
@@ -347,8 +292,12 @@ class SACAgent:
     def _target_q(self, next_obs: Obs, reward: Tensor, discount: Tensor) -> Tensor:
         """`discount` is the batch's bootstrap factor, gamma^m * (1 - d) (`Batch.discount`)."""
         next_policy = self.actor(self.actor_features(next_obs))
-        next_q1, next_q2 = self.critic_target.q(self.encode(self.critic_target.encoder, next_obs), next_policy.action)
+        features = self.encode(self.critic_target.encoder, next_obs)
+        next_q1, next_q2 = self.critic_target.q(features, next_policy.action)
         target = soft_bellman_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
+        if self.ibrl is not None and self.ibrl.frozen:  # the BC proposal where the target critic rates it higher
+            q_bc = torch.min(*self.critic_target.q(features, self.ibrl.propose(next_obs)))
+            target = torch.where(take_higher(torch.min(next_q1, next_q2), q_bc), reward + discount * q_bc, target)
         if self.config.clip_target_q:
             target = target.clamp(-1.0 / (1.0 - self.config.discount), 0.0)
         return target
@@ -450,6 +399,7 @@ class SACAgent:
             "critic_optimizer": self.critic_optimizer.state_dict(),
             "alpha_optimizer": self.alpha_optimizer.state_dict(),
             "curl": self.curl.state_dict() if self.curl is not None else None,
+            "ibrl": self.ibrl.state_dict() if self.ibrl is not None else None,
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -473,3 +423,9 @@ class SACAgent:
             raise DcctError("checkpoint and agent disagree on CURL; build the agent with the checkpoint's method")
         if self.curl is not None:
             self.curl.load_state_dict(state["curl"])
+        if (state.get("ibrl") is None) != (self.ibrl is None):
+            raise DcctError(
+                "checkpoint and agent disagree on IBRL's BC actor; build the agent with the checkpoint's config"
+            )
+        if self.ibrl is not None:
+            self.ibrl.load_state_dict(state["ibrl"])

@@ -19,6 +19,7 @@ import torch
 from torch import Tensor
 
 from dcct.agents.curl import CurlConfig
+from dcct.agents.ibrl import ImitationProposer
 from dcct.agents.sac import Obs, SACAgent, Window
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.strong_augment import StrongAugmentation, SVEAConfig
@@ -44,12 +45,13 @@ class SVEAAgent(SACAgent):
         actor_own_head: bool = False,
         augment_generator: torch.Generator | None = None,
         strong: StrongAugmentation | None = None,
+        ibrl: ImitationProposer | None = None,
     ):
         svea = svea if svea is not None else SVEAConfig()
         if strong is None:
             strong = StrongAugmentation(("conv",), crop_size, device, generator=augment_generator)
         super().__init__(
-            encoder, action_dim, crop_size, device, config, curl, actor_own_head, augment_generator, strong, svea
+            encoder, action_dim, crop_size, device, config, curl, actor_own_head, augment_generator, strong, svea, ibrl
         )
 
     def draw_window(self, obs: Obs) -> Window:

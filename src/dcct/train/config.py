@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from dcct.agents.curl import CurlConfig
+from dcct.agents.ibrl import IBRLConfig
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.strong_augment import check_strong_for
 from dcct.agents.svea import SVEAConfig
@@ -169,6 +170,9 @@ class TrainConfig:
     """SAC's hyperparameters (FERM's recipe)."""
     curl: CurlConfig = field(default_factory=CurlConfig)
     """Contrastive pretraining, for the methods that pretrain."""
+    ibrl: IBRLConfig = field(default_factory=IBRLConfig)
+    """IBRL (`dcct.agents.ibrl`), for the pixel methods: a frozen BC actor proposing actions beside
+    the RL actor, the target critic choosing. Off (`ibrl.enabled false`) in both presets."""
     svea: SVEAConfig = field(default_factory=SVEAConfig)
     """SVEA's scheme: svea-cnn and svea-vit, and any pixel method with a strong augmentation
     (`svea.strong`, results named `<method>-aug`; `none` for every other method in both presets)."""

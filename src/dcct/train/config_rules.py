@@ -24,7 +24,14 @@ def check_fields_of_the_wiring(config: Any) -> None:
         for name in ("hindsight_rerender", "bc_pretrain_iterations"):
             if getattr(config, name):
                 raise DcctError(f"{_flag(name)} is not built for {_flag('privileged_critic')}; leave it off")
-    elif config.her_ratio > 0 and not observes_state:
+    if config.ibrl.enabled and (observes_state or config.privileged_critic):
+        raise DcctError(
+            "--ibrl.enabled trains a BC actor from pixels beside a pixel critic; "
+            f"{'the oracle' if observes_state else '--privileged-critic'} has none, so leave it false"
+        )
+    if config.ibrl.enabled and config.demo_episodes == 0 and config.demos is None:
+        raise DcctError("--ibrl.enabled clones the demos; set --demo-episodes to 1 or more")
+    if not config.privileged_critic and config.her_ratio > 0 and not observes_state:
         raise DcctError(
             f"{_flag('her_ratio')} relabels vector goals; method {config.method} sees its goal only in "
             "pixels, so it needs --her-ratio 0 (state-sac, or --privileged-critic true, may use it)"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -158,27 +159,44 @@ class Trainer:
 
     def _bc_pretrain(self, progress: RunProgress) -> None:
         """MoDem's seeding: behaviour cloning of the demos by the actor alone, before any env step."""
-        cfg = self.config
-        if cfg.bc_pretrain_iterations == 0:
-            return
         agent = self.agent
+        if self.config.bc_pretrain_iterations == 0:
+            return
         assert isinstance(agent, SACAgent), "the config refuses BC pretraining with a privileged critic"
-        progress.phase("BC pretraining", cfg.bc_pretrain_iterations)
+        iterations = self.config.bc_pretrain_iterations
+        self._clone_demos(progress, "BC pretraining", "bc_pretrain.csv", iterations, agent.bc_pretrain_step)
+
+    def _ibrl_bc(self, progress: RunProgress) -> None:
+        """IBRL's BC actor, trained on the demos and then frozen, before any env step."""
+        agent = self.agent
+        if not self.config.ibrl.enabled:
+            return
+        assert isinstance(agent, SACAgent) and agent.ibrl is not None, "the config gives IBRL to pixel agents"
+        ibrl = agent.ibrl
+
+        def step(batch: Any) -> float:
+            return ibrl.train_step(agent.augment({v: batch.obs[v] for v in agent.views}), batch.action)
+
+        self._clone_demos(progress, "IBRL BC", "ibrl_bc.csv", self.config.ibrl.bc_iterations, step)
+        ibrl.freeze()
+
+    def _clone_demos(
+        self, progress: RunProgress, name: str, csv_name: str, iterations: int, step: Callable[[Any], float]
+    ) -> None:
+        """`iterations` of `step` on demo batches, the losses written to `csv_name`; a stop here
+        restarts the run (no checkpoint is made before the first env step)."""
+        progress.phase(name, iterations)
         started, losses = time.perf_counter(), list[float]()
-        while len(losses) < cfg.bc_pretrain_iterations and not self.stop.flag:
-            losses.append(agent.bc_pretrain_step(self.buffer.sample(cfg.sac.batch_size, demos_only=True)))
+        while len(losses) < iterations and not self.stop.flag:
+            losses.append(step(self.buffer.sample(self.config.sac.batch_size, demos_only=True)))
             if len(losses) % PRETRAIN_CHUNK == 0:
                 progress.advance(len(losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
         if self.stop.flag:
-            progress.log(
-                f"stopped during BC pretraining, before the first checkpoint; --resume {self.run_dir} starts it over"
-            )
+            progress.log(f"stopped during {name}, before the first checkpoint; --resume {self.run_dir} starts it over")
             raise KeyboardInterrupt
-        write_losses(self.run_dir / "bc_pretrain.csv", "bc_loss", losses)
-        progress.log(
-            f"BC pretraining: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}"
-        )
+        write_losses(self.run_dir / csv_name, "bc_loss", losses)
+        progress.log(f"{name}: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}")
 
     # ------------------------------------------------------------------ checkpoints
 
@@ -309,6 +327,7 @@ class Trainer:
                     self._demos(progress)
                     self._pretrain(progress)
                     self._bc_pretrain(progress)
+                    self._ibrl_bc(progress)
                     self.phase = "train"
                     self.obs = self._reset_train_env(env)
                     self._maybe_evaluate(eval_env, logger, progress, force=True)
@@ -355,7 +374,11 @@ class Trainer:
         episode's end. Public for `dcct bench`, which times it."""
         cfg = self.config
         assert self.obs is not None
-        if self.step < cfg.init_random_steps:
+        if self.step < cfg.init_random_steps and cfg.ibrl.enabled:  # IBRL's warm-up: BC rollouts with noise
+            assert isinstance(self.agent, SACAgent)
+            noise = self.explore_rng.normal(0.0, cfg.ibrl.warmup_noise, self.action_dim)
+            action = np.clip(self.agent.imitation_action(self.obs) + noise, -1.0, 1.0).astype(np.float32)
+        elif self.step < cfg.init_random_steps:
             action = self.explore_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
         else:
             action = self.agent.act(self.obs, eval_mode=False)

@@ -144,6 +144,7 @@ class PixelWiring:
             actor_own_head=bool(cfg.actor_own_head),
             augment_generator=augment_generator,
             saliency=cfg.saliency,
+            ibrl_config=cfg.ibrl,
         )
 
     def make_buffer(self, device: torch.device, seed: np.random.SeedSequence) -> ReplayBuffer:

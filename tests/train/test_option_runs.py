@@ -1,5 +1,5 @@
-"""A dcct run with SVEA's strong augmentation (`--svea.strong`): it trains, resumes, and its saved
-config says what was built."""
+"""dcct runs with the options beside the paper's recipe: SVEA's strong augmentation (`--svea.strong`)
+and IBRL (`--ibrl.enabled`). Each trains, resumes, and its saved config says what was built."""
 
 from __future__ import annotations
 
@@ -29,3 +29,17 @@ def test_a_dcct_run_with_a_mixed_strong_augmentation_trains_and_resumes(tmp_path
     assert json.loads((out / "summary.json").read_text())["finished"]
     assert main(["train", "--resume", str(out), "--svea.strong", "none", "--steps", "300", "--quiet"]) == 2
     capsys.readouterr()
+
+
+def test_an_ibrl_run_clones_the_demos_trains_resumes_and_refuses_export(tmp_path, capsys):
+    from dcct.cli import main
+
+    out = tmp_path / "ibrl"
+    args = ["train", "--task", "reach", "--method", "dcct", *TINY, "--demo-episodes", "2", "--out", str(out)]
+    assert main([*args, "--steps", "100", "--ibrl.enabled", "true", "--ibrl.bc-iterations", "5"]) == 0
+    assert len(rows(out / "ibrl_bc.csv")) == 5
+    assert json.loads((out / "config.json").read_text())["ibrl"]["enabled"] is True
+    assert main(["train", "--resume", str(out), "--steps", "200", "--quiet"]) == 0
+    assert main(["export", str(out)]) == 2
+    assert "IBRL policy picks" in capsys.readouterr().err
+    assert main(["eval", str(out), "--episodes", "1"]) == 0
