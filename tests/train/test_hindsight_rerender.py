@@ -44,6 +44,13 @@ def test_every_episode_is_stored_twice_and_the_copy_reaches_its_goal(demo_file, 
         assert ring["reward"][last] == 0.0  # the relabelled goal is where the episode ended
 
 
+def test_copies_whose_goal_did_not_move_far_enough_are_left_out(demo_file, tmp_path):
+    run = tmp_path / "run"
+    flags = ("--hindsight-rerender", "true", "--hindsight-min-move", "1.0")  # 1 m: no 50-step episode goes so far
+    assert main(tiny(demo_file, "--method", "ferm", "--steps", "100", *flags, "--out", str(run))) == 0
+    assert online(run)["valid"].sum() == 2 * 50  # the two episodes as played, no copy
+
+
 def valid_runs(valid: np.ndarray) -> tuple[list[int], list[int]]:
     """Lengths and last slots of the runs of valid slots, in ring order: one per stored episode (each
     episode's last frame starts no transition, so one invalid slot ends it)."""
@@ -90,5 +97,7 @@ def test_hindsight_goals_are_checked():
         cpu.with_overrides({"hindsight_strategy": "latest"})
     with pytest.raises(DcctError, match="identical copies"):
         cpu.with_overrides({"hindsight_copies": 3})
+    with pytest.raises(DcctError, match="hindsight-min-move must be in"):
+        cpu.with_overrides({"hindsight_min_move": -0.1})
     with pytest.raises(DcctError, match="1..8"):
         cpu.with_overrides({"hindsight_strategy": "future", "hindsight_copies": 0})

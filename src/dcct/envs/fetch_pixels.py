@@ -214,6 +214,14 @@ class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """Steps recorded since the last reset (0 when this env does not record)."""
         return 0 if self._record is None else self._record.steps
 
+    def achieved_moved(self, step: int) -> float:
+        """How far (m) the achieved goal at recorded frame `step` is from the episode's first one: the
+        block's travel on Push and Pick-and-Place, the gripper's on Reach."""
+        if self._record is None:
+            raise DcctError("this env does not record its episodes; build it with record_episodes=True")
+        achieved = self._record.achieved
+        return float(np.linalg.norm(achieved[step] - achieved[0]))
+
     # gymnasium types render's frame as an unbound TypeVar, which no concrete return type matches.
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         if self.render_mode != "rgb_array":

@@ -115,6 +115,10 @@ class TrainConfig:
     hindsight_copies: int = 1
     """How many relabelled copies of each episode `hindsight_strategy` `future` stores, 1 to 8 (HER
     uses 4 goals per transition; each copy costs T/2 renders). `final` stores one."""
+    hindsight_min_move: float = 0.0
+    """Store a relabelled copy only when its goal (the achieved goal at its last frame) lies at least
+    this many metres from the episode's first achieved goal; 0.05 keeps only the copies in which the
+    block moved past Fetch's success threshold. 0: every copy (HER)."""
     actor_own_head: bool | None = None
     """How the actor reads the pixels. True: its own Linear -> LayerNorm head over the critic's detached
     trunk, as FERM's and SVEA's code (every pixel method's wiring, `MethodSpec.actor_own_head`). False:
@@ -244,6 +248,8 @@ class TrainConfig:
                 f"{_flag('hindsight_strategy')} {self.hindsight_strategy!r} is unknown; choose from "
                 + ", ".join(HINDSIGHT_STRATEGIES)
             )
+        if not 0 <= self.hindsight_min_move <= 1:
+            raise DcctError(f"{_flag('hindsight_min_move')} must be in [0, 1] metres, got {self.hindsight_min_move}")
         if not 1 <= self.hindsight_copies <= 8:
             raise DcctError(f"{_flag('hindsight_copies')} must be in 1..8, got {self.hindsight_copies}")
         if self.hindsight_strategy == "final" and self.hindsight_copies != 1:

@@ -407,13 +407,16 @@ class Trainer:
             self.obs = next_obs
 
     def _store_hindsight(self, env: Any) -> None:
-        """Store the episode that just ended again, relabelled with goals it reached (`hindsight_strategy`)."""
+        """Store the episode that just ended again, relabelled with goals it reached (`hindsight_strategy`),
+        the copies whose goal lies under `hindsight_min_move` from the episode's start left out."""
         cfg = self.config
         if cfg.hindsight_strategy == "final":
-            self.buffer.add_episode(*env.hindsight_episode())
-            return
-        for goal_step in self.hindsight_rng.integers(1, env.recorded_steps + 1, size=cfg.hindsight_copies):
-            self.buffer.add_episode(*env.hindsight_episode(int(goal_step)))
+            goal_steps = [env.recorded_steps]
+        else:
+            goal_steps = [int(t) for t in self.hindsight_rng.integers(1, env.recorded_steps + 1, cfg.hindsight_copies)]
+        for goal_step in goal_steps:
+            if env.achieved_moved(goal_step) >= cfg.hindsight_min_move:
+                self.buffer.add_episode(*env.hindsight_episode(goal_step))
 
     def expert_reset_share(self) -> float:
         """Share of training episodes starting now that start from an expert state (the curriculum)."""
