@@ -11,35 +11,40 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from tiny_runs import TINY, rows  # noqa: E402
+from tiny_runs import record_demo_file, rows, tiny  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
 
-def test_a_dcct_run_with_a_mixed_strong_augmentation_trains_and_resumes(tmp_path, capsys):
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory) -> Path:
+    return record_demo_file(tmp_path_factory.mktemp("demos"))
+
+
+def test_a_dcct_run_with_a_mixed_strong_augmentation_trains_and_resumes(demo_file, tmp_path, capsys):
     from dcct.cli import main
 
     out = tmp_path / "run"
-    args = ["train", "--task", "reach", "--method", "dcct", *TINY, "--demo-episodes", "2", "--out", str(out)]
+    args = tiny(demo_file, "--method", "dcct", "--out", str(out))
     assert main([*args, "--steps", "100", "--svea.strong", "conv,overlay"]) == 0
     assert json.loads((out / "config.json").read_text())["svea"]["strong"] == "conv,overlay"
     losses = [float(r["critic_loss"]) for r in rows(out / "train.csv") if r.get("critic_loss")]
     assert losses and all(math.isfinite(x) for x in losses)
-    assert main(["train", "--resume", str(out), "--steps", "200", "--quiet"]) == 0
+    assert main(["train", "--resume", str(out), "--steps", "160", "--quiet"]) == 0
     assert json.loads((out / "summary.json").read_text())["finished"]
     assert main(["train", "--resume", str(out), "--svea.strong", "none", "--steps", "300", "--quiet"]) == 2
     capsys.readouterr()
 
 
-def test_an_ibrl_run_clones_the_demos_trains_resumes_and_refuses_export(tmp_path, capsys):
+def test_an_ibrl_run_clones_the_demos_trains_resumes_and_refuses_export(demo_file, tmp_path, capsys):
     from dcct.cli import main
 
     out = tmp_path / "ibrl"
-    args = ["train", "--task", "reach", "--method", "dcct", *TINY, "--demo-episodes", "2", "--out", str(out)]
+    args = tiny(demo_file, "--method", "dcct", "--out", str(out))
     assert main([*args, "--steps", "100", "--ibrl.enabled", "true", "--ibrl.bc-iterations", "5"]) == 0
     assert len(rows(out / "ibrl_bc.csv")) == 5
     assert json.loads((out / "config.json").read_text())["ibrl"]["enabled"] is True
-    assert main(["train", "--resume", str(out), "--steps", "200", "--quiet"]) == 0
+    assert main(["train", "--resume", str(out), "--steps", "160", "--quiet"]) == 0
     assert main(["export", str(out)]) == 2
     assert "IBRL policy picks" in capsys.readouterr().err
     assert main(["eval", str(out), "--episodes", "1"]) == 0
