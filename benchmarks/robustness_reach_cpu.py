@@ -1,11 +1,14 @@
-"""How much of its clean success each cpu-preset Reach policy keeps under every visual perturbation.
+"""How much of its clean success each cpu-preset policy keeps under every visual perturbation.
 
     python benchmarks/robustness_reach_cpu.py [--train] [--methods dcct,dcct-aug,...] [--seeds 0,1]
                                               [--episodes 50] [--strong conv,overlay] [--report-only]
+                                              [--task reach] [--runs TEMPLATE] [--out DIR]
 
+Reach by default; `--task push --methods dcct-asym --seeds 0 --runs 'DIR/{task}_{label}_s{seed}'`
+measures another task's runs the same way (into docs/results/robustness_<task>/).
 For each method and seed: with --train, trains the policy first if it is missing or unfinished
-(`benchmarks/learn_cpu.py` into benchmarks/runs/reach-<method>-cpu-s<seed>, results under
-docs/results/robustness_reach/training/); a `<method>-aug` label is the method with `--svea.strong
+(`benchmarks/learn_cpu.py` into benchmarks/runs/<task>-<method>-cpu-s<seed>, results under
+docs/results/robustness_<task>/training/); a `<method>-aug` label is the method with `--svea.strong
 STRONG`. Then evaluates the final policy on the clean scene and under each perturbation, on the same
 fixed test episodes (`dcct eval RUN --perturb all --episodes N`), and keeps a copy of the run's
 robustness.json in docs/results/robustness_reach/. From those copies it writes retention.csv
@@ -29,6 +32,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
 from dcct.envs.perturb import PERTURBATIONS  # noqa: E402
+from dcct.experiments.figures import legend_label  # noqa: E402
 from dcct.experiments.robustness import (  # noqa: E402
     RobustnessRow,
     kept_difference,
@@ -40,11 +44,13 @@ from dcct.experiments.robustness import (  # noqa: E402
 from dcct.experiments.robustness_figures import episode_frames_figure, retention_chart  # noqa: E402
 from dcct.train.policy import ROBUSTNESS_FILE, evaluate_robustness  # noqa: E402
 
-RUNS = Path("benchmarks/runs")
+RUNS = "benchmarks/runs/{task}-{label}-cpu-s{seed}"
 OUT = Path("docs/results/robustness_reach")
+TASK = "reach"
 METHODS = "dcct,dcct-aug,dcct-2view,dcct-2view-aug,svea-cnn,ferm"
 #: The bars of the issue that asked for this measurement, for the verdict lines.
 KEPT_BAR, CLEAN_BAR = 0.80, 0.85
+TASK_TITLES = {"reach": "Reach", "push": "Push", "pick_and_place": "Pick-and-Place"}
 
 
 def base_method(label: str) -> str:
@@ -52,7 +58,7 @@ def base_method(label: str) -> str:
 
 
 def run_dir(label: str, seed: int) -> Path:
-    return RUNS / f"reach-{label}-cpu-s{seed}"
+    return Path(RUNS.format(task=TASK, label=label, seed=seed))
 
 
 def finished(run: Path) -> bool:
@@ -65,7 +71,7 @@ def train(label: str, seed: int, strong: str) -> None:
     command = [
         sys.executable,
         str(Path(__file__).parent / "learn_cpu.py"),
-        *("--task", "reach", "--method", base_method(label), "--seed", str(seed), "--name", label),
+        *("--task", TASK, "--method", base_method(label), "--seed", str(seed), "--name", label),
         *("--run-dir", str(run_dir(label, seed)), "--results-dir", str(OUT / "training"), *extra),
     ]
     print(" ".join(command), flush=True)
@@ -169,24 +175,34 @@ def verdict_lines(rows: list[RobustnessRow]) -> list[str]:
 def page(results: dict[str, dict[int, dict[str, Any]]], rows: list[RobustnessRow], strong: str) -> str:
     m = describe_machine()
     policies = [
-        f"| {label} | {seed} | {data['step']} | {data['episodes']} | {100 * data['clean']['success_last']:.0f} |"
+        f"| {legend_label(label)} | {seed} | {data['step']} | {data['episodes']} | "
+        f"{100 * data['clean']['success_last']:.0f} |"
         for label, by_seed in results.items()
         for seed, data in sorted(by_seed.items())
     ]
     return "\n".join(
         [
-            "# Robustness on Reach: clean success kept under each visual perturbation",
+            f"# Robustness on {TASK_TITLES.get(TASK, TASK)}: clean success kept under each visual perturbation",
             "",
-            "Rebuilt by `python benchmarks/robustness_reach_cpu.py --report-only` from the robustness.json copies "
-            "in this folder; `--train` trains and evaluates what is missing. Last written on "
+            f"Rebuilt by `python benchmarks/robustness_reach_cpu.py --task {TASK} --report-only` from the "
+            "robustness.json copies in this folder; `--train` trains and evaluates what is missing. Last written on "
             f"{m['cpu']}, {m['cores']} cores, torch {m.get('torch', '?')} on CPU, MuJoCo through Mesa EGL. Each "
-            "policy is the final checkpoint of a `cpu` preset Reach run; every condition runs the same test "
+            f"policy is the final checkpoint of a `cpu` preset {TASK} run; every condition runs the same test "
             "episodes (seeds 2e9 + i) with the mean action on the centre crop; success is `is_success` at the "
             "last step. `-aug` is the method with SVEA's strong augmentation in its critic loss "
             f"(`--svea.strong {strong}`, docs/decisions.md); svea-cnn has its own (conv). The perturbations are "
             "in docs/robustness.md. Intervals: 95% hierarchical bootstrap (seeds, then episodes within a seed, "
             "paired between the clean and the perturbed run of the same episodes).",
             "",
+            *(
+                [
+                    "**PRIVILEGED TRAINING**: the `-asym` policies were trained against a critic that read Fetch's "
+                    "state (docs/privileged_critic.md); they act, and were evaluated here, from pixels alone.",
+                    "",
+                ]
+                if any(label.endswith("-asym") for label in results)
+                else []
+            ),
             "![clean success kept](retention.png)",
             "",
             "## Success (%) by condition, mean over seeds",
@@ -225,7 +241,7 @@ def page(results: dict[str, dict[int, dict[str, Any]]], rows: list[RobustnessRow
 
 
 def main() -> None:
-    global OUT  # --out moves every file this script writes
+    global OUT, RUNS, TASK  # where the runs are and where every file this script writes goes
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--methods", default=METHODS)
     parser.add_argument("--seeds", default="0,1")
@@ -234,9 +250,12 @@ def main() -> None:
     parser.add_argument("--train", action="store_true", help="train the missing or unfinished policies first")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the page from the committed copies")
     parser.add_argument("--frames-of", default="dcct-aug", help="whose seed-0 episode frames.png shows")
-    parser.add_argument("--out", type=Path, default=OUT, help="where the page and its files go")
+    parser.add_argument("--task", default=TASK, help="the task of the runs (default reach)")
+    parser.add_argument("--runs", default=RUNS, help=f"the run directories, a template (default {RUNS})")
+    parser.add_argument("--out", type=Path, default=None, help="where the page and its files go")
     args = parser.parse_args()
-    OUT = args.out
+    TASK, RUNS = args.task, args.runs
+    OUT = args.out or Path(f"docs/results/robustness_{TASK}")
     labels, seeds = args.methods.split(","), [int(s) for s in args.seeds.split(",")]
     if not args.report_only:
         for label in labels:

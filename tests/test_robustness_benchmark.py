@@ -53,3 +53,13 @@ def test_the_page_is_rebuilt_from_the_copies_alone(tmp_path):
     saliency = next(line for line in page.splitlines() if line.startswith("| texture | "))
     assert saliency.split("|")[2].strip().startswith("-"), "dcct kept less than dcct-2view under texture"
     assert "Clean success" in page and (tmp_path / "retention.png").stat().st_size > 0
+
+
+def test_a_privileged_training_run_is_labelled_on_another_tasks_page(tmp_path):
+    (tmp_path / "dcct-asym_s0_robustness.json").write_text(json.dumps(copy(np.random.default_rng(1), 0.9, 0.6)))
+    args = ["--report-only", "--task", "push", "--out", str(tmp_path), "--methods", "dcct-asym", "--seeds", "0"]
+    done = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    page = (tmp_path / "README.md").read_text()
+    assert page.startswith("# Robustness on Push") and "**PRIVILEGED TRAINING**" in page
+    assert "| dcct-asym (PRIVILEGED TRAINING) | 0 |" in page
