@@ -27,7 +27,7 @@ from dcct.methods import METHODS, ORACLES, MethodSpec, get_method
 from dcct.models.config import CPU, PAPER, EncoderConfig
 from dcct.registry import DEVICES, PRESETS
 from dcct.train.config_check import check_config_tree, read_json
-from dcct.train.config_rules import check_fields_of_the_wiring
+from dcct.train.config_rules import _flag, check_fields_of_the_wiring
 
 #: The goals `hindsight_rerender` relabels with (HER's strategies that fit whole-episode copies).
 HINDSIGHT_STRATEGIES = ("final", "future")
@@ -282,10 +282,6 @@ class TrainConfig:
         """A copy with dotted-name overrides applied, e.g. {"sac.batch_size": 64, "steps": 500}."""
         changed: TrainConfig = _replace(self, {current_name(k): v for k, v in overrides.items()})
         return changed
-
-
-def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
 
 
 #: Fields that were renamed or moved, old dotted name -> new. Old config files, old policy files and

@@ -12,7 +12,8 @@ import typing
 from typing import Any
 
 from dcct.errors import DcctError
-from dcct.train.config import TrainConfig, _flag, _is_dataclass_type, all_fields, field_types
+from dcct.train.config import TrainConfig, _is_dataclass_type, all_fields, field_types
+from dcct.train.config_rules import _flag
 
 
 def parse_value(text: str, tp: Any, name: str) -> Any:

@@ -9,6 +9,7 @@ from dcct.errors import DcctError
 
 
 def _flag(name: str) -> str:
+    """A config field's command-line flag (`TrainConfig`'s errors name fields by it)."""
     return "--" + name.replace("_", "-")
 
 
