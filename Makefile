@@ -20,11 +20,11 @@ install: $(STAMP)
 
 # The main job: dcct's pixel actor on FetchReach at the cpu preset, trained against a privileged
 # state critic with goal relabelling (PRIVILEGED TRAINING, docs/privileged_critic.md; the deployed
-# policy reads pixels only), then a final evaluation and the exported policy. Run it again after
-# an interruption and it resumes from the last checkpoint.
+# policy reads pixels only; its MLPs 256 wide, docs/decisions.md), then a final evaluation and the
+# exported policy. Run it again after an interruption and it resumes from the last checkpoint.
 run: $(STAMP)
 	if [ -f $(OUT)/config.json ]; then $(VENV)/bin/dcct train --resume $(OUT); \
-	else $(VENV)/bin/dcct train --preset cpu --task reach --method dcct --privileged-critic true --her-ratio 0.8 --out $(OUT); fi
+	else $(VENV)/bin/dcct train --preset cpu --task reach --method dcct --privileged-critic true --her-ratio 0.8 --sac.hidden-dim 256 --out $(OUT); fi
 	$(VENV)/bin/dcct eval $(OUT) --episodes 20 --video
 	$(VENV)/bin/dcct export $(OUT)
 	@echo "Results in $(OUT): summary.json (Table 1 metrics), eval.csv, train.csv, videos/, tb/ (tensorboard --logdir $(OUT)/tb), policy.safetensors"

@@ -10,9 +10,8 @@ import os
 # Rendering is headless; set the backend before any test imports mujoco (dcct.envs.gl would choose it too).
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-# `make test` runs the suite in parallel (pytest-xdist, a worker per core). A worker's torch and
-# Mesa's software renderer would otherwise start a thread per core too, and the workers would fight
-# over the cores.
+# `make test` runs the suite in parallel (pytest-xdist, a worker per core). A worker's torch would
+# otherwise start a thread per core too, and the workers would fight over the cores (Mesa's
+# software renderer already keeps to the calling thread: dcct.envs.gl).
 if os.environ.get("PYTEST_XDIST_WORKER"):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    os.environ.setdefault("LP_NUM_THREADS", "1")

@@ -5,6 +5,11 @@ so dcct's env modules take mujoco from `dcct.envs.mujoco_import`, which chooses 
 explicit ``MUJOCO_GL`` always wins. Otherwise we use EGL (GPU driver, or Mesa's software renderer
 on CPU-only machines) and fall back to OSMesa. When neither loads, physics still runs (the state
 env, the experts) and the error comes when a renderer is made (`require_gl_backend`).
+
+Mesa's software renderer (llvmpipe) rasterises in the calling thread here unless the user sets
+``LP_NUM_THREADS``: at dcct's 64 px frames its worker threads cost more than they save (an env step
+took 22 ms with them and 14 ms without, alone on a 2-core machine; docs/performance.md), and the
+frames are the same to the byte. GPU drivers ignore the variable.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ def choose_gl_backend() -> str:
     """Set MUJOCO_GL (and PYOPENGL_PLATFORM) to a backend that loads, if the user has not, and return
     the backend; "" when none loads or mujoco was imported before a choice. Never raises."""
     global _none_loads
+    os.environ.setdefault("LP_NUM_THREADS", "0")  # read when Mesa makes its first context, after this
     chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
     if not chosen:
         if "mujoco" in sys.modules or _none_loads:
