@@ -38,9 +38,9 @@ RESULTS = Path("docs/results")
 
 def results_label(method: str, config: dict) -> str:
     """The results' name of a run of `method` with `config` (a saved config, or dotted overrides):
-    `<method>-asym` with a privileged critic; else the method with `-aug` for a strong augmentation
-    that is not its own (svea-* have theirs), `-ibrl` for IBRL and `-marker` for the visible goal
-    marker, in that order."""
+    the method, then `-asym` for a privileged critic, `-aug` for a strong augmentation that is not
+    its own (svea-* have theirs), `-ibrl` for IBRL and `-marker` for the visible goal marker, in that
+    order."""
 
     def value(dotted: str) -> object:
         if dotted in config:
@@ -49,9 +49,9 @@ def results_label(method: str, config: dict) -> str:
         section = config.get(head)
         return section.get(leaf) if isinstance(section, dict) and leaf else None
 
-    if value("privileged_critic") in (True, "true", "True"):
-        return f"{method}-asym"
     label = method
+    if value("privileged_critic") in (True, "true", "True"):
+        label += "-asym"
     strong = value("svea.strong")
     if strong not in (None, "none") and not (method.startswith("svea-") and strong == "conv"):
         label += "-aug"

@@ -32,3 +32,5 @@ def test_a_run_is_named_by_what_it_was_built_with():
     assert results_label("dcct", {"svea": {"strong": "none"}, "privileged_critic": False}) == "dcct"
     both = parse_overrides(["--ibrl.enabled", "true", "--goal-marker", "visible"])
     assert results_label("dcct", both) == "dcct-ibrl-marker"
+    marked = parse_overrides(["--privileged-critic", "true", "--goal-marker", "visible"])
+    assert results_label("dcct", marked) == "dcct-asym-marker"
