@@ -7,6 +7,10 @@ import os
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.slow  # renders
+
 RENDER_HASH = """
 import hashlib, os
 import numpy as np
