@@ -25,6 +25,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import torch
+
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
 from dcct.commands import parse_overrides  # noqa: E402
@@ -190,6 +192,7 @@ def main() -> None:
         label_name = results_label(args.method, json.loads((out / "config.json").read_text()))
     name = f"{label_name}_s{args.seed}"
     if result["finished"] and args.final_episodes > 0:
+        torch.set_num_threads(args.threads)  # a thread per core, beside another run, is several times slower
         result["final_eval"] = final_evaluation(out, args.final_episodes)
     shutil.copyfile(out / "eval.csv", results / f"{name}_eval.csv")
     (results / f"{name}.json").write_text(json.dumps(result, indent=2) + "\n")

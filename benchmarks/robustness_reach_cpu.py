@@ -29,6 +29,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import torch
+
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
 from dcct.envs.perturb import PERTURBATIONS  # noqa: E402
@@ -253,7 +255,9 @@ def main() -> None:
     parser.add_argument("--task", default=TASK, help="the task of the runs (default reach)")
     parser.add_argument("--runs", default=RUNS, help=f"the run directories, a template (default {RUNS})")
     parser.add_argument("--out", type=Path, default=None, help="where the page and its files go")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads of the evaluations (1 beside other runs)")
     args = parser.parse_args()
+    torch.set_num_threads(args.threads)  # a thread per core, beside another run, is several times slower
     TASK, RUNS = args.task, args.runs
     OUT = args.out or Path(f"docs/results/robustness_{TASK}")
     labels, seeds = args.methods.split(","), [int(s) for s in args.seeds.split(",")]
