@@ -176,8 +176,8 @@ def train_in_subprocess(argv: list[str], log_path: str, threads: int, stop_file:
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "egl")
     # One run per `threads` cores: without this, torch starts a thread per core. Mesa's software
-    # renderer rasterises in the calling thread (dcct.envs.gl), its fastest at these frame sizes.
-    env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads), LP_NUM_THREADS="0")
+    # renderer already keeps to the calling thread (dcct.envs.gl).
+    env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
     if os.path.exists(stop_file):
         return STOPPED_BEFORE_START
     Path(log_path).parent.mkdir(parents=True, exist_ok=True)
