@@ -42,6 +42,13 @@ def test_rows_use_episode_outcomes_and_their_intervals_hold_the_point():
     assert rows["texture"].success == (1.0, 1.0, 1.0)
 
 
+def test_clean_success_of_one_seed_gets_an_interval_over_its_episodes():
+    rows = {r.perturbation: r for r in robustness_rows({"dcct": [run([1] * 37 + [0] * 13, texture=[0] * 50)]})}
+    low, point, high = rows["clean"].success[1], rows["clean"].success[0], rows["clean"].success[2]
+    assert point == pytest.approx(0.74)
+    assert low < point < high  # a single seed's 50 episodes still vary
+
+
 def test_rows_fall_back_to_seed_rates_without_outcomes():
     seed = {"episodes": 20, "clean": {"success_last": 0.8}, "perturbations": {"lighting": {"success_last": 0.4}}}
     rows = robustness_rows({"ferm": [seed, seed]})

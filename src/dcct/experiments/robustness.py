@@ -105,15 +105,13 @@ def robustness_rows(results: Mapping[str, Sequence[dict[str, Any]]]) -> list[Rob
             continue
         names = list(dict.fromkeys(n for r in per_seed for n in r["perturbations"]))
         clean = np.array([r["clean"]["success_last"] for r in per_seed], dtype=float)
-        rows.append(
-            RobustnessRow(
-                label,
-                "clean",
-                len(per_seed),
-                _interval(np.c_[clean, clean], _mean_perturbed),
-                (1.0, 1.0, 1.0) if clean.mean() > 0 else None,
-            )
-        )
+        outcomes = _outcomes(per_seed, "clean")
+        if outcomes is not None:  # seeds, then episodes, as for every other condition
+            success = _from_draws(outcomes.mean(), hierarchical_draws(outcomes, outcomes)[:, 0])
+        else:
+            success = _interval(np.c_[clean, clean], _mean_perturbed)
+        kept = (1.0, 1.0, 1.0) if clean.mean() > 0 else None
+        rows.append(RobustnessRow(label, "clean", len(per_seed), success, kept))
         for name in names:
             having = [r for r in per_seed if name in r["perturbations"]]
             rows.append(_row(label, name, having))
