@@ -40,9 +40,9 @@ RESULTS = Path("docs/results")
 
 def results_label(method: str, config: dict) -> str:
     """The results' name of a run of `method` with `config` (a saved config, or dotted overrides):
-    the method, then `-asym` for a privileged critic, `-aug` for a strong augmentation that is not
-    its own (svea-* have theirs), `-ibrl` for IBRL and `-marker` for the visible goal marker, in that
-    order."""
+    the method, then `-asym` for a privileged critic (`-asym-allrows` when its actor trains on every
+    row), `-aug` for a strong augmentation that is not its own (svea-* have theirs), `-ibrl` for IBRL
+    and `-marker` for the visible goal marker, in that order."""
 
     def value(dotted: str) -> object:
         if dotted in config:
@@ -54,6 +54,8 @@ def results_label(method: str, config: dict) -> str:
     label = method
     if value("privileged_critic") in (True, "true", "True"):
         label += "-asym"
+        if value("privileged_actor_rows") == "all":
+            label += "-allrows"
     strong = value("svea.strong")
     if strong not in (None, "none") and not (method.startswith("svea-") and strong == "conv"):
         label += "-aug"

@@ -34,3 +34,8 @@ def test_a_run_is_named_by_what_it_was_built_with():
     assert results_label("dcct", both) == "dcct-ibrl-marker"
     marked = parse_overrides(["--privileged-critic", "true", "--goal-marker", "visible"])
     assert results_label("dcct", marked) == "dcct-asym-marker"
+    rows = parse_overrides(
+        ["--privileged-critic", "true", "--privileged-actor-rows", "all", "--goal-marker", "visible"]
+    )
+    assert results_label("dcct", rows) == "dcct-asym-allrows-marker"
+    assert results_label("dcct", {"privileged_critic": True, "privileged_actor_rows": "unrelabelled"}) == "dcct-asym"

@@ -39,10 +39,16 @@ def test_the_variant_is_refused_where_it_cannot_work():
     with pytest.raises(DcctError, match="hindsight-rerender"):
         preset("cpu", "push", "ferm").with_overrides({"privileged_critic": True, "hindsight_rerender": True})
     assert not preset("cpu", "push", "dcct").privileged_critic and not preset("paper", "push", "dcct").privileged_critic
+    with pytest.raises(DcctError, match="--privileged-critic true"):
+        preset("cpu", "push", "dcct").with_overrides({"privileged_actor_rows": "all"})
+    with pytest.raises(DcctError, match="choose from unrelabelled, all"):
+        preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_actor_rows": "every"})
+    for name in ("cpu", "paper"):
+        assert preset(name, "push", "dcct").privileged_actor_rows == "unrelabelled"
 
 
-def _filled(method: str = "ferm"):
-    parts = build_run(preset("cpu", "push", method).with_overrides(SMALL))
+def _filled(method: str = "ferm", **overrides: object):
+    parts = build_run(preset("cpu", "push", method).with_overrides({**SMALL, **overrides}))
     rng = np.random.default_rng(0)
     shapes = parts.buffer.obs_shapes
     for episode in range(3):
@@ -87,6 +93,25 @@ def test_one_update_trains_both_halves_and_the_actor_skips_relabelled_rows():
     metrics = agent.update(batch, step=2)
     assert "pixel_actor_loss" not in metrics
     assert all(torch.equal(a, b) for a, b in zip(encoder, agent.encoder.parameters(), strict=True))
+
+
+def test_with_every_row_the_actor_trains_on_relabelled_rows_at_their_own_goal():
+    parts = _filled(privileged_actor_rows="all")
+    agent = parts.agent
+    assert isinstance(agent, AsymmetricSACAgent) and agent.actor_rows == "all"
+    batch = parts.buffer.sample(64)
+    assert batch.own_goal_obs is not None and batch.relabelled.any()
+    own, relabelled = batch.own_goal_obs["state"], batch.relabelled
+    # Relabelled rows pursue an achieved goal; their own goal is the one stored with their frames.
+    assert not torch.equal(own[relabelled, -3:], batch.obs["state"][relabelled, -3:])
+    assert torch.equal(own[~relabelled], batch.obs["state"][~relabelled])
+    assert torch.equal(agent._state_at_own_goal(batch)["state"], own)
+
+    batch.relabelled[:] = True  # unrelabelled rows would be none; every row still trains the actor
+    encoder = [p.detach().clone() for p in agent.encoder.parameters()]
+    metrics = agent.update(batch, step=0)
+    assert "pixel_actor_loss" in metrics
+    assert any(not torch.equal(a, b) for a, b in zip(encoder, agent.encoder.parameters(), strict=True))
 
 
 def test_the_relabelled_mask_marks_exactly_the_rows_with_a_new_goal():

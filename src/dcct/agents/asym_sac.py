@@ -8,9 +8,11 @@ Two halves, each with its own data:
   entries of every batch row, relabelled ones included.
 - The deployed half is the method's pixel encoder and an actor on its features. The actor loss,
   alpha * log pi(a|o) - min Q(s, g, a) at a = pi(o), with the recipe's Q-filtered BC on the demo
-  rows, trains both, since the critic has no encoder of its own here. It uses only the rows that
-  were not relabelled: their pixels show the goal the state critic is asked about. CURL
-  pretrains the encoder on the demos, with an EMA key encoder of its own.
+  rows, trains both, since the critic has no encoder of its own here. It asks the critic only about
+  the goal that a row's pixels show: by default it uses only the rows that were not relabelled
+  (`actor_rows="unrelabelled"`); `actor_rows="all"` uses every row, with the critic asked at the
+  row's own episode goal (`Batch.own_goal_obs`). CURL pretrains the encoder on the demos, with an
+  EMA key encoder of its own.
 
 The Bellman targets take the next action from the state actor, not from the pixel actor: a
 relabelled row asks for the value of pursuing a goal its frames do not show, which only a policy
@@ -50,6 +52,7 @@ class AsymmetricSACAgent:
 
     augment: the weak augmentation of the pixel views in training (the method's own: random crop,
         or SVEA's shift); acting takes the centre crop.
+    actor_rows: `unrelabelled` or `all`, the rows that train the pixel actor (module docstring).
     """
 
     def __init__(
@@ -62,7 +65,11 @@ class AsymmetricSACAgent:
         config: SACConfig | None = None,
         curl: CurlConfig | None = None,
         augment_generator: torch.Generator | None = None,
+        actor_rows: str = "unrelabelled",
     ):
+        if actor_rows not in ("unrelabelled", "all"):
+            raise DcctError(f"actor_rows {actor_rows!r} is unknown; choose unrelabelled or all")
+        self.actor_rows = actor_rows
         self.config = config = config if config is not None else SACConfig()
         self.device = torch.device(device)
         self.oracle = oracle
@@ -112,26 +119,35 @@ class AsymmetricSACAgent:
 
     def update(self, batch: Batch, step: int) -> dict[str, float]:
         """The oracle's update on every row's state, then (on its schedule) the pixel actor's on the
-        rows whose goal was not relabelled."""
+        rows of `actor_rows`, each at the goal its pixels show."""
         metrics = self.oracle.update(batch, step)
         cfg = self.config
         if step % cfg.actor_update_every == 0 and step >= cfg.actor_warmup_updates:
-            rows = torch.nonzero(~batch.relabelled).squeeze(1)
+            if self.actor_rows == "all":
+                rows = torch.arange(len(batch.relabelled), device=batch.relabelled.device)
+            else:
+                rows = torch.nonzero(~batch.relabelled).squeeze(1)
             if len(rows) > 0:
-                pixel = self._update_pixel_actor(batch, rows)
+                pixel = self._update_pixel_actor(batch, self._state_at_own_goal(batch), rows)
                 values = torch.stack(list(pixel.values())).detach().float().tolist()  # one device sync
                 metrics.update({f"pixel_{k}": v for k, v in zip(pixel, values, strict=True)})
         if step % cfg.target_update_every == 0:
             ema_update(self.encoder, self.encoder_target, cfg.encoder_tau)
         return metrics
 
-    def _update_pixel_actor(self, batch: Batch, rows: Tensor) -> dict[str, Tensor]:
+    def _state_at_own_goal(self, batch: Batch) -> dict[str, Tensor]:
+        """The state views of every row at its own episode's goal: as stored, before relabelling
+        (`own_goal_obs` is None only from a buffer that does not relabel)."""
+        own = batch.own_goal_obs or {}
+        return {v: own.get(v, batch.obs[v]) for v in self.state_views}
+
+    def _update_pixel_actor(self, batch: Batch, state_obs: Obs, rows: Tensor) -> dict[str, Tensor]:
         oracle = self.oracle
         pixels = self._augment({v: batch.obs[v].index_select(0, rows) for v in self.views})
         policy = self.actor(encode(self.encoder, pixels, self.device, self.config.precision))
         with torch.no_grad():
             state = oracle.encode(
-                oracle.critic.encoder, {v: batch.obs[v].index_select(0, rows) for v in self.state_views}
+                oracle.critic.encoder, {v: state_obs[v].index_select(0, rows) for v in self.state_views}
             )
         with _frozen(oracle.critic.q):  # the actor loss trains the encoder and the actor only
             q = torch.min(*oracle.critic.q(state, policy.action))

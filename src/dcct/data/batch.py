@@ -31,3 +31,6 @@ class Batch:
     relabelled: Tensor
     """bool (B,): True for rows whose goal hindsight relabelling replaced (their images, if any, still
     show the episode's own goal)."""
+    own_goal_obs: dict[str, Tensor] | None = None
+    """The views of `obs` that relabelling writes goals into, as stored: every row at its own
+    episode's goal, the one its images show. None when the buffer does not relabel."""

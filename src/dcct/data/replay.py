@@ -377,6 +377,9 @@ class ReplayBuffer:
         )
         obs = {v: f[:batch_size] for v, f in frames.items()}
         next_obs = {v: f[batch_size:] for v, f in frames.items()}
+        own_goal_obs = None
+        if self.hindsight is not None:
+            own_goal_obs = {self.hindsight.state_view: obs[self.hindsight.state_view].clone()}
         if relabel is not None and self.hindsight is not None:
             rows, goals = relabel[0], relabel[1]
             rows_t = torch.from_numpy(n_demo + rows).to(self.device)
@@ -407,6 +410,7 @@ class ReplayBuffer:
             is_demo=is_demo.to(self.device),
             discount=joined(demo_discount, online_discount),
             relabelled=relabelled.to(self.device),
+            own_goal_obs=own_goal_obs,
         )
 
     def _hindsight_goals(self, online_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, RewardAt] | None:

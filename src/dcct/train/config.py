@@ -31,6 +31,8 @@ from dcct.train.config_rules import _flag, check_fields_of_the_wiring
 
 #: The goals `hindsight_rerender` relabels with (HER's strategies that fit whole-episode copies).
 HINDSIGHT_STRATEGIES = ("final", "future")
+#: Which batch rows train a privileged critic's pixel actor (`TrainConfig.privileged_actor_rows`).
+PRIVILEGED_ACTOR_ROWS = ("unrelabelled", "all")
 
 
 @dataclass(frozen=True)
@@ -137,6 +139,12 @@ class TrainConfig:
     episode's real goal on the rows that were not relabelled, with the Q-filtered BC term, and is all
     that is deployed: evaluation and exported policies read pixels only. The `sac` fields set both
     halves. False: the method itself (both presets)."""
+    privileged_actor_rows: str = "unrelabelled"
+    """`privileged_critic` only: which rows of each batch train the pixel actor. `unrelabelled`: the
+    rows whose goal was not relabelled (the demo rows and 1 - her_ratio of the online ones). `all`:
+    every row, the critic asked at the row's own episode goal, the one its pixels show (results named
+    `<method>-asym-allrows`). With the cpu recipe's half-demo batches and her_ratio 0.8, `unrelabelled`
+    leaves the actor about 6 online rows in 64."""
 
     state_normalize: bool = True
     """state-sac only: feed the networks (state - mean) / std, with the mean and std of the demos' states
@@ -243,6 +251,11 @@ class TrainConfig:
                 raise DcctError(f"{_flag(name)} must be in [0, 1], got {getattr(self, name)}")
         if not 0 <= self.her_ratio <= 1:
             raise DcctError(f"{_flag('her_ratio')} must be in [0, 1], got {self.her_ratio}")
+        if self.privileged_actor_rows not in PRIVILEGED_ACTOR_ROWS:
+            raise DcctError(
+                f"{_flag('privileged_actor_rows')} {self.privileged_actor_rows!r} is unknown; choose from "
+                + ", ".join(PRIVILEGED_ACTOR_ROWS)
+            )
         if self.hindsight_strategy not in HINDSIGHT_STRATEGIES:
             raise DcctError(
                 f"{_flag('hindsight_strategy')} {self.hindsight_strategy!r} is unknown; choose from "

@@ -25,6 +25,11 @@ def check_fields_of_the_wiring(config: Any) -> None:
         for name in ("hindsight_rerender", "bc_pretrain_iterations"):
             if getattr(config, name):
                 raise DcctError(f"{_flag(name)} is not built for {_flag('privileged_critic')}; leave it off")
+    if config.privileged_actor_rows != "unrelabelled" and not config.privileged_critic:
+        raise DcctError(
+            f"{_flag('privileged_actor_rows')} chooses the rows of a privileged critic's pixel actor; "
+            f"set {_flag('privileged_critic')} true or leave it unrelabelled"
+        )
     if config.ibrl.enabled and (observes_state or config.privileged_critic):
         raise DcctError(
             "--ibrl.enabled trains a BC actor from pixels beside a pixel critic; "

@@ -299,7 +299,17 @@ class PrivilegedCriticWiring:
                 return random_crop(obs, cfg.crop_size, augment_generator)
 
         curl = cfg.curl if self.method.pretrain else None
-        return AsymmetricSACAgent(encoder, oracle, cfg.crop_size, augment, device, cfg.sac, curl, augment_generator)
+        return AsymmetricSACAgent(
+            encoder,
+            oracle,
+            cfg.crop_size,
+            augment,
+            device,
+            cfg.sac,
+            curl,
+            augment_generator,
+            actor_rows=cfg.privileged_actor_rows,
+        )
 
     def make_buffer(self, device: torch.device, seed: np.random.SeedSequence) -> ReplayBuffer:
         cfg = self.config
