@@ -236,7 +236,14 @@ def page(results: dict[str, dict[int, dict[str, Any]]], rows: list[RobustnessRow
             "|---|---|---|---|---|",
             *policies,
             "",
-            "Training curves, commands and wall-clock of each policy: `training/`.",
+            *(
+                ["Training curves, commands and wall-clock of each policy: `training/`."]
+                if (OUT / "training").is_dir()
+                else [
+                    f"The policies are learning-curve runs: their curves, commands and wall-clock are in "
+                    f"`../cpu_{TASK}/`, and the `run` field of each copy names its run directory."
+                ]
+            ),
             "",
         ]
     )

@@ -271,6 +271,8 @@ def test_eval_perturb_end_to_end(tmp_path, capsys):
     assert report["episodes"] == 1 and report["seed_base"] == 123
     assert report["method"] == "ferm" and report["task"] == "reach" and report["step"] == 40
     assert list(report["perturbations"]) == ["color-hard", "distractors"]
+    # Names, not paths: a committed copy of the report must not carry the machine's directories.
+    assert report["run"] == run.name and report["checkpoint"] == "checkpoint.pt"
     for rates in (report["clean"], *report["perturbations"].values()):
         assert 0.0 <= rates["success_last"] <= rates["success_any"] <= 1.0
         assert -50.0 <= rates["mean_return"] <= 0.0

@@ -112,10 +112,11 @@ def evaluate_robustness(
 
     Every condition uses the same evaluation seeds (``seed_base + i``), so the episodes differ only
     in what the cameras see. Returns (and, with `write`, saves as `robustness_path(target)`):
-    ``{"episodes", "seed_base", "method", "task", "step", "clean": {success_last, success_any,
+    ``{"episodes", "seed_base", "method", "task", "step", "run", "checkpoint", "clean": {success_last, success_any,
     mean_return, successes}, "perturbations": {name: {..., "kept"}}}``, where ``successes`` is each
     episode's last-step success (0/1, in seed order) and ``kept`` the perturbed last-step success
-    over the clean one (None when the clean rate is 0).
+    over the clean one (None when the clean rate is 0). ``run`` is the run directory's name and
+    ``checkpoint`` the file's name in it, so that a copy of the report names no machine's path.
     """
     from dcct.envs.perturb import parse_perturbations
 
@@ -142,7 +143,8 @@ def evaluate_robustness(
         "method": config.method,
         "task": config.task,
         "step": int(counters["step"]),
-        "checkpoint": str(checkpoint_path(target)),
+        "run": run.path.parent.name,
+        "checkpoint": run.path.name,
         "clean": clean,
         "perturbations": perturbed,
     }
