@@ -28,8 +28,9 @@ METHODS = ("dcct", "ferm", "dcct-asym", "state-sac")
 #: Where each task's current runs are: Reach's dcct runs at the current actor wiring have their folder.
 SOURCES = {("reach", "dcct"): RESULTS / "cpu_reach" / "actor_own_head"}
 #: The results' file name where a column shows a labelled variant: the oracle column is the tuned
-#: oracle (the upper bound) on the tasks it was tuned for; Reach's recipe oracle already solves Reach.
-NAMES = {("push", "state-sac"): "state-sac-tuned", ("pick_and_place", "state-sac"): "state-sac-tuned"}
+#: oracle (the upper bound) on the tasks it was tuned for, at the 256-wide MLPs of dcct-asym's critic;
+#: Reach's recipe oracle already solves Reach.
+NAMES = {("push", "state-sac"): "state-sac-tuned-h256", ("pick_and_place", "state-sac"): "state-sac-tuned-h256"}
 HEADER = (
     "| task (results page) | [dcct](docs/learning_core.md) | [ferm](docs/learning_core.md) "
     "| [dcct-asym, PRIVILEGED TRAINING](docs/privileged_critic.md) "
@@ -70,7 +71,7 @@ def render(root: Path = ROOT) -> str:
         "Final success: the mean of the last three evaluations, 20 test episodes each, at the `cpu` preset "
         f"({', '.join(steps)} env steps); in bold the mean over the seeds listed. Doing nothing: zero "
         "actions on the same episodes. state-sac on Push and Pick-and-Place is the tuned oracle (γ 0.95, a fixed "
-        "entropy coefficient of 0.05, 100K steps). The paper's columns are its Table 1, at its own budgets and "
+        "entropy coefficient of 0.05, 256-wide MLPs, 100K steps). The paper's columns are its Table 1, at its own budgets and "
         "image size."
     )
     lines += ["", textwrap.fill(caption, width=100)]
