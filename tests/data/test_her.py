@@ -96,6 +96,8 @@ def test_relabelled_goals_are_future_achieved_goals_and_rewards_are_recomputed(e
     env = state_env("reach")
     batch = buffer.sample(256)
     obs, next_obs = batch.obs[STATE_VIEW].numpy(), batch.next_obs[STATE_VIEW].numpy()
+    assert batch.own_goal_obs is not None
+    own = batch.own_goal_obs[STATE_VIEW].numpy()
     np.testing.assert_array_equal(obs[:, -3:], next_obs[:, -3:])  # o and o' pursue the same goal
     for row in range(len(obs)):
         e, t = locate(episodes, batch.action[row].numpy())
@@ -109,6 +111,8 @@ def test_relabelled_goals_are_future_achieved_goals_and_rewards_are_recomputed(e
         assert batch.reward[row, 0].item() == pytest.approx(expected, abs=1e-5)
         assert batch.discount[row, 0].item() == pytest.approx(GAMMA**m)
         np.testing.assert_array_equal(next_obs[row, :-3], frames[t + m][STATE_VIEW][:-3])
+        # The row as stored, at its own episode's goal: what a privileged critic's pixel actor is asked about.
+        np.testing.assert_array_equal(own[row], frames[t][STATE_VIEW])
 
 
 @pytest.mark.slow
