@@ -38,4 +38,7 @@ def test_a_run_is_named_by_what_it_was_built_with():
         ["--privileged-critic", "true", "--privileged-actor-rows", "all", "--goal-marker", "visible"]
     )
     assert results_label("dcct", rows) == "dcct-asym-allrows-marker"
+    taught = parse_overrides(["--privileged-critic", "true", "--privileged-distill-weight", "1.0"])
+    assert results_label("dcct", taught) == "dcct-asym-distill"
+    assert results_label("dcct", {"privileged_critic": True, "privileged_distill_weight": 0.0}) == "dcct-asym"
     assert results_label("dcct", {"privileged_critic": True, "privileged_actor_rows": "unrelabelled"}) == "dcct-asym"

@@ -71,8 +71,8 @@ def render(root: Path = ROOT) -> str:
         "Final success: the mean of the last three evaluations, 20 test episodes each, at the `cpu` preset "
         f"({', '.join(steps)} env steps); in bold the mean over the seeds listed. Doing nothing: zero "
         "actions on the same episodes. state-sac on Push and Pick-and-Place is the tuned oracle (γ 0.95, a fixed "
-        "entropy coefficient of 0.05, 256-wide MLPs, 100K steps). The paper's columns are its Table 1, at its own budgets and "
-        "image size."
+        "entropy coefficient of 0.05, 256-wide MLPs, 100K steps). The paper's columns are its Table 1, at its own "
+        "budgets and image size."
     )
     lines += ["", textwrap.fill(caption, width=100)]
     return "\n".join(lines)

@@ -45,6 +45,11 @@ def test_the_variant_is_refused_where_it_cannot_work():
         preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_actor_rows": "every"})
     for name in ("cpu", "paper"):
         assert preset(name, "push", "dcct").privileged_actor_rows == "unrelabelled"
+        assert preset(name, "push", "dcct").privileged_distill_weight == 0
+    with pytest.raises(DcctError, match="--privileged-critic true or leave it 0"):
+        preset("cpu", "push", "dcct").with_overrides({"privileged_distill_weight": 1.0})
+    with pytest.raises(DcctError, match="must be >= 0"):
+        preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_distill_weight": -1.0})
 
 
 def _filled(method: str = "ferm", **overrides: object):
@@ -112,6 +117,29 @@ def test_with_every_row_the_actor_trains_on_relabelled_rows_at_their_own_goal():
     metrics = agent.update(batch, step=0)
     assert "pixel_actor_loss" in metrics
     assert any(not torch.equal(a, b) for a, b in zip(encoder, agent.encoder.parameters(), strict=True))
+
+
+def test_the_distillation_term_pulls_the_pixel_actor_toward_the_state_actor():
+    def distance_after_updates(weight: float) -> float:
+        parts = _filled(privileged_actor_rows="all", privileged_distill_weight=weight)
+        agent = parts.agent
+        assert isinstance(agent, AsymmetricSACAgent)
+        last_layer = [m for m in agent.oracle.actor.trunk.modules() if isinstance(m, torch.nn.Linear)][-1]
+        with torch.no_grad():  # a teacher that asks for one action everywhere: tanh(0.7) on every axis
+            last_layer.weight.zero_()
+            last_layer.bias.zero_()
+            last_layer.bias[: agent.action_dim] = 0.7
+        batch = parts.buffer.sample(16)
+        rows, state = torch.arange(16), agent._state_at_own_goal(batch)
+        # The pixel actor's update alone, so that the teacher holds still (the oracle's update moves it).
+        for _ in range(30):
+            last = agent._update_pixel_actor(batch, state, rows)["distill_loss"].item()
+        assert "pixel_distill_loss" in agent.update(batch, step=0)
+        return last
+
+    # The same run, the same batches: a weight of ~0 measures where the Q and BC terms alone lead.
+    assert distance_after_updates(50.0) < 0.25 * distance_after_updates(1e-9)
+    assert "pixel_distill_loss" not in _filled(privileged_actor_rows="all").agent.update(_filled().buffer.sample(16), 0)
 
 
 def test_the_relabelled_mask_marks_exactly_the_rows_with_a_new_goal():

@@ -11,8 +11,10 @@ Two halves, each with its own data:
   rows, trains both, since the critic has no encoder of its own here. It asks the critic only about
   the goal that a row's pixels show: by default it uses only the rows that were not relabelled
   (`actor_rows="unrelabelled"`); `actor_rows="all"` uses every row, with the critic asked at the
-  row's own episode goal (`Batch.own_goal_obs`). CURL pretrains the encoder on the demos, with an
-  EMA key encoder of its own.
+  row's own episode goal (`Batch.own_goal_obs`). `distill_weight` > 0 adds a pull toward the
+  oracle's state actor's mean action on the same rows (a student-teacher term, DAgger-style, since
+  the rows are the pixel actor's own). CURL pretrains the encoder on the demos, with an EMA key
+  encoder of its own.
 
 The Bellman targets take the next action from the state actor, not from the pixel actor: a
 relabelled row asks for the value of pursuing a goal its frames do not show, which only a policy
@@ -53,6 +55,7 @@ class AsymmetricSACAgent:
     augment: the weak augmentation of the pixel views in training (the method's own: random crop,
         or SVEA's shift); acting takes the centre crop.
     actor_rows: `unrelabelled` or `all`, the rows that train the pixel actor (module docstring).
+    distill_weight: weight of the pull toward the state actor's action, scaled by mean |Q| (0: off).
     """
 
     def __init__(
@@ -66,10 +69,12 @@ class AsymmetricSACAgent:
         curl: CurlConfig | None = None,
         augment_generator: torch.Generator | None = None,
         actor_rows: str = "unrelabelled",
+        distill_weight: float = 0.0,
     ):
         if actor_rows not in ("unrelabelled", "all"):
             raise DcctError(f"actor_rows {actor_rows!r} is unknown; choose unrelabelled or all")
         self.actor_rows = actor_rows
+        self.distill_weight = distill_weight
         self.config = config = config if config is not None else SACConfig()
         self.device = torch.device(device)
         self.oracle = oracle
@@ -159,6 +164,12 @@ class AsymmetricSACAgent:
             bc_loss, out["bc_accepted"] = oracle._bc_loss(state, policy.mean, action, is_demo)
             loss = loss + self.config.bc_weight * q.detach().abs().mean() * bc_loss
             out["bc_loss"] = bc_loss
+        if self.distill_weight > 0:
+            with torch.no_grad():
+                teacher = oracle.actor(state).mean
+            distill_loss = (policy.mean - teacher).pow(2).sum(-1).mean()
+            loss = loss + self.distill_weight * q.detach().abs().mean() * distill_loss
+            out["distill_loss"] = distill_loss
         self.actor_optimizer.zero_grad(set_to_none=True)
         torch.autograd.backward(loss)
         self.actor_optimizer.step()

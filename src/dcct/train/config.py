@@ -145,6 +145,12 @@ class TrainConfig:
     every row, the critic asked at the row's own episode goal, the one its pixels show (results named
     `<method>-asym-allrows`). With the cpu recipe's half-demo batches and her_ratio 0.8, `unrelabelled`
     leaves the actor about 6 online rows in 64."""
+    privileged_distill_weight: float = 0.0
+    """`privileged_critic` only: weight of a term that pulls the pixel actor's mean action toward the
+    oracle's state actor's (the teacher, detached) on the actor's rows, at their own goal, scaled by
+    the batch's mean |Q| as the BC term is: weight * mean|Q| * ||pi(o) - pi_state(s, g)||^2. The
+    rows come from the pixel actor's own episodes, so this is DAgger's student-teacher scheme on top
+    of the Q term (results named `<method>-asym-distill`). 0: off."""
 
     state_normalize: bool = True
     """state-sac only: feed the networks (state - mean) / std, with the mean and std of the demos' states
@@ -251,6 +257,10 @@ class TrainConfig:
                 raise DcctError(f"{_flag(name)} must be in [0, 1], got {getattr(self, name)}")
         if not 0 <= self.her_ratio <= 1:
             raise DcctError(f"{_flag('her_ratio')} must be in [0, 1], got {self.her_ratio}")
+        if not self.privileged_distill_weight >= 0:
+            raise DcctError(
+                f"{_flag('privileged_distill_weight')} must be >= 0, got {self.privileged_distill_weight!r}"
+            )
         if self.privileged_actor_rows not in PRIVILEGED_ACTOR_ROWS:
             raise DcctError(
                 f"{_flag('privileged_actor_rows')} {self.privileged_actor_rows!r} is unknown; choose from "

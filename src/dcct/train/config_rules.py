@@ -25,11 +25,17 @@ def check_fields_of_the_wiring(config: Any) -> None:
         for name in ("hindsight_rerender", "bc_pretrain_iterations"):
             if getattr(config, name):
                 raise DcctError(f"{_flag(name)} is not built for {_flag('privileged_critic')}; leave it off")
-    if config.privileged_actor_rows != "unrelabelled" and not config.privileged_critic:
-        raise DcctError(
-            f"{_flag('privileged_actor_rows')} chooses the rows of a privileged critic's pixel actor; "
-            f"set {_flag('privileged_critic')} true or leave it unrelabelled"
-        )
+    if not config.privileged_critic:
+        if config.privileged_actor_rows != "unrelabelled":
+            raise DcctError(
+                f"{_flag('privileged_actor_rows')} chooses the rows of a privileged critic's pixel actor; "
+                f"set {_flag('privileged_critic')} true or leave it unrelabelled"
+            )
+        if config.privileged_distill_weight:
+            raise DcctError(
+                f"{_flag('privileged_distill_weight')} distils a privileged critic's state actor; "
+                f"set {_flag('privileged_critic')} true or leave it 0"
+            )
     if config.ibrl.enabled and (observes_state or config.privileged_critic):
         raise DcctError(
             "--ibrl.enabled trains a BC actor from pixels beside a pixel critic; "

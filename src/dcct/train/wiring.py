@@ -309,6 +309,7 @@ class PrivilegedCriticWiring:
             curl,
             augment_generator,
             actor_rows=cfg.privileged_actor_rows,
+            distill_weight=cfg.privileged_distill_weight,
         )
 
     def make_buffer(self, device: torch.device, seed: np.random.SeedSequence) -> ReplayBuffer:
