@@ -136,7 +136,7 @@ class TrainConfig:
     """PRIVILEGED TRAINING (results name it `<method>-asym`): train the method's pixel encoder and actor
     against the `state-sac` oracle as critic (asymmetric actor-critic, Pinto et al. 2017). The critic
     reads Fetch's state and relabels its goals with `her_ratio`; the actor maximises its Q at the
-    episode's real goal on the rows that were not relabelled, with the Q-filtered BC term, and is all
+    episode's real goal (on the rows `privileged_actor_rows` picks), with the Q-filtered BC term, and is all
     that is deployed: evaluation and exported policies read pixels only. The `sac` fields set both
     halves. False: the method itself (both presets)."""
     privileged_actor_rows: str = "unrelabelled"
