@@ -48,6 +48,9 @@ from dcct.models.base import Encoder
 Obs = Mapping[str, Tensor]
 Augment = Callable[[Obs], dict[str, Tensor]]
 
+#: Which batch rows train the pixel actor (`TrainConfig.privileged_actor_rows`, the module docstring).
+ACTOR_ROWS = ("unrelabelled", "all")
+
 
 class AsymmetricSACAgent:
     """A pixel actor (`encoder`, `actor`) and the state oracle (`oracle`) as its critic.
@@ -71,8 +74,8 @@ class AsymmetricSACAgent:
         actor_rows: str = "unrelabelled",
         distill_weight: float = 0.0,
     ):
-        if actor_rows not in ("unrelabelled", "all"):
-            raise DcctError(f"actor_rows {actor_rows!r} is unknown; choose unrelabelled or all")
+        if actor_rows not in ACTOR_ROWS:
+            raise DcctError(f"actor_rows {actor_rows!r} is unknown; choose from " + ", ".join(ACTOR_ROWS))
         self.actor_rows = actor_rows
         self.distill_weight = distill_weight
         self.config = config = config if config is not None else SACConfig()

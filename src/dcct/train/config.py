@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dcct.agents.asym_sac import ACTOR_ROWS as PRIVILEGED_ACTOR_ROWS
 from dcct.agents.curl import CurlConfig
 from dcct.agents.ibrl import IBRLConfig
 from dcct.agents.sac_config import SACConfig
@@ -31,8 +32,6 @@ from dcct.train.config_rules import _flag, check_fields_of_the_wiring
 
 #: The goals `hindsight_rerender` relabels with (HER's strategies that fit whole-episode copies).
 HINDSIGHT_STRATEGIES = ("final", "future")
-#: Which batch rows train a privileged critic's pixel actor (`TrainConfig.privileged_actor_rows`).
-PRIVILEGED_ACTOR_ROWS = ("unrelabelled", "all")
 
 
 @dataclass(frozen=True)
