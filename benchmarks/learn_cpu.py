@@ -41,9 +41,9 @@ RESULTS = Path("docs/results")
 def results_label(method: str, config: dict) -> str:
     """The results' name of a run of `method` with `config` (a saved config, or dotted overrides):
     the method, then `-asym` for a privileged critic (then `-allrows` when its actor trains on every
-    row and `-distill` with the state-actor term), `-aug` for a strong augmentation that is not its
-    own (svea-* have theirs), `-ibrl` for IBRL and `-marker` for the visible goal marker, in that
-    order."""
+    row, `-distill` with the state-actor term and `-aux` with the state-regression term), `-aug` for
+    a strong augmentation that is not its own (svea-* have theirs), `-ibrl` for IBRL and `-marker`
+    for the visible goal marker, in that order."""
 
     def value(dotted: str) -> object:
         if dotted in config:
@@ -59,6 +59,8 @@ def results_label(method: str, config: dict) -> str:
             label += "-allrows"
         if value("privileged_distill_weight") not in (None, 0, 0.0, "0", "0.0"):
             label += "-distill"
+        if value("privileged_aux_weight") not in (None, 0, 0.0, "0", "0.0"):
+            label += "-aux"
     strong = value("svea.strong")
     if strong not in (None, "none") and not (method.startswith("svea-") and strong == "conv"):
         label += "-aug"

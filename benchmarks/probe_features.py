@@ -3,10 +3,11 @@
 A pixel critic on Push or Pick-and-Place can only rate an action if its features say where the
 gripper, the object and the goal marker are. This script renders fresh scenes (reset seeds from
 3,500,000,000 on, so neither the evaluation nor the validation episodes), encodes them with the
-critic's encoder of each saved run, and fits a ridge regression from the features to Fetch's
-privileged positions. It reports the held-out R² and the error in cm of each position (split by
-episode, so frames of one episode never sit on both sides), beside the same encoder freshly
-initialised, which is what the features alone give without any learning.
+critic's encoder of each saved run (a privileged-critic run's: its pixel actor's encoder), and fits
+a ridge regression from the features to Fetch's privileged positions. It reports the held-out R²
+and the error in cm of each position (split by episode, so frames of one episode never sit on both
+sides), beside the same encoder freshly initialised, which is what the features alone give without
+any learning.
 
 The scenes come from the task's scripted expert with Gaussian action noise (and every third
 episode from uniform random actions), so that the object moves in many of them.
@@ -24,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dcct.agents.sac import SACAgent
+from dcct.agents.asym_sac import Agent, AsymmetricSACAgent
 from dcct.data.augment import center_crop
 from dcct.envs import make_env
 from dcct.envs.experts import make_expert
@@ -88,9 +89,10 @@ def collect(
 
 
 @torch.no_grad()
-def features(agent: SACAgent, frames: dict[str, np.ndarray], trunk: bool, batch: int = 256) -> np.ndarray:
-    """The critic encoder's output (or its trunk's) for each frame, at the centre crop the policy acts on."""
-    encoder = agent.critic.encoder.eval()
+def features(agent: Agent, frames: dict[str, np.ndarray], trunk: bool, batch: int = 256) -> np.ndarray:
+    """The critic encoder's output (or its trunk's) for each frame, at the centre crop the policy acts on;
+    for a privileged-critic run, whose critic reads state, the pixel actor's encoder."""
+    encoder = (agent.encoder if isinstance(agent, AsymmetricSACAgent) else agent.critic.encoder).eval()
     out = []
     n = len(next(iter(frames.values())))
     for start in range(0, n, batch):

@@ -41,4 +41,8 @@ def test_a_run_is_named_by_what_it_was_built_with():
     taught = parse_overrides(["--privileged-critic", "true", "--privileged-distill-weight", "1.0"])
     assert results_label("dcct", taught) == "dcct-asym-distill"
     assert results_label("dcct", {"privileged_critic": True, "privileged_distill_weight": 0.0}) == "dcct-asym"
+    aux = parse_overrides(
+        ["--privileged-critic", "true", "--privileged-actor-rows", "all", "--privileged-aux-weight", "1"]
+    )
+    assert results_label("dcct", aux) == "dcct-asym-allrows-aux"
     assert results_label("dcct", {"privileged_critic": True, "privileged_actor_rows": "unrelabelled"}) == "dcct-asym"

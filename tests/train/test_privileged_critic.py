@@ -50,6 +50,12 @@ def test_the_variant_is_refused_where_it_cannot_work():
         preset("cpu", "push", "dcct").with_overrides({"privileged_distill_weight": 1.0})
     with pytest.raises(DcctError, match="must be >= 0"):
         preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_distill_weight": -1.0})
+    for name in ("cpu", "paper"):
+        assert preset(name, "push", "dcct").privileged_aux_weight == 0
+    with pytest.raises(DcctError, match="--privileged-critic true or leave it 0"):
+        preset("cpu", "push", "dcct").with_overrides({"privileged_aux_weight": 1.0})
+    with pytest.raises(DcctError, match="must be >= 0"):
+        preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_aux_weight": -1.0})
 
 
 def _filled(method: str = "ferm", **overrides: object):
@@ -140,6 +146,37 @@ def test_the_distillation_term_pulls_the_pixel_actor_toward_the_state_actor():
     # The same run, the same batches: a weight of ~0 measures where the Q and BC terms alone lead.
     assert distance_after_updates(50.0) < 0.25 * distance_after_updates(1e-9)
     assert "pixel_distill_loss" not in _filled(privileged_actor_rows="all").agent.update(_filled().buffer.sample(16), 0)
+
+
+def test_the_auxiliary_head_learns_to_read_the_state_from_the_pixels():
+    def error_after_updates(weight: float) -> float:
+        parts = _filled(privileged_actor_rows="all", privileged_aux_weight=weight)
+        agent = parts.agent
+        assert isinstance(agent, AsymmetricSACAgent) and agent.aux_head is not None
+        batch = parts.buffer.sample(16)
+        rows, state = torch.arange(16), agent._state_at_own_goal(batch)
+        for _ in range(30):
+            last = agent._update_pixel_actor(batch, state, rows)["aux_loss"].item()
+        assert "pixel_aux_loss" in agent.update(batch, step=0)
+        return last
+
+    # The same run, the same batch: a weight of ~0 leaves the head and the encoder to the Q term,
+    # and the error drifts up (1.6 from 1.3); with the term it falls (to 1.0 in 30 Adam steps).
+    assert error_after_updates(50.0) < 0.75 * error_after_updates(1e-9)
+    plain = _filled(privileged_actor_rows="all").agent
+    assert isinstance(plain, AsymmetricSACAgent) and plain.aux_head is None
+    assert "pixel_aux_loss" not in plain.update(_filled().buffer.sample(16), 0)
+
+
+def test_a_checkpoint_carries_the_auxiliary_head_and_refuses_a_mismatch():
+    agent = _filled(privileged_aux_weight=1.0).agent
+    assert isinstance(agent, AsymmetricSACAgent) and agent.aux_head is not None
+    fresh = build_run(preset("cpu", "push", "ferm").with_overrides({**SMALL, "privileged_aux_weight": 1.0})).agent
+    assert isinstance(fresh, AsymmetricSACAgent) and fresh.aux_head is not None
+    fresh.load_state_dict(agent.state_dict())
+    assert torch.equal(fresh.aux_head.weight, agent.aux_head.weight)
+    with pytest.raises(DcctError, match="auxiliary head"):
+        _filled().agent.load_state_dict(agent.state_dict())
 
 
 def test_the_relabelled_mask_marks_exactly_the_rows_with_a_new_goal():

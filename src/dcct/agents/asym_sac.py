@@ -13,8 +13,10 @@ Two halves, each with its own data:
   (`actor_rows="unrelabelled"`); `actor_rows="all"` uses every row, with the critic asked at the
   row's own episode goal (`Batch.own_goal_obs`). `distill_weight` > 0 adds a pull toward the
   oracle's state actor's mean action on the same rows (a student-teacher term, DAgger-style, since
-  the rows are the pixel actor's own). CURL pretrains the encoder on the demos, with an EMA key
-  encoder of its own.
+  the rows are the pixel actor's own). `aux_weight` > 0 adds a linear head on the encoder's features
+  that regresses the critic's standardised state at the row's own goal (an auxiliary task that asks
+  the pixels for the block's and the goal's positions in so many numbers). CURL pretrains the
+  encoder on the demos, with an EMA key encoder of its own.
 
 The Bellman targets take the next action from the state actor, not from the pixel actor: a
 relabelled row asks for the value of pursuing a goal its frames do not show, which only a policy
@@ -59,6 +61,7 @@ class AsymmetricSACAgent:
         or SVEA's shift); acting takes the centre crop.
     actor_rows: `unrelabelled` or `all`, the rows that train the pixel actor (module docstring).
     distill_weight: weight of the pull toward the state actor's action, scaled by mean |Q| (0: off).
+    aux_weight: weight of the state-regression term on the encoder's features, scaled by mean |Q| (0: off).
     """
 
     def __init__(
@@ -73,11 +76,13 @@ class AsymmetricSACAgent:
         augment_generator: torch.Generator | None = None,
         actor_rows: str = "unrelabelled",
         distill_weight: float = 0.0,
+        aux_weight: float = 0.0,
     ):
         if actor_rows not in ACTOR_ROWS:
             raise DcctError(f"actor_rows {actor_rows!r} is unknown; choose from " + ", ".join(ACTOR_ROWS))
         self.actor_rows = actor_rows
         self.distill_weight = distill_weight
+        self.aux_weight = aux_weight
         self.config = config = config if config is not None else SACConfig()
         self.device = torch.device(device)
         self.oracle = oracle
@@ -92,9 +97,15 @@ class AsymmetricSACAgent:
         self.actor = Actor(
             encoder.feature_dim, self.action_dim, config.hidden_dim, config.log_std_min, config.log_std_max
         ).to(self.device)
-        self.actor_optimizer = adam(
-            [*self.encoder.parameters(), *self.actor.parameters()], lr=config.actor_lr, betas=(config.actor_beta, 0.999)
+        self.aux_head = (
+            torch.nn.Linear(encoder.feature_dim, oracle.critic.encoder.feature_dim).to(self.device)
+            if aux_weight > 0
+            else None
         )
+        trained = [*self.encoder.parameters(), *self.actor.parameters()]
+        if self.aux_head is not None:
+            trained += list(self.aux_head.parameters())
+        self.actor_optimizer = adam(trained, lr=config.actor_lr, betas=(config.actor_beta, 0.999))
         # The oracle's optimizers, named here too, so that the divergence guard watches them.
         self.critic_optimizer = oracle.critic_optimizer
         self.state_actor_optimizer = oracle.actor_optimizer
@@ -152,7 +163,8 @@ class AsymmetricSACAgent:
     def _update_pixel_actor(self, batch: Batch, state_obs: Obs, rows: Tensor) -> dict[str, Tensor]:
         oracle = self.oracle
         pixels = self._augment({v: batch.obs[v].index_select(0, rows) for v in self.views})
-        policy = self.actor(encode(self.encoder, pixels, self.device, self.config.precision))
+        features = encode(self.encoder, pixels, self.device, self.config.precision)
+        policy = self.actor(features)
         with torch.no_grad():
             state = oracle.encode(
                 oracle.critic.encoder, {v: state_obs[v].index_select(0, rows) for v in self.state_views}
@@ -173,6 +185,10 @@ class AsymmetricSACAgent:
             distill_loss = (policy.mean - teacher).pow(2).sum(-1).mean()
             loss = loss + self.distill_weight * q.detach().abs().mean() * distill_loss
             out["distill_loss"] = distill_loss
+        if self.aux_head is not None:
+            aux_loss = (self.aux_head(features.float()) - state).pow(2).mean()
+            loss = loss + self.aux_weight * q.detach().abs().mean() * aux_loss
+            out["aux_loss"] = aux_loss
         self.actor_optimizer.zero_grad(set_to_none=True)
         torch.autograd.backward(loss)
         self.actor_optimizer.step()
@@ -188,20 +204,26 @@ class AsymmetricSACAgent:
             "actor": self.actor.state_dict(),
             "actor_optimizer": self.actor_optimizer.state_dict(),
             "curl": self.curl.state_dict() if self.curl is not None else None,
+            "aux_head": self.aux_head.state_dict() if self.aux_head is not None else None,
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         if "oracle" not in state:
             raise DcctError("checkpoint holds no privileged critic; build the agent with the checkpoint's config")
+        for key, name, part in (("curl", "CURL", self.curl), ("aux_head", "the auxiliary head", self.aux_head)):
+            if (state.get(key) is None) != (part is None):
+                raise DcctError(
+                    f"checkpoint and agent disagree on {name}; build the agent with the checkpoint's config"
+                )
         self.oracle.load_state_dict(state["oracle"])
         self.encoder.load_state_dict(state["encoder"])
         self.encoder_target.load_state_dict(state["encoder_target"])
         self.actor.load_state_dict(state["actor"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
-        if (state.get("curl") is None) != (self.curl is None):
-            raise DcctError("checkpoint and agent disagree on CURL; build the agent with the checkpoint's config")
         if self.curl is not None:
             self.curl.load_state_dict(state["curl"])
+        if self.aux_head is not None:
+            self.aux_head.load_state_dict(state["aux_head"])
 
 
 #: Any agent a run trains: the paper's methods, the oracle (`SACAgent` subclasses), or this variant.

@@ -150,6 +150,12 @@ class TrainConfig:
     the batch's mean |Q| as the BC term is: weight * mean|Q| * ||pi(o) - pi_state(s, g)||^2. The
     rows come from the pixel actor's own episodes, so this is DAgger's student-teacher scheme on top
     of the Q term (results named `<method>-asym-distill`). 0: off."""
+    privileged_aux_weight: float = 0.0
+    """`privileged_critic` only: weight of an auxiliary term on the pixel encoder: a linear head on its
+    features regresses the critic's standardised state vector (observation and goal) at the row's own
+    goal, on the actor's rows, weight * mean|Q| * mean squared error. It asks the pixels for the
+    gripper's, the block's and the goal's positions directly, where the Q term asks only through the
+    action (results named `<method>-asym-aux`). 0: off."""
 
     state_normalize: bool = True
     """state-sac only: feed the networks (state - mean) / std, with the mean and std of the demos' states
@@ -256,6 +262,8 @@ class TrainConfig:
                 raise DcctError(f"{_flag(name)} must be in [0, 1], got {getattr(self, name)}")
         if not 0 <= self.her_ratio <= 1:
             raise DcctError(f"{_flag('her_ratio')} must be in [0, 1], got {self.her_ratio}")
+        if not self.privileged_aux_weight >= 0:
+            raise DcctError(f"{_flag('privileged_aux_weight')} must be >= 0, got {self.privileged_aux_weight!r}")
         if not self.privileged_distill_weight >= 0:
             raise DcctError(
                 f"{_flag('privileged_distill_weight')} must be >= 0, got {self.privileged_distill_weight!r}"

@@ -36,6 +36,11 @@ def check_fields_of_the_wiring(config: Any) -> None:
                 f"{_flag('privileged_distill_weight')} distils a privileged critic's state actor; "
                 f"set {_flag('privileged_critic')} true or leave it 0"
             )
+        if config.privileged_aux_weight:
+            raise DcctError(
+                f"{_flag('privileged_aux_weight')} regresses a privileged critic's state from the pixels; "
+                f"set {_flag('privileged_critic')} true or leave it 0"
+            )
     if config.ibrl.enabled and (observes_state or config.privileged_critic):
         raise DcctError(
             "--ibrl.enabled trains a BC actor from pixels beside a pixel critic; "

@@ -310,6 +310,7 @@ class PrivilegedCriticWiring:
             augment_generator,
             actor_rows=cfg.privileged_actor_rows,
             distill_weight=cfg.privileged_distill_weight,
+            aux_weight=cfg.privileged_aux_weight,
         )
 
     def make_buffer(self, device: torch.device, seed: np.random.SeedSequence) -> ReplayBuffer:
