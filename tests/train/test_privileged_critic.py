@@ -163,9 +163,13 @@ def test_the_auxiliary_head_learns_to_read_the_state_from_the_pixels():
     # The same run, the same batch: a weight of ~0 leaves the head and the encoder to the Q term,
     # and the error drifts up (1.6 from 1.3); with the term it falls (to 1.0 in 30 Adam steps).
     assert error_after_updates(50.0) < 0.75 * error_after_updates(1e-9)
-    plain = _filled(privileged_actor_rows="all").agent
+    plain_parts = _filled(privileged_actor_rows="all")
+    plain = plain_parts.agent
     assert isinstance(plain, AsymmetricSACAgent) and plain.aux_head is None
     assert "pixel_aux_loss" not in plain.update(_filled().buffer.sample(16), 0)
+    # train.csv gets the term's column only when it is on, so older runs keep their header.
+    assert "pixel_aux_loss" in _filled(privileged_aux_weight=1.0).wiring.train_fields
+    assert "pixel_aux_loss" not in plain_parts.wiring.train_fields
 
 
 def test_a_checkpoint_carries_the_auxiliary_head_and_refuses_a_mismatch():

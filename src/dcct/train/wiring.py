@@ -70,8 +70,11 @@ class ObservationWiring(Protocol):
     """How results name the wiring: `pixels` or `state`."""
     renders: ClassVar[bool]
     """Whether the envs render frames, so that evaluation can save videos and perturb the cameras."""
-    train_fields: ClassVar[tuple[str, ...]]
-    """train.csv columns of this wiring's own, after every run's (`dcct.train.run_dir.TRAIN_FIELDS`)."""
+
+    @property
+    def train_fields(self) -> tuple[str, ...]:
+        """train.csv columns of this wiring's own, after every run's (`dcct.train.run_dir.TRAIN_FIELDS`)."""
+        ...
 
     def make_agent(self, device: torch.device, augment_generator: torch.Generator | None = None) -> Agent: ...
 
@@ -271,17 +274,20 @@ class PrivilegedCriticWiring:
 
     name: ClassVar[str] = "asym"
     renders: ClassVar[bool] = True
-    #: The pixel actor's losses; the oracle's fill the usual columns.
-    train_fields: ClassVar[tuple[str, ...]] = (
-        "pixel_actor_loss",
-        "pixel_entropy",
-        "pixel_q",
-        "pixel_bc_loss",
-        "pixel_bc_accepted",
-    )
 
     def __init__(self, config: TrainConfig, method: MethodSpec):
         self.config, self.method = config, method
+        # The pixel actor's losses (the oracle's fill the usual columns); an option's term adds its
+        # column only when it is on, so that the runs without it keep their train.csv header.
+        self.train_fields: tuple[str, ...] = (
+            "pixel_actor_loss",
+            "pixel_entropy",
+            "pixel_q",
+            "pixel_bc_loss",
+            "pixel_bc_accepted",
+            *(["pixel_distill_loss"] if config.privileged_distill_weight else []),
+            *(["pixel_aux_loss"] if config.privileged_aux_weight else []),
+        )
         self._pixels = PixelWiring(config, method)
         self._state = StateWiring(config, method)
 
