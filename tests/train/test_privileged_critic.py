@@ -125,51 +125,47 @@ def test_with_every_row_the_actor_trains_on_relabelled_rows_at_their_own_goal():
     assert any(not torch.equal(a, b) for a, b in zip(encoder, agent.encoder.parameters(), strict=True))
 
 
-def test_the_distillation_term_pulls_the_pixel_actor_toward_the_state_actor():
-    def distance_after_updates(weight: float) -> float:
-        parts = _filled(privileged_actor_rows="all", privileged_distill_weight=weight)
-        agent = parts.agent
-        assert isinstance(agent, AsymmetricSACAgent)
+def _term_after_updates(term: str, weight: float, teacher_action: float | None = None) -> float:
+    """A term's loss after 30 pixel-actor updates on one batch, with `all` rows and the term's weight
+    (`term` is `distill` or `aux`). The pixel actor's update alone, so that the teacher holds still
+    (the oracle's update moves it); `teacher_action` makes the teacher ask for tanh of it everywhere."""
+    parts = _filled(privileged_actor_rows="all", **{f"privileged_{term}_weight": weight})
+    agent = parts.agent
+    assert isinstance(agent, AsymmetricSACAgent)
+    if teacher_action is not None:
         last_layer = [m for m in agent.oracle.actor.trunk.modules() if isinstance(m, torch.nn.Linear)][-1]
-        with torch.no_grad():  # a teacher that asks for one action everywhere: tanh(0.7) on every axis
+        with torch.no_grad():
             last_layer.weight.zero_()
             last_layer.bias.zero_()
-            last_layer.bias[: agent.action_dim] = 0.7
-        batch = parts.buffer.sample(16)
-        rows, state = torch.arange(16), agent._state_at_own_goal(batch)
-        # The pixel actor's update alone, so that the teacher holds still (the oracle's update moves it).
-        for _ in range(30):
-            last = agent._update_pixel_actor(batch, state, rows)["distill_loss"].item()
-        assert "pixel_distill_loss" in agent.update(batch, step=0)
-        return last
+            last_layer.bias[: agent.action_dim] = teacher_action
+    batch = parts.buffer.sample(16)
+    rows, state = torch.arange(16), agent._state_at_own_goal(batch)
+    for _ in range(30):
+        last = agent._update_pixel_actor(batch, state, rows)[f"{term}_loss"].item()
+    assert f"pixel_{term}_loss" in agent.update(batch, step=0)
+    assert f"pixel_{term}_loss" in parts.wiring.train_fields
+    return last
 
+
+def test_the_distillation_term_pulls_the_pixel_actor_toward_the_state_actor():
     # The same run, the same batches: a weight of ~0 measures where the Q and BC terms alone lead.
-    assert distance_after_updates(50.0) < 0.25 * distance_after_updates(1e-9)
-    assert "pixel_distill_loss" not in _filled(privileged_actor_rows="all").agent.update(_filled().buffer.sample(16), 0)
+    assert _term_after_updates("distill", 50.0, 0.7) < 0.25 * _term_after_updates("distill", 1e-9, 0.7)
 
 
 def test_the_auxiliary_head_learns_to_read_the_state_from_the_pixels():
-    def error_after_updates(weight: float) -> float:
-        parts = _filled(privileged_actor_rows="all", privileged_aux_weight=weight)
-        agent = parts.agent
-        assert isinstance(agent, AsymmetricSACAgent) and agent.aux_head is not None
-        batch = parts.buffer.sample(16)
-        rows, state = torch.arange(16), agent._state_at_own_goal(batch)
-        for _ in range(30):
-            last = agent._update_pixel_actor(batch, state, rows)["aux_loss"].item()
-        assert "pixel_aux_loss" in agent.update(batch, step=0)
-        return last
-
     # The same run, the same batch: a weight of ~0 leaves the head and the encoder to the Q term,
     # and the error drifts up (1.6 from 1.3); with the term it falls (to 1.0 in 30 Adam steps).
-    assert error_after_updates(50.0) < 0.75 * error_after_updates(1e-9)
-    plain_parts = _filled(privileged_actor_rows="all")
-    plain = plain_parts.agent
-    assert isinstance(plain, AsymmetricSACAgent) and plain.aux_head is None
-    assert "pixel_aux_loss" not in plain.update(_filled().buffer.sample(16), 0)
-    # train.csv gets the term's column only when it is on, so older runs keep their header.
-    assert "pixel_aux_loss" in _filled(privileged_aux_weight=1.0).wiring.train_fields
-    assert "pixel_aux_loss" not in plain_parts.wiring.train_fields
+    assert _term_after_updates("aux", 50.0) < 0.75 * _term_after_updates("aux", 1e-9)
+
+
+def test_a_term_that_is_off_is_neither_built_nor_logged():
+    parts = _filled(privileged_actor_rows="all")
+    agent = parts.agent
+    assert isinstance(agent, AsymmetricSACAgent) and agent.aux_head is None
+    metrics = agent.update(parts.buffer.sample(16), 0)
+    # train.csv gets a term's column only when it is on, so older runs keep their header.
+    for term in ("distill", "aux"):
+        assert f"pixel_{term}_loss" not in metrics and f"pixel_{term}_loss" not in parts.wiring.train_fields
 
 
 def test_a_checkpoint_carries_the_auxiliary_head_and_refuses_a_mismatch():
