@@ -153,6 +153,30 @@ def improvement_intervals(x: np.ndarray, others: Mapping[str, np.ndarray]) -> di
     return {k: Interval(float(points[k][0]), float(cis[k][0, 0]), float(cis[k][1, 0])) for k in others}
 
 
+def success_draws(rates: Sequence[float], episodes: int, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> np.ndarray:
+    """(reps,) hierarchical bootstrap draws of the mean success over seeds: the seeds resampled,
+    then the episodes within each. Each seed's rate is over `episodes` episodes, and a rate of k/n
+    is k successes and n − k failures, so the rate alone gives its episodes' outcomes up to order."""
+    if not rates or episodes < 1:
+        raise DcctError(f"no success rates to bootstrap ({len(rates)} seeds, {episodes} episodes)")
+    wins = np.rint(np.asarray(rates, dtype=float) * episodes).astype(int)
+    if np.any(wins < 0) or np.any(wins > episodes):
+        raise DcctError(f"success rates {list(rates)} are not fractions of {episodes} episodes")
+    outcomes = (np.arange(episodes)[None, :] < wins[:, None]).astype(float)  # (seeds, episodes)
+    rng = np.random.default_rng(seed)
+    which = rng.integers(0, len(wins), size=(reps, len(wins)))[..., None]
+    picks = rng.integers(0, episodes, size=(reps, len(wins), episodes))
+    draws: np.ndarray = outcomes[which, picks].mean(axis=(1, 2))
+    return draws
+
+
+def draws_interval(point: float, draws: np.ndarray) -> Interval:
+    """`point` with the 95% percentile interval of its bootstrap `draws`."""
+    tail = 100 * (1 - CONFIDENCE) / 2
+    low, high = np.percentile(draws, [tail, 100 - tail])
+    return Interval(float(point), float(low), float(high))
+
+
 @dataclass(frozen=True)
 class IterationPoint:
     """One (task, pretraining iterations) point of Fig. 6's second figure."""
