@@ -34,7 +34,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe_machine  # noqa: E402
 from dcct.envs.perturb import PERTURBATIONS  # noqa: E402
-from dcct.experiments.figures import legend_label  # noqa: E402
+from dcct.experiments.figures import is_privileged_critic, legend_label  # noqa: E402
 from dcct.experiments.robustness import (  # noqa: E402
     RobustnessRow,
     kept_difference,
@@ -202,7 +202,7 @@ def page(results: dict[str, dict[int, dict[str, Any]]], rows: list[RobustnessRow
                     "state (docs/privileged_critic.md); they act, and were evaluated here, from pixels alone.",
                     "",
                 ]
-                if any(label.endswith("-asym") for label in results)
+                if any(is_privileged_critic(label) for label in results)
                 else []
             ),
             "![clean success kept](retention.png)",

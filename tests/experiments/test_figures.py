@@ -47,6 +47,9 @@ def test_privileged_runs_say_so_in_the_legend(tmp_path):
     assert [t for t in texts if "state-sac" in t] == ["state-sac (s0) (PRIVILEGED)"]
     assert not any("PRIVILEGED" in t for t in texts if "state-sac" not in t)
     assert legend_label("ferm") == "ferm"
+    assert legend_label("dcct-asym") == "dcct-asym (PRIVILEGED TRAINING)"
+    assert legend_label("dcct-asym-allrows-aux-marker", "x s0") == "x s0 (PRIVILEGED TRAINING)"
+    assert legend_label("dcct-2view-aug") == "dcct-2view-aug"  # no dash-separated `asym` part
     assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

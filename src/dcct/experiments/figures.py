@@ -60,21 +60,27 @@ def method_colour(name: str, labels: Sequence[str] = ()) -> str:
     return _EXTRA_COLOURS[(extras.index(name) if name in extras else len(extras)) % len(_EXTRA_COLOURS)]
 
 
-#: How results name a run of the privileged-critic variant: `<method>-asym`.
-ASYM_SUFFIX = "-asym"
+#: How results name a run of the privileged-critic variant: `<method>-asym`, then the labels of any
+#: options on it (`dcct-asym-allrows-aux-marker`; `benchmarks/learn_cpu.py`'s `results_label`).
+ASYM_PART = "asym"
+
+
+def is_privileged_critic(method: str) -> bool:
+    """A run trained against a privileged critic: `asym` is one of its name's dash-separated parts."""
+    return ASYM_PART in method.split("-")[1:]
 
 
 def is_privileged(method: str) -> bool:
     """A privileged-state oracle, a labelled variant of one (``state-sac-tuned``), or a run trained
-    with a privileged critic (``<method>-asym``)."""
-    return any(method == o or method.startswith(f"{o}-") for o in ORACLES) or method.endswith(ASYM_SUFFIX)
+    with a privileged critic (``<method>-asym...``)."""
+    return any(method == o or method.startswith(f"{o}-") for o in ORACLES) or is_privileged_critic(method)
 
 
 def legend_label(method: str, text: str | None = None) -> str:
     """`text` (default: the method's name), with PRIVILEGED after it for a privileged-state method, or
     PRIVILEGED TRAINING for a privileged-critic run (whose policy reads pixels only)."""
     text = method if text is None else text
-    if method.endswith(ASYM_SUFFIX):
+    if is_privileged_critic(method):
         return f"{text} (PRIVILEGED TRAINING)"
     return f"{text} (PRIVILEGED)" if is_privileged(method) else text
 
