@@ -35,7 +35,6 @@ import torch
 from torch import Tensor
 
 from dcct.agents.curl import Curl, CurlConfig
-from dcct.agents.ema import ema_update
 from dcct.agents.networks import Actor
 from dcct.agents.optim import adam
 from dcct.agents.precision import encode
@@ -93,6 +92,8 @@ class AsymmetricSACAgent:
         self.augment_generator = augment_generator
         self._augment = augment
         self.encoder = encoder.to(self.device)
+        # CURL's key encoder. Nothing reads it during RL (no critic has a pixel encoder here), so
+        # only CURL's pretraining moves it.
         self.encoder_target = copy.deepcopy(self.encoder).requires_grad_(False)
         self.actor = Actor(
             encoder.feature_dim, self.action_dim, config.hidden_dim, config.log_std_min, config.log_std_max
@@ -150,8 +151,6 @@ class AsymmetricSACAgent:
                 pixel = self._update_pixel_actor(batch, self._state_at_own_goal(batch), rows)
                 values = torch.stack(list(pixel.values())).detach().float().tolist()  # one device sync
                 metrics.update({f"pixel_{k}": v for k, v in zip(pixel, values, strict=True)})
-        if step % cfg.target_update_every == 0:
-            ema_update(self.encoder, self.encoder_target, cfg.encoder_tau)
         return metrics
 
     def _state_at_own_goal(self, batch: Batch) -> dict[str, Tensor]:
