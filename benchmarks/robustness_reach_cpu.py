@@ -205,6 +205,16 @@ def page(results: dict[str, dict[int, dict[str, Any]]], rows: list[RobustnessRow
                 if any(is_privileged_critic(label) for label in results)
                 else []
             ),
+            *(
+                [
+                    "**Visible goal marker**: the `-marker` policies were trained and evaluated, in every condition, "
+                    "with `--goal-marker visible` (a 4 cm half-opaque goal sphere, an environment change; "
+                    "docs/decisions.md), so their rows are not comparable one for one with the others.",
+                    "",
+                ]
+                if any("marker" in label.split("-") for label in results)
+                else []
+            ),
             "![clean success kept](retention.png)",
             "",
             "## Success (%) by condition, mean over seeds",
