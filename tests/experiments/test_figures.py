@@ -41,6 +41,16 @@ def test_every_method_has_its_own_colour():
     assert len(extras) == 2 and not extras & set(METHOD_COLOURS.values())
 
 
+def test_variants_without_a_colour_of_their_own_are_told_apart(tmp_path):
+    fig = seed_curves_figure(
+        [curve("dcct-asym", 0, 0), curve("dcct-asym-allrows-aux-marker", 0, 0.1), curve("dcct", 0, 0.2)],
+        tmp_path / "c.png",
+        "t",
+    )
+    colours = [colour for label, colour in line_colours(fig).items() if not label.startswith("_")]
+    assert len(colours) == 3 and len(set(colours)) == 3
+
+
 def test_privileged_runs_say_so_in_the_legend(tmp_path):
     fig = seed_curves_figure([curve("dcct", 0, 0), curve("state-sac", 0, 0.1)], tmp_path / "c.png", "t", 0.05)
     texts = legend(fig)

@@ -319,7 +319,8 @@ def seed_curves_figure(
     share) with `seed_band`'s band, the do-nothing line and a grey line at `bar`."""
     fig = Figure(figsize=(7.0, 4.0))
     ax = fig.add_subplot()
-    for method in dict.fromkeys(c.method for c in curves):
+    methods = list(dict.fromkeys(c.method for c in curves))
+    for method in methods:
         mine = [c for c in curves if c.method == method]
         common = mine[0].steps
         for c in mine[1:]:
@@ -328,7 +329,7 @@ def seed_curves_figure(
         mean, band, band_name = seed_band(scores)
         seeds = ", ".join(f"s{c.seed}" + ("" if c.finished else " unfinished") for c in mine)
         text = f"{method} ({seeds}" + (f"; mean, band: {band_name})" if band is not None else ")")
-        colour = method_colour(method)
+        colour = method_colour(method, methods)
         ax.plot(common, mean, color=colour, label=legend_label(method, text))
         if band is not None:
             ax.fill_between(common, band[0], band[1], color=colour, alpha=0.2, linewidth=0)
@@ -359,6 +360,7 @@ def final_success_chart(
     bars = [("measured", m) for m in dict.fromkeys(m for t in tasks for m in measured[t])]
     bars += [("paper", m) for m in dict.fromkeys(m for t in tasks for m in paper.get(t, {}))]
     width = 0.8 / len(bars)
+    methods = [method for _, method in bars]
     fig = Figure(figsize=(1.2 + 2.4 * len(tasks), 5.0))
     ax = fig.add_subplot()
     labelled: set[tuple[str, str]] = set()
@@ -377,10 +379,10 @@ def final_success_chart(
                 left + width / 2,
                 float(np.mean(values)),
                 width * 0.9,
-                color=method_colour(method),
+                color=method_colour(method, methods),
                 alpha=1.0 if kind == "measured" else 0.45,
                 hatch=None if kind == "measured" else "//",
-                edgecolor="white" if kind == "measured" else method_colour(method),
+                edgecolor="white" if kind == "measured" else method_colour(method, methods),
                 label=text if (kind, method) not in labelled else None,
             )
             labelled.add((kind, method))
