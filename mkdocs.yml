@@ -57,10 +57,14 @@ nav:
       - Index: results/README.md
       - Reach: results/cpu_reach/results.md
       - Push: results/cpu_push/results.md
+      - Push, the goal marker against the unchanged recipe: results/cpu_push/compare_dcct-asym_vs_dcct-asym-allrows-aux-marker.md
       - Pick-and-Place: results/cpu_pick_and_place/results.md
       - Probes: results/probes/README.md
       - Reach, previous recipe: results/cpu_reach.md
-      - Robustness, Reach: results/robustness_reach_cpu.md
+      - Robustness, Reach: results/robustness_reach/README.md
+      - Robustness, Push: results/robustness_push/README.md
+      - Robustness, Reach, previous recipe: results/robustness_reach_cpu.md
+      - The goal marker's pixels: results/goal_marker/README.md
       - Ablation, Transformer: results/ablation_transformer_cpu/report.md
       - Step cost, cpu preset: results/perf_cpu.md
   - API reference: api.md
