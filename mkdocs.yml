@@ -58,6 +58,7 @@ nav:
       - Reach: results/cpu_reach/results.md
       - Push: results/cpu_push/results.md
       - Push, the goal marker against the unchanged recipe: results/cpu_push/compare_dcct-asym_vs_dcct-asym-allrows-aux-marker.md
+      - Push, saliency under the privileged critic: results/cpu_push/compare_dcct-asym_vs_dcct-2view-asym.md
       - Pick-and-Place: results/cpu_pick_and_place/results.md
       - Probes: results/probes/README.md
       - Reach, previous recipe: results/cpu_reach.md
