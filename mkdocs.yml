@@ -59,7 +59,9 @@ nav:
       - Push: results/cpu_push/results.md
       - Push, the goal marker against the unchanged recipe: results/cpu_push/compare_dcct-asym_vs_dcct-asym-allrows-aux-marker.md
       - Push, saliency under the privileged critic: results/cpu_push/compare_dcct-asym_vs_dcct-2view-asym.md
+      - Push, dcct-asym against ferm-asym: results/cpu_push/compare_dcct-asym_vs_ferm-asym.md
       - Pick-and-Place: results/cpu_pick_and_place/results.md
+      - Pick-and-Place, dcct-asym against ferm-asym: results/cpu_pick_and_place/compare_dcct-asym_vs_ferm-asym.md
       - Probes: results/probes/README.md
       - Reach, previous recipe: results/cpu_reach.md
       - Robustness, Reach: results/robustness_reach/README.md
