@@ -74,3 +74,23 @@ def test_records_have_the_csv_columns_for_every_seed_and_condition():
     ]
     assert set(records[0]) == {"method", "seed", "condition", "episodes", "success"}
     assert records[1] == {"method": "dcct", "seed": 0, "condition": "lighting", "episodes": 2, "success": 0.5}
+
+
+def test_the_retention_chart_shows_the_highest_interval_and_labels_privileged_training_above_the_bars(tmp_path):
+    from dcct.experiments.robustness import RobustnessRow
+    from dcct.experiments.robustness_figures import retention_chart
+
+    rows = [
+        RobustnessRow("dcct", "clean", 1, (0.5, 0.4, 0.6), None),
+        RobustnessRow("dcct", "texture", 1, (0.7, 0.6, 0.8), (1.4, 1.2, 1.62)),
+        RobustnessRow("ferm-asym", "clean", 1, (0.5, 0.4, 0.6), None),
+        RobustnessRow("ferm-asym", "texture", 1, (0.2, 0.1, 0.3), (0.4, 0.2, 0.6)),
+    ]
+    fig = retention_chart(rows, tmp_path / "chart.png")
+    (ax,) = fig.axes
+    assert (tmp_path / "chart.png").stat().st_size > 0
+    assert ax.get_ylim()[1] >= 162  # the top of dcct's interval is drawn
+    legend = ax.get_legend().get_window_extent()
+    assert legend.y0 >= ax.get_window_extent().y1 - 1  # above the plotting area
+    names = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "dcct" in names and "ferm-asym (PRIVILEGED TRAINING)" in names

@@ -10,13 +10,16 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from dcct.experiments.figures import method_colour
+from dcct.experiments.figures import legend_label, method_colour
 from dcct.experiments.robustness import RobustnessRow
 
 
-def retention_chart(rows: Sequence[RobustnessRow], path: Path, bar: float | None = 0.8) -> None:
+def retention_chart(rows: Sequence[RobustnessRow], path: Path, bar: float | None = 0.8) -> Figure:
     """Grouped bars: for each perturbation, each method's clean success kept (%) with its 95% CI;
-    a dashed line at `bar` (a fraction). A method without clean success gets no bar there."""
+    a dashed line at `bar` (a fraction). A method without clean success gets no bar there; one trained
+    with privileged state is named so in the legend.
+    The y axis reaches past the highest interval, and the legend sits above the axes, so that
+    neither hides a bar. Returns the figure it saved to `path`."""
     labels = list(dict.fromkeys(r.label for r in rows))
     conditions = [c for c in dict.fromkeys(r.perturbation for r in rows) if c != "clean"]
     cell = {(r.label, r.perturbation): r.kept for r in rows}
@@ -37,16 +40,18 @@ def retention_chart(rows: Sequence[RobustnessRow], path: Path, bar: float | None
             yerr=[low, high],
             capsize=2,
             color=method_colour(label, labels),
-            label=label,
+            label=legend_label(label),
         )
     if bar is not None:
         ax.axhline(100 * bar, color="black", linestyle="--", linewidth=1, label=f"{100 * bar:.0f}% kept")
     ax.set_xticks(x, conditions, rotation=20)
     ax.set_ylabel("clean success kept (%)")
-    ax.set_ylim(0, 130)
-    ax.legend(fontsize=7, ncol=min(4, len(labels) + 1), loc="upper center")
+    highest = max((100 * r.kept[2] for r in rows if r.kept is not None), default=100.0)
+    ax.set_ylim(0, max(120.0, 10 * np.ceil(highest / 10) + 10))
+    ax.legend(fontsize=7, ncol=min(7, len(labels) + 1), loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    return fig
 
 
 def episode_frames_figure(
