@@ -149,27 +149,39 @@ def saliency_lines(results: dict[str, dict[int, dict[str, Any]]]) -> list[str]:
     return lines
 
 
-def verdict_lines(rows: list[RobustnessRow]) -> list[str]:
+def verdict_lines(rows: list[RobustnessRow], results: dict[str, dict[int, dict[str, Any]]]) -> list[str]:
+    """dcct-aug against the issue's bars: each miss with its shortfall, and against svea-cnn with an interval."""
     cell = {(r.label, r.perturbation): r for r in rows}
     aug = [r for r in rows if r.label == "dcct-aug" and r.perturbation != "clean"]
     if not aug:
         return ["dcct-aug is not measured yet."]
     clean = cell[("dcct-aug", "clean")].success[0]
-    lowest = min(aug, key=lambda r: -1.0 if r.kept is None else r.kept[0])
+    short = [r for r in aug if r.kept is None or r.kept[0] < KEPT_BAR]
     lines = [
         f"- Clean success {100 * clean:.0f}% (bar {100 * CLEAN_BAR:.0f}%): "
-        f"{'met' if clean >= CLEAN_BAR else 'missed'}.",
-        f"- Lowest share kept: {lowest.perturbation}, "
-        f"{'–' if lowest.kept is None else f'{100 * lowest.kept[0]:.0f}%'} (bar {100 * KEPT_BAR:.0f}% under every "
-        f"perturbation): {'met' if lowest.kept is not None and lowest.kept[0] >= KEPT_BAR else 'missed'}.",
+        + ("met." if clean >= CLEAN_BAR else f"missed by {100 * (CLEAN_BAR - clean):.0f} points."),
+        f"- Clean success kept under every perturbation (bar {100 * KEPT_BAR:.0f}%): "
+        + (
+            "met."
+            if not short
+            else "missed under "
+            + ", ".join(
+                f"{r.perturbation} ({'no clean success' if r.kept is None else f'{100 * r.kept[0]:.0f}%'})"
+                for r in short
+            )
+            + "."
+        ),
     ]
+    if "svea-cnn" not in results:
+        return [*lines, "- Against svea-cnn under color-hard and texture: svea-cnn is not measured yet."]
     for name in ("color-hard", "texture"):
         mine, theirs = cell.get(("dcct-aug", name)), cell.get(("svea-cnn", name))
+        gap = kept_difference(list(results["dcct-aug"].values()), list(results["svea-cnn"].values()), name)
         if mine and theirs and mine.kept and theirs.kept:
             ahead = mine.kept[0] > theirs.kept[0]
             lines.append(
-                f"- {name}: dcct-aug keeps {100 * mine.kept[0]:.0f}%, svea-cnn {100 * theirs.kept[0]:.0f}%: "
-                f"{'ahead' if ahead else 'not ahead'}."
+                f"- {name}: dcct-aug keeps {100 * mine.kept[0]:.0f}%, svea-cnn {100 * theirs.kept[0]:.0f}% "
+                f"(difference {pct(gap)} points): {'ahead' if ahead else 'not ahead'}."
             )
     return lines
 
@@ -223,7 +235,7 @@ def page(results: dict[str, dict[int, dict[str, Any]]], rows: list[RobustnessRow
             "",
             "## dcct-aug against its bars",
             "",
-            *verdict_lines(rows),
+            *verdict_lines(rows, results),
             "",
             "## Does the saliency view help or hurt?",
             "",

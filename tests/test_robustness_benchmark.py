@@ -63,3 +63,26 @@ def test_a_privileged_training_run_is_labelled_on_another_tasks_page(tmp_path):
     page = (tmp_path / "README.md").read_text()
     assert page.startswith("# Robustness on Push") and "**PRIVILEGED TRAINING**" in page
     assert "| dcct-asym (PRIVILEGED TRAINING) | 0 |" in page
+
+
+def test_dcct_aug_misses_are_given_by_how_much_and_svea_cnn_is_compared_with_an_interval(tmp_path):
+    def exact(clean: int, perturbed: int, episodes: int = 50) -> dict:
+        def entry(hits: int) -> dict:
+            outcomes = [1] * hits + [0] * (episodes - hits)
+            return {"success_last": hits / episodes, "success_any": 1.0, "mean_return": -5.0, "successes": outcomes}
+
+        perturbations = {name: entry(perturbed) for name in PERTURBATIONS}
+        return {"episodes": episodes, "step": 10000, "clean": entry(clean), "perturbations": perturbations}
+
+    for seed in (0, 1):
+        (tmp_path / f"dcct-aug_s{seed}_robustness.json").write_text(json.dumps(exact(30, 15)))
+        (tmp_path / f"svea-cnn_s{seed}_robustness.json").write_text(json.dumps(exact(40, 10)))
+    args = ["--report-only", "--out", str(tmp_path), "--methods", "dcct-aug,svea-cnn"]
+    done = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    page = (tmp_path / "README.md").read_text()
+    assert "- Clean success 60% (bar 85%): missed by 25 points." in page
+    assert "missed under color-easy (50%), color-hard (50%)" in page
+    verdict = next(line for line in page.splitlines() if line.startswith("- texture: "))
+    assert verdict.startswith("- texture: dcct-aug keeps 50%, svea-cnn 25% (difference +25 [")
+    assert verdict.endswith("points): ahead.")
