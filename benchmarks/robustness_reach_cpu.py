@@ -176,8 +176,8 @@ def verdict_lines(rows: list[RobustnessRow], results: dict[str, dict[int, dict[s
         return [*lines, "- Against svea-cnn under color-hard and texture: svea-cnn is not measured yet."]
     for name in ("color-hard", "texture"):
         mine, theirs = cell.get(("dcct-aug", name)), cell.get(("svea-cnn", name))
-        gap = kept_difference(list(results["dcct-aug"].values()), list(results["svea-cnn"].values()), name)
         if mine and theirs and mine.kept and theirs.kept:
+            gap = kept_difference(list(results["dcct-aug"].values()), list(results["svea-cnn"].values()), name)
             ahead = mine.kept[0] > theirs.kept[0]
             lines.append(
                 f"- {name}: dcct-aug keeps {100 * mine.kept[0]:.0f}%, svea-cnn {100 * theirs.kept[0]:.0f}% "
