@@ -105,7 +105,8 @@ class FrameStore:
         self._invalid_index = None
 
     def next_slot(self, index: np.ndarray) -> np.ndarray:
-        return (index + 1) % self.slots
+        following: np.ndarray = (index + 1) % self.slots
+        return following
 
     def arrays(self, upto: int) -> dict[str, Any]:
         return {

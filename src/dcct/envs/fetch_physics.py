@@ -6,7 +6,7 @@ of actions give the same trajectory in either (tests/envs/test_fetch_state.py ch
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -45,7 +45,7 @@ def reset_fetch(fetch: Any, task: str, seed: int | None, expert_steps: int = 0) 
     # The goal marker moves only in _render_callback, which only env.render() calls; it also runs
     # mj_forward, which both envs do so that their next steps start from the same derived state.
     fetch._render_callback()
-    return state
+    return cast("dict[str, np.ndarray]", state)
 
 
 def step_fetch(

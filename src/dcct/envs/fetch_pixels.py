@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -184,7 +184,7 @@ class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         elif self._perturber is not None:
             self._perturber.restore()
         self._steps = int(state["steps"])
-        self._last_obs = state["last_obs"]
+        self._last_obs = cast("dict[str, np.ndarray] | None", state["last_obs"])
         if self._record is not None and state.get("record") is not None:
             self._record = EpisodeRecord.from_state(state["record"])
         return self._last_obs

@@ -6,7 +6,7 @@ the pixel env's (`dcct.envs.fetch_physics`), so a seed gives the same episode in
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -98,7 +98,7 @@ class FetchStateEnv:
             raise DcctError(f"env state is for task {state['task']!r}, this env is {self.task.name!r}")
         restore_physics(self.fetch, state)
         self._steps = int(state["steps"])
-        self._last_obs = state["last_obs"]
+        self._last_obs = cast("dict[str, np.ndarray] | None", state["last_obs"])
         return self._last_obs
 
     def close(self) -> None:

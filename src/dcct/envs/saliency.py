@@ -96,4 +96,5 @@ def to_uint8_map(sal: np.ndarray) -> np.ndarray:
     """float map in [0, 1] (HxW) -> 1xHxW uint8. A map with NaNs is a bug upstream, not a zero."""
     if not np.isfinite(sal).all():
         raise DcctError("the saliency map holds NaN or infinite values; the saliency function is broken on this frame")
-    return np.clip(sal * 255.0 + 0.5, 0, 255).astype(np.uint8)[None]
+    scaled: np.ndarray = np.clip(sal * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    return scaled[None]

@@ -63,7 +63,7 @@ def table_cell(runs: Sequence[RunRecord]) -> CellStats | None:
         steps_to_convergence=conv,
         converged=converged,
         final_success=float(np.mean([r.evaluated_metrics.final_success for r in runs])),
-        final_success_any=float(np.mean([r.final_success_any for r in runs])),
+        final_success_any=float(np.mean([r.final_success_any for r in runs if r.final_success_any is not None])),
         unfinished=sum(r.status == "unfinished" for r in runs),
     )
 
