@@ -36,7 +36,6 @@ def fetch_info(state: dict[str, np.ndarray], is_success: float) -> dict[str, Any
 def reset_fetch(fetch: Any, task: str, seed: int | None, expert_steps: int = 0) -> dict[str, np.ndarray]:
     """Reset the unwrapped Fetch env from `seed`, then let the task's scripted expert act for
     `expert_steps` steps (physics only); returns Fetch's observation dict where that leaves it."""
-    state: dict[str, np.ndarray]
     state, _ = fetch.reset(seed=seed)
     if expert_steps:
         expert = make_expert(task)
