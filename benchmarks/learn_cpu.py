@@ -147,14 +147,16 @@ FINAL_EPISODES = 100
 
 
 def final_evaluation(out: Path, episodes: int) -> dict:
-    """The finished policy on `episodes` test episodes (the reported seeds), as `dcct eval` runs it."""
-    from dcct.train.evaluate import EVAL_SEED_BASE
+    """The finished policy on `episodes` of the run's own evaluation episodes, as `dcct eval` runs it:
+    the test episodes (the reported seeds), or a probe's validation ones, which keeps a probe's
+    final evaluation off the test episodes."""
     from dcct.train.policy import evaluate_saved_policy
 
-    result, _ = evaluate_saved_policy(out, episodes=episodes, seed_base=EVAL_SEED_BASE, device="cpu")
+    seed_base = int(json.loads((out / "config.json").read_text())["eval_seed_base"])
+    result, _ = evaluate_saved_policy(out, episodes=episodes, seed_base=seed_base, device="cpu")
     return {
         "episodes": episodes,
-        "seed_base": EVAL_SEED_BASE,
+        "seed_base": seed_base,
         "success_last": result.success_last,
         "success_any": result.success_any,
         "mean_return": result.mean_return,

@@ -46,3 +46,24 @@ def test_a_run_is_named_by_what_it_was_built_with():
     )
     assert results_label("dcct", aux) == "dcct-asym-allrows-aux"
     assert results_label("dcct", {"privileged_critic": True, "privileged_actor_rows": "unrelabelled"}) == "dcct-asym"
+
+
+def test_the_final_evaluation_uses_the_runs_own_evaluation_episodes(tmp_path, monkeypatch):
+    """A probe evaluates on the validation episodes; its final evaluation must not touch the test ones."""
+    import json
+
+    import learn_cpu
+    from dcct.train import policy
+    from dcct.train.evaluate import EvalResult
+
+    seen: list[int] = []
+
+    def recorded_evaluation(out, episodes, seed_base, device):
+        seen.append(seed_base)
+        return EvalResult(success_last=0.25, success_any=0.5, mean_return=-40.0, episodes=episodes), None
+
+    monkeypatch.setattr(policy, "evaluate_saved_policy", recorded_evaluation)
+    (tmp_path / "config.json").write_text(json.dumps({"eval_seed_base": 2_500_000_000}))
+    result = learn_cpu.final_evaluation(tmp_path, episodes=100)
+    assert seen == [2_500_000_000] and result["seed_base"] == 2_500_000_000
+    assert (result["success_last"], result["success_any"]) == (0.25, 0.5)

@@ -57,7 +57,7 @@ def test_the_target_bootstraps_from_the_higher_proposal_without_entropy_for_bc(t
     proposal = agent.ibrl.propose(next_obs)
     agent.critic_target.q = QAround(proposal[0])  # row 0's BC action is the best there is
     torch.manual_seed(5)
-    target = agent._target_q(next_obs, batch.reward, batch.discount)
+    target, bc_taken = agent._target_q(next_obs, batch.reward, batch.discount)
     q_bc = -(proposal - proposal[0]).pow(2).sum(-1, keepdim=True)
     torch.manual_seed(5)
     policy = agent.actor(agent.actor_features(next_obs))
@@ -66,6 +66,7 @@ def test_the_target_bootstraps_from_the_higher_proposal_without_entropy_for_bc(t
     expected = torch.where(take_higher(q_rl, q_bc), batch.reward + batch.discount * q_bc, soft)
     torch.testing.assert_close(target, expected)
     assert bool(take_higher(q_rl, q_bc)[0]), "row 0 takes the BC action"
+    assert torch.equal(bc_taken, take_higher(q_rl, q_bc))
 
 
 def test_the_bc_actor_learns_the_demos_then_stays_frozen(tiny_encoder, batch_factory):

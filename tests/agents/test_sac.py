@@ -201,10 +201,10 @@ def test_clip_target_q_bounds_the_target_to_the_sparse_reward_range(tiny_encoder
         agent.critic_target.q.q2[-1].bias.fill_(50.0)
     batch = batch_factory()
     with torch.no_grad():
-        high = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
+        high, _ = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
         agent.critic_target.q.q1[-1].bias.fill_(-500.0)
         agent.critic_target.q.q2[-1].bias.fill_(-500.0)
-        low = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
+        low, _ = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
     if clip:
         assert high.max() <= 0.0 and low.min() >= -1 / (1 - gamma) - 1e-5
         assert low.min() == pytest.approx(-1 / (1 - gamma), abs=1e-4)

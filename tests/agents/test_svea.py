@@ -29,7 +29,7 @@ def shifted_strong_and_target(agent: SVEAAgent, batch):
     window = agent.draw_window(batch.obs)
     obs = agent.cut_window(batch.obs, window)
     with torch.no_grad():
-        target = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
+        target, _ = agent._target_q(agent.augment(batch.next_obs), batch.reward, batch.discount)
     torch.manual_seed(1)
     strong = agent.cut_window(random_conv(batch.obs), window)
     return obs, strong, target

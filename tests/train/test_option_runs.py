@@ -44,6 +44,15 @@ def test_an_ibrl_run_clones_the_demos_trains_resumes_and_refuses_export(demo_fil
     assert main([*args, "--steps", "100", "--ibrl.enabled", "true", "--ibrl.bc-iterations", "5"]) == 0
     assert len(rows(out / "ibrl_bc.csv")) == 5
     assert json.loads((out / "config.json").read_text())["ibrl"]["enabled"] is True
+    shares = [float(r["ibrl_bc_share"]) for r in rows(out / "train.csv") if r["ibrl_bc_share"]]
+    assert shares and all(0 <= s <= 1 for s in shares)
+    sys.path.insert(0, str(Path(__file__).parents[2] / "benchmarks"))
+    from ibrl_use import ibrl_use  # the same share, read back from the checkpoint's replay
+
+    use = ibrl_use(out, batches=2)
+    assert use["step"] == 100 and use["rows"] == 2 * json.loads((out / "config.json").read_text())["sac"]["batch_size"]
+    assert all(0 <= use[k] <= 1 for k in ("target_bc_share", "act_bc_share"))
+    assert use["mean_action_distance"] > 0
     assert main(["train", "--resume", str(out), "--steps", "160", "--quiet"]) == 0
     assert main(["export", str(out)]) == 2
     assert "IBRL policy picks" in capsys.readouterr().err

@@ -266,7 +266,9 @@ class SACAgent:
         metrics: dict[str, Tensor] = {"batch_reward": batch.reward.mean()}
 
         with torch.no_grad():
-            target_q = self._target_q(next_obs, batch.reward, batch.discount)
+            target_q, bc_taken = self._target_q(next_obs, batch.reward, batch.discount)
+        if bc_taken is not None:
+            metrics["ibrl_bc_share"] = bc_taken.float().mean()
         strong = None if self.strong is None else self.cut_window(self.strong(frames), window)
         critic = self._critic_loss(obs, batch.action, target_q, strong)
         self.critic_optimizer.zero_grad(set_to_none=True)
@@ -289,18 +291,21 @@ class SACAgent:
         values = torch.stack([metrics[k].detach().float() for k in names]).tolist()  # one device sync
         return dict(zip(names, values, strict=True))
 
-    def _target_q(self, next_obs: Obs, reward: Tensor, discount: Tensor) -> Tensor:
-        """`discount` is the batch's bootstrap factor, gamma^m * (1 - d) (`Batch.discount`)."""
+    def _target_q(self, next_obs: Obs, reward: Tensor, discount: Tensor) -> tuple[Tensor, Tensor | None]:
+        """The TD target, and with IBRL on, where it took the BC proposal ((B, 1) bool; else None).
+        `discount` is the batch's bootstrap factor, gamma^m * (1 - d) (`Batch.discount`)."""
         next_policy = self.actor(self.actor_features(next_obs))
         features = self.encode(self.critic_target.encoder, next_obs)
         next_q1, next_q2 = self.critic_target.q(features, next_policy.action)
         target = soft_bellman_target(reward, discount, next_q1, next_q2, next_policy.log_prob, self.alpha)
+        bc_taken = None
         if self.ibrl is not None and self.ibrl.frozen:  # the BC proposal where the target critic rates it higher
             q_bc = torch.min(*self.critic_target.q(features, self.ibrl.propose(next_obs)))
-            target = torch.where(take_higher(torch.min(next_q1, next_q2), q_bc), reward + discount * q_bc, target)
+            bc_taken = take_higher(torch.min(next_q1, next_q2), q_bc)
+            target = torch.where(bc_taken, reward + discount * q_bc, target)
         if self.config.clip_target_q:
             target = target.clamp(-1.0 / (1.0 - self.config.discount), 0.0)
-        return target
+        return target, bc_taken
 
     def _critic_loss(self, obs: Obs, action: Tensor, target_q: Tensor, strong: Obs | None = None) -> CriticLoss:
         """Eq. 3 summed over both heads; with `strong` views, SVEA's clean_weight * L(obs) +

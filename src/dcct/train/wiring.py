@@ -126,10 +126,12 @@ class PixelWiring:
 
     name: ClassVar[str] = "pixels"
     renders: ClassVar[bool] = True
-    train_fields: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: TrainConfig, method: MethodSpec):
         self.config, self.method = config, method
+        # IBRL's share of TD targets bootstrapped from the BC proposal: whether the BC actor is used
+        # at all. Only IBRL runs have the column, so that the others keep their train.csv header.
+        self.train_fields: tuple[str, ...] = ("ibrl_bc_share",) if config.ibrl.enabled else ()
         self._demo_file: Demos | None = None
 
     def make_agent(self, device: torch.device, augment_generator: torch.Generator | None = None) -> SACAgent:
