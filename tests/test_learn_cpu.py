@@ -32,6 +32,12 @@ def test_a_run_is_named_by_what_it_was_built_with():
     assert results_label("dcct", {"svea": {"strong": "none"}, "privileged_critic": False}) == "dcct"
     both = parse_overrides(["--ibrl.enabled", "true", "--goal-marker", "visible"])
     assert results_label("dcct", both) == "dcct-ibrl-marker"
+    her = ["--hindsight-rerender", "true", "--hindsight-strategy", "future", "--goal-marker", "visible"]
+    assert results_label("dcct", parse_overrides(her)) == "dcct-her-future-marker"
+    moved = parse_overrides([*her, "--hindsight-min-move", "0.05"])
+    assert results_label("dcct", moved) == "dcct-her-future-move-marker"
+    final = {"hindsight_rerender": True, "hindsight_strategy": "final", "hindsight_min_move": 0.0}
+    assert results_label("dcct", final) == "dcct-her"
     marked = parse_overrides(["--privileged-critic", "true", "--goal-marker", "visible"])
     assert results_label("dcct", marked) == "dcct-asym-marker"
     rows = parse_overrides(
