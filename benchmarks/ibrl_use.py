@@ -10,7 +10,10 @@ buffer), samples `--batches` batches as training does, and reports on those rows
   `ibrl_bc_share` logs for runs made since that column exists), on demo rows and online rows apart;
 - the share of the batch's observations, centre-cropped as when acting, on which the policy would
   act with the BC proposal (RL actor's mean, as in evaluation, against BC's action);
-- how far the two proposals lie apart (mean L2 distance in the [-1, 1]^4 action box).
+- how far the two proposals lie apart (mean L2 distance in the [-1, 1]^4 action box);
+- with `--episodes N`, the success of the BC actor alone and of the IBRL policy (the critic
+  picking) on the same N episodes, the validation episodes by default, so nothing here looks at
+  the test episodes.
 """
 
 from __future__ import annotations
@@ -30,7 +33,20 @@ from dcct.errors import DcctError
 from dcct.train.build import build_policy
 from dcct.train.checkpoint import load_latest
 from dcct.train.config import config_from_dict
+from dcct.train.evaluate import evaluate
 from dcct.train.policy import checkpoint_path
+
+VALIDATION_SEED_BASE = 2_500_000_000
+
+
+class BCAlone:
+    """The IBRL agent's frozen BC actor acting on its own, for `evaluate`."""
+
+    def __init__(self, agent: SACAgent):
+        self.agent = agent
+
+    def act(self, obs: dict[str, np.ndarray], eval_mode: bool) -> np.ndarray:
+        return self.agent.imitation_action(obs)
 
 
 def share(mask: torch.Tensor) -> float | None:
@@ -47,7 +63,7 @@ def rate(value: float | None) -> str:
 
 
 @torch.no_grad()
-def ibrl_use(run: Path, batches: int) -> dict:
+def ibrl_use(run: Path, batches: int, episodes: int = 0, seed_base: int = VALIDATION_SEED_BASE) -> dict:
     state, path = load_latest(checkpoint_path(run))  # read once: a pixel run's replay is a GB or more
     config = config_from_dict(json.loads(state["config"]))
     agent, wiring = build_policy(config, "cpu")
@@ -76,6 +92,15 @@ def ibrl_use(run: Path, batches: int) -> dict:
         act_bc.append(take_higher(q_rl, q_bc)[:, 0])
         distance.append((rl - bc).norm(dim=-1))
     taken_all, demo = torch.cat(target_bc), torch.cat(demo_rows)
+    policies = {}
+    if episodes:
+        env = wiring.make_eval_env()
+        try:
+            for name, policy in (("bc_alone", BCAlone(agent)), ("ibrl", agent)):
+                result = evaluate(policy, env, episodes, seed_base=seed_base)
+                policies[name] = {"success_last": result.success_last, "success_any": result.success_any}
+        finally:
+            env.close()
     return {
         "run": run.name,
         "task": config.task,
@@ -87,6 +112,7 @@ def ibrl_use(run: Path, batches: int) -> dict:
         "target_bc_share_online_rows": share(taken_all[~demo]),
         "act_bc_share": share(torch.cat(act_bc)),
         "mean_action_distance": float(torch.cat(distance).mean()),
+        **({"episodes": episodes, "seed_base": seed_base, "success": policies} if episodes else {}),
     }
 
 
@@ -94,25 +120,30 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("run", type=Path)
     parser.add_argument("--batches", type=int, default=20, help="batches of the run's batch size to sample")
+    parser.add_argument("--episodes", type=int, default=0, help="also evaluate BC alone and IBRL on this many episodes")
+    parser.add_argument("--seed-base", type=int, default=VALIDATION_SEED_BASE, help="the episodes' first seed")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (1 beside other runs)")
     parser.add_argument("--out", default=None, help="also write the results as JSON here")
     args = parser.parse_args()
-    if args.batches < 1:
-        raise SystemExit(f"--batches must be at least 1, got {args.batches}")
+    if args.batches < 1 or args.episodes < 0:
+        raise SystemExit(f"--batches must be at least 1 and --episodes 0 or more; got {args.batches}, {args.episodes}")
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
-    row = ibrl_use(args.run, args.batches)
+    row = ibrl_use(args.run, args.batches, args.episodes, args.seed_base)
     print(
         f"{row['run']} at {row['step']} steps, {row['rows']} rows: targets from BC {row['target_bc_share']:.3f} "
         f"(demo rows {rate(row['target_bc_share_demo_rows'])}, online {rate(row['target_bc_share_online_rows'])}), "
         f"acting with BC {row['act_bc_share']:.3f}, proposals {row['mean_action_distance']:.3f} apart",
         flush=True,
     )
+    for name, rates in row.get("success", {}).items():
+        print(f"  {name}: success {rates['success_last']:.2f} at the last step, {rates['success_any']:.2f} at any step")
     if args.out:
         write_results(
             args.out,
             {
-                "command": f"python benchmarks/ibrl_use.py {portable(args.run)} --batches {args.batches}",
+                "command": f"python benchmarks/ibrl_use.py {portable(args.run)} --batches {args.batches}"
+                + (f" --episodes {args.episodes} --seed-base {args.seed_base}" if args.episodes else ""),
                 **row,
                 "wall_s": time.perf_counter() - start,
             },

@@ -49,7 +49,8 @@ def test_an_ibrl_run_clones_the_demos_trains_resumes_and_refuses_export(demo_fil
     sys.path.insert(0, str(Path(__file__).parents[2] / "benchmarks"))
     from ibrl_use import ibrl_use  # the same share, read back from the checkpoint's replay
 
-    use = ibrl_use(out, batches=2)
+    use = ibrl_use(out, batches=2, episodes=1)
+    assert set(use["success"]) == {"bc_alone", "ibrl"} and use["episodes"] == 1
     assert use["step"] == 100 and use["rows"] == 2 * json.loads((out / "config.json").read_text())["sac"]["batch_size"]
     assert all(0 <= use[k] <= 1 for k in ("target_bc_share", "act_bc_share"))
     assert use["mean_action_distance"] > 0
