@@ -36,7 +36,7 @@ def test_a_dcct_run_with_a_mixed_strong_augmentation_trains_and_resumes(demo_fil
     capsys.readouterr()
 
 
-def test_an_ibrl_run_clones_the_demos_trains_resumes_and_refuses_export(demo_file, tmp_path, capsys):
+def test_an_ibrl_run_clones_the_demos_trains_resumes_refuses_export_and_is_read_back(demo_file, tmp_path, capsys):
     from dcct.cli import main
 
     out = tmp_path / "ibrl"
@@ -54,6 +54,11 @@ def test_an_ibrl_run_clones_the_demos_trains_resumes_and_refuses_export(demo_fil
     assert use["step"] == 100 and use["rows"] == 2 * json.loads((out / "config.json").read_text())["sac"]["batch_size"]
     assert all(0 <= use[k] <= 1 for k in ("target_bc_share", "act_bc_share"))
     assert use["mean_action_distance"] > 0
+    from hindsight_moves import hindsight_moves  # which of pixel HER's copies a travel threshold keeps
+
+    every = hindsight_moves(out, episodes=1, copies=3, min_move=0.0)
+    assert every["copies_kept_share"] == 1.0 and every["travel_furthest_mean_m"] >= every["travel_last_mean_m"]
+    assert hindsight_moves(out, episodes=1, copies=3, min_move=10.0)["copies_kept_share"] == 0.0
     assert main(["train", "--resume", str(out), "--steps", "160", "--quiet"]) == 0
     assert main(["export", str(out)]) == 2
     assert "IBRL policy picks" in capsys.readouterr().err
