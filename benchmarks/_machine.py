@@ -34,3 +34,8 @@ def write_results(out: str | Path, report: dict) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({**report, "machine": describe_machine()}, indent=2) + "\n")
     print(f"wrote {out}")
+
+
+def portable_run(run: Path) -> str:
+    """A run directory as a results file's command names it, without this machine's folders."""
+    return str(run) if not run.is_absolute() else f"runs/{run.parent.name}/{run.name}"

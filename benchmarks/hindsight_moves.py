@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from _machine import write_results
+from _machine import portable_run, write_results
 from dcct.errors import DcctError
 from dcct.train.build import wiring_for
 from dcct.train.policy import load_checkpoint_policy
@@ -96,11 +96,10 @@ def main() -> None:
         flush=True,
     )
     if args.out:
-        run = args.run if not args.run.is_absolute() else Path("runs") / args.run.parent.name / args.run.name
         write_results(
             args.out,
             {
-                "command": f"python benchmarks/hindsight_moves.py {run} --episodes {args.episodes} "
+                "command": f"python benchmarks/hindsight_moves.py {portable_run(args.run)} --episodes {args.episodes} "
                 f"--copies {args.copies} --min-move {args.min_move}",
                 **row,
                 "wall_s": time.perf_counter() - start,

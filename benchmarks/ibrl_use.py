@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from _machine import write_results
+from _machine import portable_run, write_results
 from dcct.agents.ibrl import take_higher
 from dcct.agents.sac import SACAgent
 from dcct.errors import DcctError
@@ -51,11 +51,6 @@ class BCAlone:
 
 def share(mask: torch.Tensor) -> float | None:
     return float(mask.float().mean()) if mask.numel() else None
-
-
-def portable(run: Path) -> str:
-    """The run as the command names it, without this machine's folders."""
-    return str(run) if not run.is_absolute() else f"runs/{run.parent.name}/{run.name}"
 
 
 def rate(value: float | None) -> str:
@@ -142,7 +137,7 @@ def main() -> None:
         write_results(
             args.out,
             {
-                "command": f"python benchmarks/ibrl_use.py {portable(args.run)} --batches {args.batches}"
+                "command": f"python benchmarks/ibrl_use.py {portable_run(args.run)} --batches {args.batches}"
                 + (f" --episodes {args.episodes} --seed-base {args.seed_base}" if args.episodes else ""),
                 **row,
                 "wall_s": time.perf_counter() - start,
