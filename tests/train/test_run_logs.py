@@ -64,6 +64,17 @@ def test_header_mismatch_is_an_error(tmp_path):
         CsvLog(path, ["step", "success"])
 
 
+def test_a_log_from_older_code_gains_the_new_columns(tmp_path):
+    path = tmp_path / "train.csv"
+    path.write_text("step,success\n100,0.5\n200,0.")  # written before "return" existed, killed mid-row
+    with CsvLog(path, FIELDS) as log:
+        log.append({"step": 200, "success": 0.25, "return": -1})
+    assert path.read_text().splitlines() == ["step,success,return", "100,0.5,", "200,0.25,-1"]
+    with pytest.raises(DcctError, match="does not match"):  # a new column anywhere but the end: refused
+        CsvLog(path, ["step", "extra", "success", "return"])
+    assert path.read_text().splitlines()[0] == "step,success,return"
+
+
 def test_unknown_field_is_an_error(tmp_path):
     with CsvLog(tmp_path / "eval.csv", FIELDS) as log:
         with pytest.raises(DcctError, match="unknown field 'sucess'"):

@@ -60,18 +60,31 @@ class CsvLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         text = _read_text(self.path) if self.path.is_file() else ""
         if text:
-            header = next(csv.reader(io.StringIO(text)), [])
-            if tuple(header) != self.fieldnames:
-                raise DcctError(
-                    f"log {self.path}: header {header} does not match the fields {list(self.fieldnames)}; "
-                    "log into a new run directory, or delete the file"
-                )
             if not text.endswith("\n"):
                 # A kill mid-row left a partial last line: drop it, or the next row would join it.
-                write_text_whole(self.path, text[: text.rfind("\n") + 1])
+                text = text[: text.rfind("\n") + 1]
+                write_text_whole(self.path, text)
+            header = next(csv.reader(io.StringIO(text)), [])
+            if tuple(header) != self.fieldnames:
+                if not header or tuple(header) != self.fieldnames[: len(header)]:
+                    raise DcctError(
+                        f"log {self.path}: header {header} does not match the fields {list(self.fieldnames)}; "
+                        "log into a new run directory, or delete the file"
+                    )
+                self._widen(text)
         else:
             write_text_whole(self.path, self._header_text())
         self._open_for_append()
+
+    def _widen(self, text: str) -> None:
+        """Give a log written by an older version, whose header is a prefix of the fields, the new
+        columns, empty in its old rows (atomically), so a run resumed by newer code keeps one file."""
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(self.fieldnames)
+        for row in list(csv.reader(io.StringIO(text)))[1:]:
+            writer.writerow(row + [""] * (len(self.fieldnames) - len(row)))
+        write_text_whole(self.path, out.getvalue())
 
     def _open_for_append(self) -> None:
         self._file = open_append(self.path)
