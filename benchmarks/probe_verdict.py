@@ -1,0 +1,146 @@
+"""The verdict of an issue-29 probe, by the rule written down before the probes ran.
+
+    python benchmarks/probe_verdict.py EVAL_CSV [EVAL_CSV ...] [--parent PARENT_EVAL_CSV] [--out FILE]
+
+A probe (dcct on Push, 20 validation episodes an evaluation) counts as a gain if an evaluation
+reaches 0.30 by 60K steps, or if its mean over the evaluations at 52K-60K is at least 0.15; it has
+no gain once it has run 60K steps without either, and is not judged before that. With `--parent`,
+each probe is a choice measured against its parent probe (which copies to keep, which demo
+handling): it goes on to 60K only if its mean over 20K-30K beats the parent's over the same steps
+by at least 0.10. Every figure is the success at an episode's last step (`success_last`), the
+curve's own column; the success at any step is printed beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from dcct.errors import DcctError
+from dcct.train.run_logs import read_rows
+
+
+@dataclass(frozen=True)
+class ProbeRule:
+    """The thresholds of the rule; the defaults are the ones written down for issue 29."""
+
+    reach: float = 0.30  # an evaluation at or above this, by `horizon` steps, is a gain
+    horizon: int = 60_000  # a probe is judged at this step
+    window: tuple[int, int] = (52_000, 60_000)  # ... by its mean over these steps (inclusive)
+    window_mean: float = 0.15
+    choice_window: tuple[int, int] = (20_000, 30_000)  # a choice is compared with its parent here
+    choice_margin: float = 0.10
+
+
+ISSUE_29 = ProbeRule()
+
+
+@dataclass(frozen=True)
+class Curve:
+    name: str
+    steps: list[int]
+    success_last: list[float]
+    success_any: list[float]
+
+    @property
+    def last_step(self) -> int:
+        return self.steps[-1]
+
+    def mean(self, window: tuple[int, int], column: str = "success_last") -> float | None:
+        values = [v for s, v in zip(self.steps, getattr(self, column), strict=True) if window[0] <= s <= window[1]]
+        return sum(values) / len(values) if values else None
+
+
+def load_curve(path: Path) -> Curve:
+    rows = read_rows(path)
+    if not rows:
+        raise DcctError(f"{path} has no evaluations yet; pass the eval.csv of a probe that has run")
+    try:
+        steps = [int(float(r["step"])) for r in rows]
+        last = [float(r["success_last"]) for r in rows]
+        any_ = [float(r["success_any"]) for r in rows]
+    except (KeyError, TypeError, ValueError):
+        need = "step, success_last, success_any"
+        raise DcctError(f"{path} is not an eval.csv (needs {need}); pass a run's eval.csv") from None
+    name = path.name.removesuffix("_eval.csv").removesuffix(".csv")
+    return Curve(name, steps, last, any_)
+
+
+def judge(curve: Curve, rule: ProbeRule = ISSUE_29) -> dict[str, object]:
+    """The probe's figures and its verdict: "gain", "no gain" or "not judged (ran to N steps)"."""
+    within = [(v, s) for s, v in zip(curve.steps, curve.success_last, strict=True) if s <= rule.horizon]
+    any_within = [v for s, v in zip(curve.steps, curve.success_any, strict=True) if s <= rule.horizon]
+    best, best_step = max(within, key=lambda vs: (vs[0], -vs[1])) if within else (0.0, 0)
+    window_mean = curve.mean(rule.window)
+    finished = curve.last_step >= rule.horizon
+    if best >= rule.reach:
+        verdict = "gain"
+    elif finished:
+        verdict = "gain" if window_mean is not None and window_mean >= rule.window_mean else "no gain"
+    else:
+        verdict = f"not judged (ran to {curve.last_step} steps)"
+    return {
+        "probe": curve.name,
+        "steps_run": curve.last_step,
+        "best_success_last": best,
+        "best_at_step": best_step,
+        "best_success_any": max(any_within, default=0.0),
+        "window": list(rule.window),
+        "window_mean_last": window_mean,
+        "window_mean_any": curve.mean(rule.window, "success_any"),
+        "verdict": verdict,
+    }
+
+
+def judge_choice(curve: Curve, parent: Curve, rule: ProbeRule = ISSUE_29) -> dict[str, object]:
+    """A choice against its parent over the same steps: "goes on to 60K", "parent's choice stands",
+    or "not judged" while either has not reached the window's end."""
+    mine, theirs = curve.mean(rule.choice_window), parent.mean(rule.choice_window)
+    end = rule.choice_window[1]
+    if curve.last_step < end or parent.last_step < end or mine is None or theirs is None:
+        verdict = f"not judged (needs both to reach {end} steps)"
+    elif mine - theirs >= rule.choice_margin:
+        verdict = f"goes on to {rule.horizon} steps"
+    else:
+        verdict = "parent's choice stands"
+    return {
+        "probe": curve.name,
+        "parent": parent.name,
+        "window": list(rule.choice_window),
+        "mean_last": mine,
+        "parent_mean_last": theirs,
+        "verdict": verdict,
+    }
+
+
+def _fmt(value: object) -> str:
+    return f"{value:.3f}" if isinstance(value, float) else str(value)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("curves", nargs="+", type=Path, help="probes' eval.csv files")
+    parser.add_argument("--parent", type=Path, default=None, help="the parent probe's eval.csv, to judge a choice")
+    parser.add_argument("--out", type=Path, default=None, help="also write the verdicts as JSON here")
+    args = parser.parse_args()
+    try:
+        curves = [load_curve(p) for p in args.curves]
+        parent = load_curve(args.parent) if args.parent else None
+    except DcctError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    rule = ISSUE_29
+    results: dict[str, object] = {"rule": asdict(rule), "probes": [judge(c, rule) for c in curves]}
+    if parent is not None:
+        results["choices"] = [judge_choice(c, parent, rule) for c in curves]
+    for row in results["probes"]:  # type: ignore[attr-defined]
+        print(" ".join(f"{k}={_fmt(v)}" for k, v in row.items() if k != "window"))
+    for row in results.get("choices", []):  # type: ignore[attr-defined]
+        print(" ".join(f"{k}={_fmt(v)}" for k, v in row.items() if k != "window"))
+    if args.out:
+        args.out.write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
