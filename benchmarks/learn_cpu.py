@@ -42,7 +42,8 @@ def results_label(method: str, config: dict) -> str:
     """The results' name of a run of `method` with `config` (a saved config, or dotted overrides):
     the method, then `-asym` for a privileged critic (then `-allrows` when its actor trains on every
     row, `-distill` with the state-actor term and `-aux` with the state-regression term), `-aug` for
-    a strong augmentation that is not its own (svea-* have theirs), `-ibrl` for IBRL, `-her` for pixel
+    a strong augmentation that is not its own (svea-* have theirs), `-ibrl` for IBRL, `-uniform` for
+    demos sampled as uniformly as online steps (`--demo-fraction none`), `-her` for pixel
     HER by re-rendering (`-her-future` with HER's `future` goals, then `-move` when copies are kept
     only past `hindsight_min_move`) and `-marker` for the visible goal marker, in that order."""
 
@@ -67,6 +68,8 @@ def results_label(method: str, config: dict) -> str:
         label += "-aug"
     if value("ibrl.enabled") in (True, "true", "True"):
         label += "-ibrl"
+    if "demo_fraction" in config and config["demo_fraction"] is None:  # the cpu preset oversamples demos: 0.5
+        label += "-uniform"
     if value("hindsight_rerender") in (True, "true", "True"):
         label += "-her-future" if value("hindsight_strategy") == "future" else "-her"
         if value("hindsight_min_move") not in (None, 0, 0.0, "0", "0.0"):

@@ -32,6 +32,9 @@ def test_a_run_is_named_by_what_it_was_built_with():
     assert results_label("dcct", {"svea": {"strong": "none"}, "privileged_critic": False}) == "dcct"
     both = parse_overrides(["--ibrl.enabled", "true", "--goal-marker", "visible"])
     assert results_label("dcct", both) == "dcct-ibrl-marker"
+    uniform = parse_overrides(["--ibrl.enabled", "true", "--demo-fraction", "none"])
+    assert results_label("dcct", uniform) == "dcct-ibrl-uniform"
+    assert results_label("dcct", {"ibrl": {"enabled": True}, "demo_fraction": 0.5}) == "dcct-ibrl"
     her = ["--hindsight-rerender", "true", "--hindsight-strategy", "future", "--goal-marker", "visible"]
     assert results_label("dcct", parse_overrides(her)) == "dcct-her-future-marker"
     moved = parse_overrides([*her, "--hindsight-min-move", "0.05"])
