@@ -70,9 +70,10 @@ def test_a_log_from_older_code_gains_the_new_columns(tmp_path):
     with CsvLog(path, FIELDS) as log:
         log.append({"step": 200, "success": 0.25, "return": -1})
     assert path.read_text().splitlines() == ["step,success,return", "100,0.5,", "200,0.25,-1"]
+    path.write_text(path.read_text() + "300,0.")
     with pytest.raises(DcctError, match="does not match"):  # a new column anywhere but the end: refused
         CsvLog(path, ["step", "extra", "success", "return"])
-    assert path.read_text().splitlines()[0] == "step,success,return"
+    assert path.read_text().endswith("\n300,0.")  # and a refused log is left as it was
 
 
 def test_unknown_field_is_an_error(tmp_path):

@@ -60,18 +60,18 @@ class CsvLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         text = _read_text(self.path) if self.path.is_file() else ""
         if text:
-            if not text.endswith("\n"):
-                # A kill mid-row left a partial last line: drop it, or the next row would join it.
-                text = text[: text.rfind("\n") + 1]
-                write_text_whole(self.path, text)
-            header = next(csv.reader(io.StringIO(text)), [])
+            # A kill mid-row leaves a partial last line: drop it, or the next row would join it.
+            whole = text[: text.rfind("\n") + 1]
+            header = next(csv.reader(io.StringIO(whole)), [])
+            if tuple(header) != self.fieldnames and (not header or tuple(header) != self.fieldnames[: len(header)]):
+                raise DcctError(
+                    f"log {self.path}: header {header} does not match the fields {list(self.fieldnames)}; "
+                    "log into a new run directory, or delete the file"
+                )
             if tuple(header) != self.fieldnames:
-                if not header or tuple(header) != self.fieldnames[: len(header)]:
-                    raise DcctError(
-                        f"log {self.path}: header {header} does not match the fields {list(self.fieldnames)}; "
-                        "log into a new run directory, or delete the file"
-                    )
-                self._widen(text)
+                self._widen(whole)
+            elif whole != text:
+                write_text_whole(self.path, whole)
         else:
             write_text_whole(self.path, self._header_text())
         self._open_for_append()
