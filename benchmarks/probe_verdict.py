@@ -130,14 +130,13 @@ def main() -> None:
         parent = load_curve(args.parent) if args.parent else None
     except DcctError as exc:
         raise SystemExit(f"error: {exc}") from None
-    rule = ISSUE_29
-    results: dict[str, object] = {"rule": asdict(rule), "probes": [judge(c, rule) for c in curves]}
-    if parent is not None:
-        results["choices"] = [judge_choice(c, parent, rule) for c in curves]
-    for row in results["probes"]:  # type: ignore[attr-defined]
+    probes = [judge(c, ISSUE_29) for c in curves]
+    choices = [judge_choice(c, parent, ISSUE_29) for c in curves] if parent is not None else []
+    for row in probes + choices:
         print(" ".join(f"{k}={_fmt(v)}" for k, v in row.items() if k != "window"))
-    for row in results.get("choices", []):  # type: ignore[attr-defined]
-        print(" ".join(f"{k}={_fmt(v)}" for k, v in row.items() if k != "window"))
+    results: dict[str, object] = {"rule": asdict(ISSUE_29), "probes": probes}
+    if choices:
+        results["choices"] = choices
     if args.out:
         args.out.write_text(json.dumps(results, indent=2) + "\n")
 
