@@ -1,6 +1,7 @@
 """The verdict of an issue-29 probe, by the rule written down before the probes ran.
 
     python benchmarks/probe_verdict.py EVAL_CSV [EVAL_CSV ...] [--parent PARENT_EVAL_CSV] [--out FILE]
+        [--plot FILE.png --do-nothing 0.05]
 
 A probe (dcct on Push, 20 validation episodes an evaluation) counts as a gain if an evaluation
 reaches 0.30 by 60K steps, or if its mean over the evaluations at 52K-60K is at least 0.15; it has
@@ -8,17 +9,23 @@ no gain once it has run 60K steps without either, and is not judged before that.
 each probe is a choice measured against its parent probe (which copies to keep, which demo
 handling): it goes on to 60K only if its mean over 20K-30K beats the parent's over the same steps
 by at least 0.10. Every figure is the success at an episode's last step (`success_last`), the
-curve's own column; the success at any step is printed beside it.
+curve's own column; the success at any step is printed beside it. `--plot` draws the curves, the
+rule's 0.30 bar and, with `--do-nothing`, the do-nothing rate on the same episodes.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+from matplotlib.figure import Figure
+
 from dcct.errors import DcctError
+from dcct.experiments.figures import SeedCurve, seed_curves_figure
 from dcct.train.run_logs import read_rows
 
 
@@ -115,6 +122,20 @@ def judge_choice(curve: Curve, parent: Curve, rule: ProbeRule = ISSUE_29) -> dic
     }
 
 
+def plot_curves(curves: list[Curve], path: Path, do_nothing: float | None, rule: ProbeRule = ISSUE_29) -> Figure:
+    """Each probe's success at the last step against env steps, one line each (a probe is one seed,
+    read from its name's `_s<seed>`), with the rule's bar; a probe short of the rule's horizon is
+    marked unfinished."""
+    lines = []
+    for c in curves:
+        named = re.search(r"_s(\d+)$", c.name)
+        probe, seed = (c.name[: named.start()], int(named[1])) if named else (c.name, 0)
+        finished = c.last_step >= rule.horizon
+        lines.append(SeedCurve(probe, seed, np.asarray(c.steps), np.asarray(c.success_last), finished))
+    title = f"dcct on Push, probes on the validation episodes (grey: the rule's bar, {rule.reach:.2f})"
+    return seed_curves_figure(lines, path, title, do_nothing=do_nothing, bar=rule.reach)
+
+
 def _fmt(value: object) -> str:
     return f"{value:.3f}" if isinstance(value, float) else str(value)
 
@@ -124,6 +145,8 @@ def main() -> None:
     parser.add_argument("curves", nargs="+", type=Path, help="probes' eval.csv files")
     parser.add_argument("--parent", type=Path, default=None, help="the parent probe's eval.csv, to judge a choice")
     parser.add_argument("--out", type=Path, default=None, help="also write the verdicts as JSON here")
+    parser.add_argument("--plot", type=Path, default=None, help="also draw the curves into this PNG")
+    parser.add_argument("--do-nothing", type=float, default=None, help="the do-nothing rate to draw on --plot")
     args = parser.parse_args()
     try:
         curves = [load_curve(p) for p in args.curves]
@@ -139,6 +162,8 @@ def main() -> None:
         results["choices"] = choices
     if args.out:
         args.out.write_text(json.dumps(results, indent=2) + "\n")
+    if args.plot:
+        plot_curves(curves, args.plot, args.do_nothing)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from dcct.errors import DcctError  # noqa: E402
-from probe_verdict import judge, judge_choice, load_curve  # noqa: E402
+from probe_verdict import judge, judge_choice, load_curve, plot_curves  # noqa: E402
 
 
 def write_curve(path: Path, curve: dict[int, float]) -> Path:
@@ -71,3 +71,20 @@ def test_a_file_that_is_not_an_eval_csv_is_refused(tmp_path):
         [sys.executable, str(ROOT / "benchmarks" / "probe_verdict.py"), str(path)], capture_output=True, text=True
     )
     assert cli.returncode != 0 and cli.stderr.strip().startswith("error:") and "not an eval.csv" in cli.stderr
+
+
+def test_the_plot_draws_each_probe_the_bar_and_the_do_nothing_line(tmp_path):
+    probes = [
+        load_curve(write_curve(tmp_path / "a_s100_eval.csv", floor(60_000))),
+        load_curve(write_curve(tmp_path / "b_s100_eval.csv", floor(12_000, 0.1))),
+    ]
+    fig = plot_curves(probes, tmp_path / "probes.png", do_nothing=0.05)
+    assert (tmp_path / "probes.png").read_bytes().startswith(b"\x89PNG")
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(label.startswith("a (s100)") for label in labels)
+    assert any(label.startswith("b (s100 unfinished)") for label in labels)
+    assert sorted(round(float(line.get_ydata()[0]), 2) for line in ax.get_lines() if len(line.get_ydata()) == 2) == [
+        0.05,
+        0.3,
+    ]
