@@ -1,7 +1,7 @@
 """One method on one task and seed at the cpu recipe: its curve, steps and wall-clock to 90% success.
 
     python benchmarks/learn_cpu.py --task push --method dcct [--seed 0] [--threads 1] [--run-dir DIR]
-                                   [--report-only] [--results-dir DIR] [FIELD overrides...]
+                                   [--report-only] [--stop-at STEP] [--results-dir DIR] [FIELD overrides...]
 
 Trains `dcct train --preset cpu` into benchmarks/runs/<task>-<method>-cpu-s<seed>/ (or --run-dir; a
 finished run is not redone, an interrupted one is resumed), then writes what it measured to
@@ -79,12 +79,14 @@ def results_label(method: str, config: dict) -> str:
     return label
 
 
-def train_command(out: Path, task: str, method: str, seed: int, threads: int, extra: list[str]) -> list[str] | None:
-    """The `dcct train` command that starts or resumes the run; None when it has finished."""
+def train_command(
+    out: Path, task: str, method: str, seed: int, threads: int, extra: list[str], stop_at: int | None = None
+) -> list[str] | None:
+    """The `dcct train` command that starts or resumes the run (pausing at `stop_at`); None when it has finished."""
     summary = out / "summary.json"
     if summary.exists() and json.loads(summary.read_text()).get("finished"):
         return None
-    dcct = [sys.executable, "-m", "dcct.cli", "train"]
+    dcct = [sys.executable, "-m", "dcct.cli", "train", *(["--stop-at", str(stop_at)] if stop_at is not None else [])]
     if (out / "config.json").exists():
         return [*dcct, "--resume", str(out), "--threads", str(threads), "--quiet"]
     return [
@@ -181,6 +183,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads of the run (1 beside other runs)")
     parser.add_argument("--report-only", action="store_true", help="report an existing run, train nothing")
+    parser.add_argument(
+        "--stop-at", type=int, metavar="STEP", help="pause the run at this step (its --steps unchanged); rerun goes on"
+    )
     parser.add_argument("--name", help="the results' name (default the method, <method>-asym with a privileged critic)")
     parser.add_argument(
         "--final-episodes", type=int, default=FINAL_EPISODES, help="episodes of a finished run's final evaluation"
@@ -193,7 +198,11 @@ def main() -> None:
     args, extra = parser.parse_known_args()
     label_name = args.name or results_label(args.method, parse_overrides(extra))
     out = args.run_dir or RUNS / f"{args.task}-{label_name}-cpu-s{args.seed}"
-    command = None if args.report_only else train_command(out, args.task, args.method, args.seed, args.threads, extra)
+    command = (
+        None
+        if args.report_only
+        else train_command(out, args.task, args.method, args.seed, args.threads, extra, args.stop_at)
+    )
     if command is not None:
         print(" ".join(command), flush=True)
         RUNS.mkdir(parents=True, exist_ok=True)

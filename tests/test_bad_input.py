@@ -63,6 +63,8 @@ CASES = [
     # train
     ("train --steps x", "invalid int value"),
     ("train --preset cpu --steps -1", "--steps must be a non-negative integer"),
+    ("train --preset cpu --stop-at 0", "a step is a whole number above 0"),
+    ("train --preset cpu --stop-at soon", "invalid int value"),
     ("train --preset cpu --config {empty_json}", "config file"),
     ("train --preset cpu --config {truncated_json}", "config file"),
     ("train --preset cpu --config {list_json}", "config file"),

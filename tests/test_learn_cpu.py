@@ -76,3 +76,17 @@ def test_the_final_evaluation_uses_the_runs_own_evaluation_episodes(tmp_path, mo
     result = learn_cpu.final_evaluation(tmp_path, episodes=100)
     assert seen == [2_500_000_000] and result["seed_base"] == 2_500_000_000
     assert (result["success_last"], result["success_any"]) == (0.25, 0.5)
+
+
+def test_stop_at_reaches_dcct_train_when_starting_and_when_resuming(tmp_path):
+    from learn_cpu import train_command
+
+    start = train_command(tmp_path, "push", "dcct", 100, 1, ["--goal-marker", "visible"], stop_at=30000)
+    assert start is not None and start[start.index("--stop-at") + 1] == "30000"
+    assert start[-2:] == ["--goal-marker", "visible"]
+    (tmp_path / "config.json").write_text("{}")
+    resume = train_command(tmp_path, "push", "dcct", 100, 1, [], stop_at=30000)
+    assert resume is not None and "--resume" in resume and resume[resume.index("--stop-at") + 1] == "30000"
+    assert "--stop-at" not in (train_command(tmp_path, "push", "dcct", 100, 1, []) or [])
+    (tmp_path / "summary.json").write_text('{"finished": true}')
+    assert train_command(tmp_path, "push", "dcct", 100, 1, [], stop_at=30000) is None

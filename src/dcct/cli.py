@@ -45,6 +45,16 @@ def _seed(text: str) -> int:
     return value
 
 
+def _positive_step(text: str) -> int:
+    try:
+        value = int(text.replace("_", ""))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"a step is a whole number above 0, got {value}")
+    return value
+
+
 def _task_list(text: str) -> tuple[str, ...]:
     tasks = tuple(t.strip() for t in text.split(",") if t.strip())
     unknown = [t for t in tasks if t not in TASK_NAMES]
@@ -142,6 +152,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", choices=DEVICES, default=None)
     p.add_argument("--out", default=None, help="run directory (default runs/TASK-METHOD-PRESET-sSEED)")
     p.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue a run from its last checkpoint")
+    p.add_argument(
+        "--stop-at",
+        type=_positive_step,
+        metavar="STEP",
+        default=None,
+        help="pause at this env step with a checkpoint, the run's --steps unchanged; --resume goes on",
+    )
     p.add_argument("--config", default=None, help="a JSON config file (e.g. a run's config.json)")
     p.add_argument("--quiet", action="store_true", help="plain log lines instead of a live progress bar")
     p.add_argument("--help-config", action="store_true", help="list every config field and exit")

@@ -165,7 +165,7 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
         trainer = make_trainer(config, run_dir, quiet=args.quiet)
         with run_lock(run_dir):
             trainer.check_storage()
-            summary = trainer.run(resume=True)
+            summary = trainer.run(resume=True, stop_at=args.stop_at)
     else:
         file_values = load_config_file(args.config) if args.config else {}
         config = resolve_config(args.preset, file_values, overrides)
@@ -183,10 +183,13 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
                 if created:  # leave nothing behind for input that was refused
                     shutil.rmtree(run_dir, ignore_errors=True)
                 raise
-            summary = trainer.run()
+            summary = trainer.run(stop_at=args.stop_at)
     m = summary["metrics"]
+    steps = (
+        f"{summary['steps']} steps" if summary["finished"] else f"paused at {summary['steps']} of {config.steps} steps"
+    )
     print(
-        f"{run_dir}: {summary['steps']} steps, final success {m.get('final_success', float('nan')):.2f} "
+        f"{run_dir}: {steps}, final success {m.get('final_success', float('nan')):.2f} "
         f"(last-step rate, mean of the last 3 evaluations), {m.get('ms_per_step', float('nan')):.1f} ms/step on "
         f"{summary['device']}; see {run_dir}/summary.json, eval.csv, train.csv, videos/, tb/"
     )

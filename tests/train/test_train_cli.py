@@ -14,6 +14,7 @@ from tiny_runs import cli, record_demo_file, rows, tiny
 
 from dcct.cli import main
 from dcct.methods import METHODS
+from dcct.train.checkpoint import load_checkpoint
 
 pytestmark = pytest.mark.slow
 
@@ -42,10 +43,31 @@ def test_smoke_run_of_every_method(method, demo_file, tmp_path):
     assert pretrained == METHODS[method].pretrain
 
 
-def test_same_seed_same_losses_and_resume_after_kill_is_exact(demo_file, tmp_path):
+LOSSES = ("step", "updates", "critic_loss", "actor_loss", "alpha", "q1", "target_q")
+EVALS = ("step", "success_last", "success_any", "mean_return")
+
+
+@pytest.fixture(scope="module")
+def ferm_reference(demo_file, tmp_path_factory) -> tuple[list[str], Path]:
+    """A 300-step ferm run left alone: the arguments that made it and its directory."""
     args = tiny(demo_file, "--method", "ferm", "--steps", "300")
-    reference = tmp_path / "reference"
+    reference = tmp_path_factory.mktemp("reference") / "run"
     assert main([*args, "--out", str(reference)]) == 0
+    return args, reference
+
+
+def assert_same_run(run: Path, reference: Path) -> None:
+    """`run` logged the same losses and evaluations as `reference`, row by row, with no gap or duplicate."""
+    ref_rows, res_rows = rows(reference / "train.csv"), rows(run / "train.csv")
+    assert [int(r["step"]) for r in res_rows] == list(range(20, 301, 20)), "gap or duplicate rows after resume"
+    assert [[r[k] for k in LOSSES] for r in res_rows] == [[r[k] for k in LOSSES] for r in ref_rows]
+    assert [[r[k] for k in EVALS] for r in rows(run / "eval.csv")] == [
+        [r[k] for k in EVALS] for r in rows(reference / "eval.csv")
+    ]
+
+
+def test_same_seed_same_losses_and_resume_after_kill_is_exact(ferm_reference, tmp_path):
+    args, reference = ferm_reference
 
     killed = tmp_path / "killed"
     proc = subprocess.Popen(
@@ -62,15 +84,24 @@ def test_same_seed_same_losses_and_resume_after_kill_is_exact(demo_file, tmp_pat
     proc.kill()
     proc.wait()
     assert main(["train", "--resume", str(killed), "--quiet"]) == 0
+    assert_same_run(killed, reference)
 
-    losses = ("step", "updates", "critic_loss", "actor_loss", "alpha", "q1", "target_q")
-    ref_rows, res_rows = rows(reference / "train.csv"), rows(killed / "train.csv")
-    assert [int(r["step"]) for r in res_rows] == list(range(20, 301, 20)), "gap or duplicate rows after resume"
-    assert [[r[k] for k in losses] for r in res_rows] == [[r[k] for k in losses] for r in ref_rows]
-    evals = ("step", "success_last", "success_any", "mean_return")
-    assert [[r[k] for k in evals] for r in rows(killed / "eval.csv")] == [
-        [r[k] for k in evals] for r in rows(reference / "eval.csv")
-    ]
+
+def test_stop_at_pauses_with_a_checkpoint_and_the_resumed_run_is_the_uninterrupted_one(
+    ferm_reference, tmp_path, capsys
+):
+    args, reference = ferm_reference
+    paused = tmp_path / "paused"
+    assert main([*args, "--out", str(paused), "--stop-at", "150"]) == 0
+    assert "paused at 150 of 300 steps" in capsys.readouterr().out
+    assert not json.loads((paused / "summary.json").read_text())["finished"]
+    assert [int(r["step"]) for r in rows(paused / "eval.csv")] == [0, 100]
+    assert load_checkpoint(paused / "checkpoint.pt")["counters"]["step"] == 150
+    assert main(["train", "--resume", str(paused), "--quiet", "--stop-at", "150"]) == 0  # already there: a no-op
+    assert len(rows(paused / "train.csv")) == 150 // 20
+    assert main(["train", "--resume", str(paused), "--quiet"]) == 0
+    assert json.loads((paused / "summary.json").read_text())["finished"]
+    assert_same_run(paused, reference)
 
 
 def test_ctrl_c_saves_and_resume_finishes(demo_file, tmp_path):

@@ -4,7 +4,8 @@ One env step at a time, like FERM: act, step, store, update. Checkpoints hold ev
 run's future depends on (networks, optimisers, replay with demos, env state mid-episode, RNG
 states, counters and timers), so a resumed run continues exactly as the uninterrupted one would
 on the same machine. Ctrl-C (SIGINT) and SIGTERM save a checkpoint at the next step boundary and
-exit cleanly; a second Ctrl-C stops at once.
+exit cleanly; a second Ctrl-C stops at once. `stop_at` pauses a run the same way at a given step, its
+schedule (`steps`) unchanged, so that part of a long run can be compared with another's.
 """
 
 from __future__ import annotations
@@ -298,7 +299,9 @@ class Trainer:
 
     # ------------------------------------------------------------------ the run
 
-    def run(self, resume: bool = False) -> dict[str, Any]:
+    def run(self, resume: bool = False, stop_at: int | None = None) -> dict[str, Any]:
+        """Train from the start, or from the last checkpoint with `resume`; with `stop_at`, pause at
+        that env step with a checkpoint (a later `resume` goes on to `steps`)."""
         cfg = self.config
         checkpoint = self.run_dir / CHECKPOINT_FILE
         state: dict[str, Any] | None = None
@@ -332,7 +335,7 @@ class Trainer:
                     self.obs = self._reset_train_env(env)
                     self._maybe_evaluate(eval_env, logger, progress, force=True)
                     self.save(env)
-                self._train(env, eval_env, logger, progress)
+                self._train(env, eval_env, logger, progress, cfg.steps if stop_at is None else stop_at)
         finally:
             if logger is not None:
                 logger.close()
@@ -340,11 +343,11 @@ class Trainer:
             eval_env.close()
         return self.summary()
 
-    def _train(self, env: RunEnv, eval_env: RunEnv, logger: RunLogger, progress: RunProgress) -> None:
+    def _train(self, env: RunEnv, eval_env: RunEnv, logger: RunLogger, progress: RunProgress, stop_at: int) -> None:
         cfg = self.config
         progress.phase("training", cfg.steps, completed=self.step)
         window_started, window_steps = time.perf_counter(), 0
-        while self.step < cfg.steps:
+        while self.step < min(cfg.steps, stop_at):
             if self.stop.flag:
                 self.save(env)
                 progress.log(f"stopped at step {self.step}; checkpoint saved, resume with --resume {self.run_dir}")
@@ -367,6 +370,12 @@ class Trainer:
             if evaluated:  # evaluation and checkpoint time are not steps/s
                 window_started, window_steps = time.perf_counter(), 0
         progress.advance(self.step)
+        if self.step < cfg.steps:
+            if self.saved_step != self.step:
+                self.save(env)
+            progress.log(
+                f"paused at step {self.step} (--stop-at); checkpoint saved, resume with --resume {self.run_dir}"
+            )
 
     def step_once(self, env: RunEnv) -> None:
         """One training step, as the loop takes it: act (randomly during `init_random_steps`), step
