@@ -1,6 +1,6 @@
 """The verdict of an issue-29 probe, by the rule written down before the probes ran.
 
-    python benchmarks/probe_verdict.py EVAL_CSV [EVAL_CSV ...] [--parent PARENT_EVAL_CSV] [--out FILE]
+    python benchmarks/probe_verdict.py EVAL_CSV [EVAL_CSV ...] [--parent PARENT_EVAL_CSV] [--pick] [--out FILE]
         [--plot FILE.png --do-nothing 0.05]
 
 A probe (dcct on Push, 20 validation episodes an evaluation) counts as a gain if an evaluation
@@ -10,7 +10,10 @@ each probe is a choice measured against its parent probe (which copies to keep, 
 handling): it goes on to 60K only if its mean over 20K-30K beats the parent's over the same steps
 by at least 0.10. Every figure is the success at an episode's last step (`success_last`), the
 curve's own column; the success at any step is printed beside it. `--plot` draws the curves, the
-rule's 0.30 bar and, with `--do-nothing`, the do-nothing rate on the same episodes.
+rule's 0.30 bar and, with `--do-nothing`, the do-nothing rate on the same episodes. `--pick` names
+the probe whose configuration the 100K test run takes: of the probes given, the gain with the highest
+mean at 52K-60K (two gains: their combination is probed first), or, when none gains, the probe with
+the highest mean there, a lever that did not leave the floor; nothing while any is unjudged.
 """
 
 from __future__ import annotations
@@ -122,6 +125,31 @@ def judge_choice(curve: Curve, parent: Curve, rule: ProbeRule = ISSUE_29) -> dic
     }
 
 
+def pick_test_run(probes: list[dict[str, object]]) -> dict[str, object]:
+    """Which judged probe's configuration the 100K test run takes, by the rule (`judge`'s rows in; a tie
+    goes to the first given)."""
+
+    def mean(row: dict[str, object]) -> float:
+        value = row["window_mean_last"]
+        return value if isinstance(value, float) else -1.0
+
+    unjudged = [str(r["probe"]) for r in probes if r["verdict"] not in ("gain", "no gain")]
+    if unjudged:
+        return {"pick": None, "why": f"not decided: {', '.join(unjudged)} not judged yet"}
+    gains = sorted((r for r in probes if r["verdict"] == "gain"), key=mean, reverse=True)
+    if len(gains) >= 2:
+        names = " + ".join(str(r["probe"]) for r in gains[:2])
+        return {"pick": None, "why": f"two gains: probe their combination first ({names})"}
+    if gains:
+        return {"pick": gains[0]["probe"], "why": "the one gain", "window_mean_last": gains[0]["window_mean_last"]}
+    best = max(probes, key=mean)
+    return {
+        "pick": best["probe"],
+        "why": "no probe gains: the highest mean at the window's steps, a lever that did not leave the floor",
+        "window_mean_last": best["window_mean_last"],
+    }
+
+
 def plot_curves(curves: list[Curve], path: Path, do_nothing: float | None, rule: ProbeRule = ISSUE_29) -> Figure:
     """Each probe's success at the last step against env steps, one line each (a probe is one seed,
     read from its name's `_s<seed>`), with the rule's bar; a probe short of the rule's horizon is
@@ -144,6 +172,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("curves", nargs="+", type=Path, help="probes' eval.csv files")
     parser.add_argument("--parent", type=Path, default=None, help="the parent probe's eval.csv, to judge a choice")
+    parser.add_argument("--pick", action="store_true", help="name the probe whose configuration the test run takes")
     parser.add_argument("--out", type=Path, default=None, help="also write the verdicts as JSON here")
     parser.add_argument("--plot", type=Path, default=None, help="also draw the curves into this PNG")
     parser.add_argument("--do-nothing", type=float, default=None, help="the do-nothing rate to draw on --plot")
@@ -160,6 +189,9 @@ def main() -> None:
     results: dict[str, object] = {"rule": asdict(ISSUE_29), "probes": probes}
     if choices:
         results["choices"] = choices
+    if args.pick:
+        results["test_run"] = pick = pick_test_run(probes)
+        print(" ".join(f"{k}={_fmt(v)}" for k, v in pick.items()))
     if args.out:
         args.out.write_text(json.dumps(results, indent=2) + "\n")
     if args.plot:

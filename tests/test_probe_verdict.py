@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from dcct.errors import DcctError  # noqa: E402
-from probe_verdict import judge, judge_choice, load_curve, plot_curves  # noqa: E402
+from probe_verdict import judge, judge_choice, load_curve, pick_test_run, plot_curves  # noqa: E402
 
 
 def write_curve(path: Path, curve: dict[int, float]) -> Path:
@@ -88,3 +88,18 @@ def test_the_plot_draws_each_probe_the_bar_and_the_do_nothing_line(tmp_path):
         0.05,
         0.3,
     ]
+
+
+def test_the_test_run_takes_the_one_gain_else_the_best_floor_and_waits_for_every_verdict(tmp_path):
+    def probe(name: str, window_value: float, to: int = 60_000) -> dict[str, object]:
+        curve = {**floor(to), **{s: window_value for s in range(52_000, min(to, 60_000) + 1, 1000)}}
+        return judge(load_curve(write_curve(tmp_path / f"{name}_eval.csv", curve)))
+
+    low, lower, high = probe("low", 0.07), probe("lower", 0.05), probe("high", 0.2)
+    assert pick_test_run([low, lower])["pick"] == "low"
+    assert "did not leave the floor" in str(pick_test_run([low, lower])["why"])
+    assert pick_test_run([low, high, lower])["pick"] == "high"
+    both = pick_test_run([high, probe("higher", 0.25)])
+    assert both["pick"] is None and "combination" in str(both["why"]) and "higher + high" in str(both["why"])
+    waiting = pick_test_run([low, probe("young", 0.05, to=30_000)])
+    assert waiting["pick"] is None and "young" in str(waiting["why"])
