@@ -1,7 +1,7 @@
 """The verdict of an issue-29 probe, by the rule written down before the probes ran.
 
     python benchmarks/probe_verdict.py EVAL_CSV [EVAL_CSV ...] [--parent PARENT_EVAL_CSV] [--pick] [--out FILE]
-        [--plot FILE.png --do-nothing 0.05]
+        [--plot FILE.png --do-nothing 0.05 [--choices CHOICE_EVAL_CSV ...]]
 
 A probe (dcct on Push, 20 validation episodes an evaluation) counts as a gain if an evaluation
 reaches 0.30 by 60K steps, or if its mean over the evaluations at 52K-60K is at least 0.15; it has
@@ -10,7 +10,8 @@ each probe is a choice measured against its parent probe (which copies to keep, 
 handling): it goes on to 60K only if its mean over 20K-30K beats the parent's over the same steps
 by at least 0.10. Every figure is the success at an episode's last step (`success_last`), the
 curve's own column; the success at any step is printed beside it. `--plot` draws the curves, the
-rule's 0.30 bar and, with `--do-nothing`, the do-nothing rate on the same episodes. `--pick` names
+rule's 0.30 bar and, with `--do-nothing`, the do-nothing rate on the same episodes; `--choices` adds
+choice probes to the figure only, marked unfinished only while short of the 30K they are meant to run. `--pick` names
 the probe whose configuration the 100K test run takes: of the probes given, the gain with the highest
 mean at 52K-60K (two gains: their combination is probed first), or, when none gains, the probe with
 the highest mean there, a lever that did not leave the floor; nothing while any is unjudged.
@@ -150,15 +151,23 @@ def pick_test_run(probes: list[dict[str, object]]) -> dict[str, object]:
     }
 
 
-def plot_curves(curves: list[Curve], path: Path, do_nothing: float | None, rule: ProbeRule = ISSUE_29) -> Figure:
+def plot_curves(
+    curves: list[Curve],
+    path: Path,
+    do_nothing: float | None,
+    rule: ProbeRule = ISSUE_29,
+    choices: tuple[Curve, ...] = (),
+) -> Figure:
     """Each probe's success at the last step against env steps, one line each (a probe is one seed,
-    read from its name's `_s<seed>`), with the rule's bar; a probe short of the rule's horizon is
-    marked unfinished."""
+    read from its name's `_s<seed>`), with the rule's bar. A probe short of the rule's horizon is
+    marked unfinished; a choice probe, which is meant to stop at the end of the choice window, only
+    while short of that."""
     lines = []
-    for c in curves:
+    meant_to = [(c, rule.horizon) for c in curves] + [(c, rule.choice_window[1]) for c in choices]
+    for c, end in meant_to:
         named = re.search(r"_s(\d+)$", c.name)
         probe, seed = (c.name[: named.start()], int(named[1])) if named else (c.name, 0)
-        finished = c.last_step >= rule.horizon
+        finished = c.last_step >= end
         lines.append(SeedCurve(probe, seed, np.asarray(c.steps), np.asarray(c.success_last), finished))
     title = f"dcct on Push, probes on the validation episodes (grey: the rule's bar, {rule.reach:.2f})"
     return seed_curves_figure(lines, path, title, do_nothing=do_nothing, bar=rule.reach)
@@ -176,10 +185,14 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None, help="also write the verdicts as JSON here")
     parser.add_argument("--plot", type=Path, default=None, help="also draw the curves into this PNG")
     parser.add_argument("--do-nothing", type=float, default=None, help="the do-nothing rate to draw on --plot")
+    parser.add_argument(
+        "--choices", nargs="+", type=Path, default=[], help="choice probes' eval.csv files, drawn on --plot only"
+    )
     args = parser.parse_args()
     try:
         curves = [load_curve(p) for p in args.curves]
         parent = load_curve(args.parent) if args.parent else None
+        choice_curves = tuple(load_curve(p) for p in args.choices)
     except DcctError as exc:
         raise SystemExit(f"error: {exc}") from None
     probes = [judge(c, ISSUE_29) for c in curves]
@@ -195,7 +208,7 @@ def main() -> None:
     if args.out:
         args.out.write_text(json.dumps(results, indent=2) + "\n")
     if args.plot:
-        plot_curves(curves, args.plot, args.do_nothing)
+        plot_curves(curves, args.plot, args.do_nothing, choices=choice_curves)
 
 
 if __name__ == "__main__":

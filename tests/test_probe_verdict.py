@@ -103,3 +103,14 @@ def test_the_test_run_takes_the_one_gain_else_the_best_floor_and_waits_for_every
     assert both["pick"] is None and "combination" in str(both["why"]) and "higher + high" in str(both["why"])
     waiting = pick_test_run([low, probe("young", 0.05, to=30_000)])
     assert waiting["pick"] is None and "young" in str(waiting["why"])
+
+
+def test_a_choice_probe_is_unfinished_on_the_plot_only_until_its_planned_stop(tmp_path):
+    probe = load_curve(write_curve(tmp_path / "p_s100_eval.csv", floor(33_000)))
+    stopped = load_curve(write_curve(tmp_path / "c_s100_eval.csv", floor(30_000)))
+    running = load_curve(write_curve(tmp_path / "r_s100_eval.csv", floor(8_000)))
+    fig = plot_curves([probe], tmp_path / "probes.png", do_nothing=None, choices=(stopped, running))
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert any(label.startswith("p (s100 unfinished)") for label in labels)
+    assert any(label.startswith("c (s100)") for label in labels)
+    assert any(label.startswith("r (s100 unfinished)") for label in labels)
