@@ -9,7 +9,8 @@ docs/results/cpu_<task>/<method>_s<seed>.json beside a copy of the run's eval.cs
 (<method>_s<seed>_eval.csv): steps and wall-clock to 90%, convergence, final success, ms/step, the
 command, the machine and the commit. A finished run also gets its final evaluation: 100 episodes
 on the test seeds, success at the last step and at any step (FERM's count). With --report-only it
-reports a run as it stands, finished or not (the JSON says which). `state-sac` is PRIVILEGED: it
+reports a run as it stands, finished or not (the JSON says which). The JSON's command is the call that
+started the run (kept in the run directory as learn_cpu_command.txt), whichever call reports it. `state-sac` is PRIVILEGED: it
 reads Fetch's state vector, not pixels; a run with `--privileged-critic true` is PRIVILEGED TRAINING
 and is named `<method>-asym`, one with `--svea.strong KIND` (other than svea-*'s own conv) is
 named `<method>-aug`, IBRL adds `-ibrl` and the visible goal marker `-marker` (--name overrides the
@@ -115,6 +116,31 @@ def portable_command(command: list[str], out: Path) -> str:
     return " ".join(["python", *(shown if arg == str(out) else arg for arg in command[1:])])
 
 
+#: The learn_cpu command that started a run, kept in its run directory so that a later call
+#: (a resume, or --report-only) records how to reproduce the run rather than how it was last called.
+INVOCATION = "learn_cpu_command.txt"
+
+
+def record_invocation(out: Path, argv: list[str]) -> None:
+    """Keep this call's command line in `out` when it starts the run (a resume keeps the first's)."""
+    path = out / INVOCATION
+    if not path.exists() and not (out / "config.json").exists():
+        out.mkdir(parents=True, exist_ok=True)
+        path.write_text(portable_command([sys.executable, *argv], out) + "\n")
+
+
+def recorded_command(out: Path, command: list[str] | None, finished: bool) -> str:
+    """The command that reproduces the run: its first learn_cpu call when recorded, else what this
+    call ran; an unfinished run's says that rerunning it resumes."""
+    if (out / INVOCATION).exists():
+        shown = (out / INVOCATION).read_text().strip()
+    elif command:
+        shown = portable_command(command, out)
+    else:
+        return "(reported, not run, by this call; the run directory does not say how it was started)"
+    return shown if finished else f"{shown} (unfinished; rerun to resume)"
+
+
 def measure(out: Path, command: list[str] | None) -> dict:
     """What the run's eval.csv and summary.json say, ready for JSON."""
     rows = read_rows(out / "eval.csv")
@@ -145,7 +171,7 @@ def measure(out: Path, command: list[str] | None) -> dict:
         "finished": bool(summary.get("finished")),
         "steps_planned": config["steps"],
         "wall_s": wall[-1],
-        "command": portable_command(command, out) if command else "(reported, not run, by this call)",
+        "command": recorded_command(out, command, bool(summary.get("finished"))),
         "device": config.get("device_name"),
         "machine": describe_machine(),
         "run_commit": summary.get("versions", {}).get("dcct_commit") or config.get("versions", {}).get("dcct_commit"),
@@ -204,6 +230,7 @@ def main() -> None:
         else train_command(out, args.task, args.method, args.seed, args.threads, extra, args.stop_at)
     )
     if command is not None:
+        record_invocation(out, sys.argv)
         print(" ".join(command), flush=True)
         RUNS.mkdir(parents=True, exist_ok=True)
         code = subprocess.call(command)

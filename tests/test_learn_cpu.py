@@ -90,3 +90,24 @@ def test_stop_at_reaches_dcct_train_when_starting_and_when_resuming(tmp_path):
     assert "--stop-at" not in (train_command(tmp_path, "push", "dcct", 100, 1, []) or [])
     (tmp_path / "summary.json").write_text('{"finished": true}')
     assert train_command(tmp_path, "push", "dcct", 100, 1, [], stop_at=30000) is None
+
+
+def test_the_json_records_the_command_that_started_the_run_even_when_only_reporting(tmp_path):
+    from learn_cpu import record_invocation, recorded_command
+
+    out = tmp_path / "push_dcct-ibrl_s0"
+    first = ["benchmarks/learn_cpu.py", "--task", "push", "--method", "dcct", "--run-dir", str(out), "--threads", "2"]
+    record_invocation(out, first)
+    expected = "python benchmarks/learn_cpu.py --task push --method dcct --run-dir runs/push_dcct-ibrl_s0 --threads 2"
+    (out / "config.json").write_text("{}")
+    record_invocation(out, ["benchmarks/learn_cpu.py", "--task", "push", "--run-dir", str(out), "--threads", "1"])
+    assert recorded_command(out, None, finished=True) == expected
+    assert recorded_command(out, None, finished=False) == f"{expected} (unfinished; rerun to resume)"
+
+
+def test_a_run_without_a_recorded_start_says_so_or_shows_what_this_call_ran(tmp_path):
+    from learn_cpu import recorded_command
+
+    assert "does not say how it was started" in recorded_command(tmp_path, None, finished=False)
+    resumed = ["/opt/venv/bin/python", "-m", "dcct.cli", "train", "--resume", str(tmp_path)]
+    assert recorded_command(tmp_path, resumed, finished=True).startswith("python -m dcct.cli train --resume")
