@@ -10,10 +10,10 @@ docs/results/cpu_<task>/<method>_s<seed>.json beside a copy of the run's eval.cs
 command, the machine and the commit. A finished run also gets its final evaluation: 100 episodes
 on the test seeds, success at the last step and at any step (FERM's count). With --report-only it
 reports a run as it stands, finished or not (the JSON says which). The JSON's command is the call that
-started the run (kept in the run directory as learn_cpu_command.txt), whichever call reports it. `state-sac` is PRIVILEGED: it
-reads Fetch's state vector, not pixels; a run with `--privileged-critic true` is PRIVILEGED TRAINING
-and is named `<method>-asym`, one with `--svea.strong KIND` (other than svea-*'s own conv) is
-named `<method>-aug`, IBRL adds `-ibrl` and the visible goal marker `-marker` (--name overrides the
+started the run (kept in the run directory as learn_cpu_command.txt), whichever call reports it.
+`state-sac` is PRIVILEGED: it reads Fetch's state vector, not pixels; a run with
+`--privileged-critic true` is PRIVILEGED TRAINING and is named `<method>-asym`, one with
+`--svea.strong KIND` (other than svea-*'s own conv) is named `<method>-aug`, IBRL adds `-ibrl` and the visible goal marker `-marker` (--name overrides the
 name; the default run directory carries the name).
 """
 
@@ -122,11 +122,11 @@ INVOCATION = "learn_cpu_command.txt"
 
 
 def record_invocation(out: Path, argv: list[str]) -> None:
-    """Keep this call's command line in `out` when it starts the run (a resume keeps the first's)."""
-    path = out / INVOCATION
-    if not path.exists() and not (out / "config.json").exists():
+    """Keep this call's command line in `out` when it starts the run (a resume keeps the start's; a
+    start that was refused before writing config.json is replaced by the next)."""
+    if not (out / "config.json").exists():
         out.mkdir(parents=True, exist_ok=True)
-        path.write_text(portable_command([sys.executable, *argv], out) + "\n")
+        (out / INVOCATION).write_text(portable_command([sys.executable, *argv], out) + "\n")
 
 
 def recorded_command(out: Path, command: list[str] | None, finished: bool) -> str:

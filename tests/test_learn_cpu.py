@@ -97,6 +97,7 @@ def test_the_json_records_the_command_that_started_the_run_even_when_only_report
 
     out = tmp_path / "push_dcct-ibrl_s0"
     first = ["benchmarks/learn_cpu.py", "--task", "push", "--method", "dcct", "--run-dir", str(out), "--threads", "2"]
+    record_invocation(out, [*first, "--steps", "-5"])  # refused before config.json: the next start replaces it
     record_invocation(out, first)
     expected = "python benchmarks/learn_cpu.py --task push --method dcct --run-dir runs/push_dcct-ibrl_s0 --threads 2"
     (out / "config.json").write_text("{}")
