@@ -9,12 +9,13 @@ docs/results/cpu_<task>/<method>_s<seed>.json beside a copy of the run's eval.cs
 (<method>_s<seed>_eval.csv): steps and wall-clock to 90%, convergence, final success, ms/step, the
 command, the machine and the commit. A finished run also gets its final evaluation: 100 episodes
 on the test seeds, success at the last step and at any step (FERM's count). With --report-only it
-reports a run as it stands, finished or not (the JSON says which). The JSON's command is the call that
-started the run (kept in the run directory as learn_cpu_command.txt), whichever call reports it.
-`state-sac` is PRIVILEGED: it reads Fetch's state vector, not pixels; a run with
+reports a run as it stands, finished or not (the JSON says which). The JSON's command is the call
+that started the run (kept in the run directory as learn_cpu_command.txt), whichever call reports
+it. `state-sac` is PRIVILEGED: it reads Fetch's state vector, not pixels; a run with
 `--privileged-critic true` is PRIVILEGED TRAINING and is named `<method>-asym`, one with
-`--svea.strong KIND` (other than svea-*'s own conv) is named `<method>-aug`, IBRL adds `-ibrl` and the visible goal marker `-marker` (--name overrides the
-name; the default run directory carries the name).
+`--svea.strong KIND` (other than svea-*'s own conv) is named `<method>-aug`, IBRL adds `-ibrl` and
+the visible goal marker `-marker` (--name overrides the name; the default run directory carries the
+name).
 """
 
 from __future__ import annotations
