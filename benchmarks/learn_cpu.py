@@ -25,6 +25,7 @@ import json
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import torch
@@ -123,11 +124,20 @@ INVOCATION = "learn_cpu_command.txt"
 
 
 def record_invocation(out: Path, argv: list[str]) -> None:
-    """Keep this call's command line in `out` when it starts the run (a resume keeps the start's; a
-    start that was refused before writing config.json is replaced by the next)."""
-    if not (out / "config.json").exists():
-        out.mkdir(parents=True, exist_ok=True)
+    """Keep this call's command line in `out` once the run exists there (its config.json) and no
+    start is recorded yet: a resume keeps the start's, and a refused start records nothing."""
+    if (out / "config.json").exists() and not (out / INVOCATION).exists():
         (out / INVOCATION).write_text(portable_command([sys.executable, *argv], out) + "\n")
+
+
+def call_recording(command: list[str], out: Path, argv: list[str]) -> int:
+    """Run `dcct train`, recording this call in `out` as soon as the run has started there: not
+    before, because `dcct train` refuses a new run directory that holds anything."""
+    with subprocess.Popen(command) as train:
+        while train.poll() is None and not (out / "config.json").exists():
+            time.sleep(0.2)
+        record_invocation(out, argv)
+        return train.wait()
 
 
 def recorded_command(out: Path, command: list[str] | None, finished: bool) -> str:
@@ -231,10 +241,9 @@ def main() -> None:
         else train_command(out, args.task, args.method, args.seed, args.threads, extra, args.stop_at)
     )
     if command is not None:
-        record_invocation(out, sys.argv)
         print(" ".join(command), flush=True)
         RUNS.mkdir(parents=True, exist_ok=True)
-        code = subprocess.call(command)
+        code = call_recording(command, out, sys.argv)
         if code != 0:
             raise SystemExit(f"dcct train exited with {code}; rerun this script to resume")
     if not (out / "eval.csv").exists():

@@ -97,10 +97,12 @@ def test_the_json_records_the_command_that_started_the_run_even_when_only_report
 
     out = tmp_path / "push_dcct-ibrl_s0"
     first = ["benchmarks/learn_cpu.py", "--task", "push", "--method", "dcct", "--run-dir", str(out), "--threads", "2"]
-    record_invocation(out, [*first, "--steps", "-5"])  # refused before config.json: the next start replaces it
+    out.mkdir()
+    record_invocation(out, [*first, "--steps", "-5"])  # refused before config.json: nothing recorded
+    assert not any(out.iterdir())  # dcct train refuses a new run directory that holds anything
+    (out / "config.json").write_text("{}")
     record_invocation(out, first)
     expected = "python benchmarks/learn_cpu.py --task push --method dcct --run-dir runs/push_dcct-ibrl_s0 --threads 2"
-    (out / "config.json").write_text("{}")
     record_invocation(out, ["benchmarks/learn_cpu.py", "--task", "push", "--run-dir", str(out), "--threads", "1"])
     assert recorded_command(out, None, finished=True) == expected
     assert recorded_command(out, None, finished=False) == f"{expected} (unfinished; rerun to resume)"
@@ -112,3 +114,21 @@ def test_a_run_without_a_recorded_start_says_so_or_shows_what_this_call_ran(tmp_
     assert "does not say how it was started" in recorded_command(tmp_path, None, finished=False)
     resumed = ["/opt/venv/bin/python", "-m", "dcct.cli", "train", "--resume", str(tmp_path)]
     assert recorded_command(tmp_path, resumed, finished=True).startswith("python -m dcct.cli train --resume")
+
+
+def test_the_start_is_recorded_after_dcct_train_has_made_the_run_directory(tmp_path):
+    from learn_cpu import INVOCATION, call_recording
+
+    out = tmp_path / "push_dcct_s0"
+    # A stand-in for `dcct train` that, like it, refuses a new run directory holding anything.
+    child = (
+        "import pathlib, sys, time; out = pathlib.Path(sys.argv[1]);"
+        "sys.exit(2) if out.exists() and any(out.iterdir()) else None;"
+        "out.mkdir(parents=True, exist_ok=True); (out / 'config.json').write_text('{}'); time.sleep(0.5)"
+    )
+    argv = ["benchmarks/learn_cpu.py", "--task", "push", "--run-dir", str(out)]
+    assert call_recording([sys.executable, "-c", child, str(out)], out, argv) == 0
+    assert (out / INVOCATION).read_text() == "python benchmarks/learn_cpu.py --task push --run-dir runs/push_dcct_s0\n"
+    refused = tmp_path / "refused"
+    assert call_recording([sys.executable, "-c", "import sys; sys.exit(2)"], refused, argv) == 2
+    assert not refused.exists()
