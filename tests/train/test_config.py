@@ -128,6 +128,16 @@ def test_her_is_off_in_the_paper_preset_and_on_only_for_state_sac_at_cpu():
         preset("cpu", "push", "state-sac").with_overrides({"her_ratio": 1.5})
 
 
+def test_the_pixel_levers_beyond_the_paper_are_off_in_both_presets():
+    for name in ("paper", "cpu"):
+        for task in ("reach", "push", "pick_and_place"):
+            for method in METHODS:
+                config = preset(name, task, method)
+                assert not config.ibrl.enabled, (name, task, method)
+                assert config.goal_marker == "fetch", (name, task, method)
+                assert not config.hindsight_rerender and config.hindsight_min_move == 0.0, (name, task, method)
+
+
 @pytest.mark.slow
 def test_exploration_replay_and_augmentation_draw_from_independent_streams():
     from pathlib import Path
