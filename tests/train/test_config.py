@@ -5,6 +5,7 @@ import pytest
 from dcct.errors import DcctError
 from dcct.methods import METHODS
 from dcct.models import SveaViTConfig, TransformerConfig
+from dcct.registry import TABLE1_TASKS
 from dcct.train.config import (
     TrainConfig,
     all_fields,
@@ -130,7 +131,7 @@ def test_her_is_off_in_the_paper_preset_and_on_only_for_state_sac_at_cpu():
 
 def test_the_pixel_levers_beyond_the_paper_are_off_in_both_presets():
     for name in ("paper", "cpu"):
-        for task in ("reach", "push", "pick_and_place"):
+        for task in TABLE1_TASKS:
             for method in METHODS:
                 config = preset(name, task, method)
                 assert not config.ibrl.enabled, (name, task, method)
