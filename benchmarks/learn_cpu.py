@@ -44,11 +44,13 @@ RESULTS = Path("docs/results")
 def results_label(method: str, config: dict) -> str:
     """The results' name of a run of `method` with `config` (a saved config, or dotted overrides):
     the method, then `-asym` for a privileged critic (then `-allrows` when its actor trains on every
-    row, `-distill` with the state-actor term and `-aux` with the state-regression term), `-aug` for
+    row, `-distill` with the state-actor term, `-aux` with the state-regression term and `-demo<N>`
+    with its demo rows capped at N), `-aug` for
     a strong augmentation that is not its own (svea-* have theirs), `-ibrl` for IBRL, `-uniform` for
     demos sampled as uniformly as online steps (`--demo-fraction none`), `-her` for pixel
     HER by re-rendering (`-her-future` with HER's `future` goals, then `-move` when copies are kept
-    only past `hindsight_min_move`) and `-marker` for the visible goal marker, in that order."""
+    only past `hindsight_min_move`), `-marker` for the visible goal marker and `-ms<N>` for
+    anti-aliasing other than Fetch's 4 samples, in that order."""
 
     def value(dotted: str) -> object:
         if dotted in config:
@@ -66,6 +68,8 @@ def results_label(method: str, config: dict) -> str:
             label += "-distill"
         if value("privileged_aux_weight") not in (None, 0, 0.0, "0", "0.0"):
             label += "-aux"
+        if value("privileged_actor_demo_rows") not in (None, "none", "None"):
+            label += f"-demo{value('privileged_actor_demo_rows')}"
     strong = value("svea.strong")
     if strong not in (None, "none") and not (method.startswith("svea-") and strong == "conv"):
         label += "-aug"
@@ -79,6 +83,8 @@ def results_label(method: str, config: dict) -> str:
             label += "-move"
     if value("goal_marker") not in (None, "fetch"):
         label += "-marker"
+    if value("multisample") not in (None, 4, "4"):
+        label += f"-ms{value('multisample')}"
     return label
 
 

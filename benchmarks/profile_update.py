@@ -2,6 +2,7 @@
 
     python benchmarks/profile_update.py --preset cpu --method dcct --updates 20
     python benchmarks/profile_update.py --preset cpu --method ferm --out benchmarks/results/profile_cpu_ferm.txt
+    python benchmarks/profile_update.py --task push --privileged-critic true --her-ratio 0.8 --threads 1  # any field
 
 The Trainer is built as `dcct train` builds it and its buffer filled with random steps (the same
 set-up as `dcct bench`). After `--warmup` untimed updates, `--updates` updates run under the
@@ -19,6 +20,7 @@ import torch
 from torch.profiler import ProfilerActivity, profile, record_function
 
 from dcct.bench import filled_trainer
+from dcct.commands import parse_overrides
 from dcct.train.config import preset
 
 
@@ -32,9 +34,11 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--rows", type=int, default=25, help="ops to list")
     parser.add_argument("--out", type=Path, default=None)
-    args = parser.parse_args()
+    args, rest = parser.parse_known_args()
 
-    config = preset(args.preset, args.task, args.method).with_overrides({"device": args.device})
+    config = preset(args.preset, args.task, args.method).with_overrides(
+        {"device": args.device, **parse_overrides(rest)}
+    )
     with filled_trainer(config) as (trainer, _env):
         agent, buffer, batch_size = trainer.agent, trainer.buffer, trainer.config.sac.batch_size
         cuda = agent.device.type == "cuda"

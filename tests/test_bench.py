@@ -52,6 +52,53 @@ def test_bench_times_a_strong_augmentation_beside_the_plain_method(tmp_path):
     assert main(["bench", "--quick", "--methods", "dcct", "--strong", "none"]) == 2
 
 
+def test_bench_times_whole_update_cycles_so_the_pixel_actor_is_in_every_sample(monkeypatch):
+    """The privileged critic's pixel actor updates on every 2nd call only; a median of single calls
+    could time none of them. Each timed sample must hold as many of its updates as of the critic's."""
+    from dcct.agents.asym_sac import AsymmetricSACAgent
+    from dcct.agents.state_sac import StateSACAgent
+    from dcct.bench import QUICK_OVERRIDES, bench_method, update_cycle
+    from dcct.train.config import preset
+
+    config = preset("cpu", "push", "dcct").with_overrides(
+        {**QUICK_OVERRIDES, "privileged_critic": True, "her_ratio": 0.8, "privileged_actor_rows": "all"}
+    )
+    assert update_cycle(config) == 2
+    counts = {"critic": 0, "pixel actor": 0}
+
+    def counting(name, fn):
+        def wrapper(self, *args, **kwargs):
+            counts[name] += 1
+            return fn(self, *args, **kwargs)
+
+        return wrapper
+
+    monkeypatch.setattr(StateSACAgent, "update", counting("critic", StateSACAgent.update))
+    monkeypatch.setattr(
+        AsymmetricSACAgent, "_update_pixel_actor", counting("pixel actor", AsymmetricSACAgent._update_pixel_actor)
+    )
+    repeats, warmup = 3, 1
+    timing = bench_method(config, repeats, warmup)
+    assert timing.update_ms > 0
+    # Each update and each training step (warm-up included) is a whole cycle of 2 updates: the
+    # pixel actor ran on exactly half of them, not on none and not by luck of the draw.
+    # The fill's last random step updates once first (update 0, with the pixel actor).
+    timed_updates = 2 * (repeats + warmup) * 2  # the update's samples, then the training step's
+    assert counts["critic"] == 1 + timed_updates
+    assert counts["pixel actor"] == 1 + timed_updates // 2
+
+
+def test_bench_times_named_variants_beside_the_plain_method(tmp_path):
+    out = tmp_path / "bench.json"
+    argv = ["bench", "--quick", "--methods", "dcct", "--variant", "ms0=--multisample 0", "--out", str(out)]
+    assert main(argv) == 0
+    results = json.loads(out.read_text())
+    assert [r["method"] for r in results["rows"]] == ["ferm", "dcct", "dcct-ms0"]
+    assert results["variants"] == {"ms0": {"multisample": 0}}
+    assert main(["bench", "--quick", "--methods", "dcct", "--variant", "ms0"]) == 2
+    assert main(["bench", "--quick", "--methods", "dcct", "--variant", "x=--no-such-field 1"]) == 2
+
+
 def test_bench_rejects_an_unknown_method(capsys):
     assert main(["bench", "--quick", "--methods", "dcct,fern"]) == 2
     assert "unknown method 'fern'" in capsys.readouterr().err

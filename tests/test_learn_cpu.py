@@ -27,6 +27,11 @@ def test_a_run_is_named_by_what_it_was_built_with():
 
     assert results_label("dcct", parse_overrides(["--privileged-critic", "true", "--her-ratio", "0.8"])) == "dcct-asym"
     assert results_label("dcct", parse_overrides(["--svea.strong", "conv,overlay"])) == "dcct-aug"
+    fast = ["--privileged-critic", "true", "--privileged-actor-demo-rows", "8", "--multisample", "0"]
+    assert results_label("dcct", parse_overrides(fast)) == "dcct-asym-demo8-ms0"
+    assert results_label("dcct", {"privileged_critic": True, "privileged_actor_demo_rows": None, "multisample": 4}) == (
+        "dcct-asym"
+    )
     assert results_label("svea-cnn", parse_overrides(["--svea.strong", "conv"])) == "svea-cnn"
     assert results_label("svea-cnn", {"svea": {"strong": "overlay"}}) == "svea-cnn-aug"
     assert results_label("dcct", {"svea": {"strong": "none"}, "privileged_critic": False}) == "dcct"

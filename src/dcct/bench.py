@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import statistics
 import tempfile
@@ -56,6 +57,7 @@ QUICK_OVERRIDES: dict[str, Any] = {
     "encoder.svea_vit.num_heads": 2,
     "encoder.cnn_filters": 8,
     "replay_capacity": 500,
+    "demo_episodes": 2,
 }
 
 
@@ -77,12 +79,18 @@ class BenchConfig:
     strong: str | None = None
     """Also time each of `methods` with this strong augmentation (`svea.strong`), as `<method>-aug`
     rows beside the plain ones: what the augmentation costs a training step."""
+    variants: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Also time each of `methods` with each named set of further overrides, as `<method>-<name>` rows
+    beside the plain ones (`--variant NAME='--field value ...'`): two recipes side by side in one run."""
 
     def __post_init__(self) -> None:
         for method in self.methods:
             get_pixel_method(method, "dcct bench")
         if self.strong is not None and not parse_strong(self.strong):
             raise DcctError("--strong none times nothing extra; name conv, overlay or a mix, or leave it out")
+        for name in self.variants:
+            if not name or not all(c.isalnum() or c in "-_" for c in name):
+                raise DcctError(f"--variant name {name!r} must be letters, digits, - or _ (it names the rows)")
         if self.repeats < 1 or self.warmup < 0:
             raise DcctError(f"--repeats must be >= 1 and --warmup >= 0, got {self.repeats} and {self.warmup}")
 
@@ -131,30 +139,52 @@ def device_sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int, device: torch.device) -> float:
-    for _ in range(warmup):
+def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int, device: torch.device, cycle: int = 1) -> float:
+    """Median milliseconds of one call of `fn`, each sample the mean over `cycle` calls in a row.
+
+    An update does different work on different calls (the actors and targets every
+    `actor_update_every`-th), so a median over single calls can miss the expensive one altogether:
+    timing whole cycles counts every part at its own frequency.
+    """
+    for _ in range(warmup * cycle):
         fn()
     device_sync(device)
     times = []
     for _ in range(repeats):
         started = time.perf_counter()
-        fn()
+        for _ in range(cycle):
+            fn()
         device_sync(device)
-        times.append(time.perf_counter() - started)
+        times.append((time.perf_counter() - started) / cycle)
     return statistics.median(times) * 1000.0
+
+
+def update_cycle(config: TrainConfig) -> int:
+    """Updates after which an update's schedule repeats: the least common multiple of the actor's
+    and the targets' periods (and CURL's, when it runs during RL)."""
+    sac = config.sac
+    periods = [sac.actor_update_every, sac.target_update_every]
+    if config.spec.pretrain and config.curl.during_rl:
+        periods.append(config.curl.update_every)
+    return math.lcm(*periods)
 
 
 @contextlib.contextmanager
 def filled_trainer(config: TrainConfig) -> Iterator[tuple[Trainer, Any]]:
-    """A `Trainer` built as `dcct train` builds it, its buffer filled with `batch_size + 2` random
-    decisions (no update yet), and an env to step it with. For timing and profiling the update.
-    A timed training step is one decision: `action_repeat` env steps, one update."""
+    """A `Trainer` built as `dcct train` builds it, its demos recorded into its buffer as a run's are
+    (they decide which rows a privileged critic's pixel actor trains on, so an update without them
+    costs less than a run's), then `batch_size + 2` random decisions, and an env to step it with.
+    For timing and profiling the update. A timed training step is one decision: `action_repeat` env
+    steps, one update."""
     from dcct.train.build import make_trainer
+    from dcct.train.progress import RunProgress
 
     random_steps = (config.sac.batch_size + 2) * config.action_repeat  # env steps, a multiple of the repeat
     config = config.with_overrides({"init_random_steps": random_steps, "eval_every": 0, "video_every": 0})
     with tempfile.TemporaryDirectory(prefix="dcct-bench-") as tmp:
         trainer = make_trainer(config, Path(tmp), quiet=True)
+        with RunProgress(quiet=True) as progress:
+            trainer.add_demos(progress)
         env = trainer.parts.make_train_env()
         try:
             trainer.obs, _ = env.reset(seed=0)
@@ -184,8 +214,9 @@ def bench_method(config: TrainConfig, repeats: int, warmup: int) -> MethodTiming
             trainer.agent.update(trainer.buffer.sample(config.sac.batch_size), trainer.updates)
             trainer.updates += 1
 
-        update_ms = _median_ms(update, repeats, warmup, device)
-        step_ms = _median_ms(lambda: trainer.step_once(env), repeats, warmup, device)
+        cycle = update_cycle(config) * config.update_every
+        update_ms = _median_ms(update, repeats, warmup, device, update_cycle(config))
+        step_ms = _median_ms(lambda: trainer.step_once(env), repeats, warmup, device, cycle)
         pretrain_ms = None
         if trainer.agent.curl is not None:
             curl, batch = trainer.agent.curl, config.curl.batch_size
@@ -209,6 +240,8 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
     runs: list[tuple[str, str, dict[str, Any]]] = [(m, m, {}) for m in dict.fromkeys(["ferm", *bench.methods])]
     if bench.strong is not None:
         runs += [(f"{m}-aug", m, {"svea.strong": bench.strong}) for m in bench.methods]
+    for name, changes in bench.variants.items():
+        runs += [(f"{m}-{name}", m, changes) for m in bench.methods]
     timings: dict[str, MethodTiming] = {}
     for label, method, strong in runs:
         overrides = {**bench.overrides, **strong, "device": bench.device}
@@ -228,6 +261,7 @@ def run_bench(bench: BenchConfig, echo: Callable[[str], None] = print) -> dict[s
         "warmup": bench.warmup,
         "overrides": bench.overrides,
         "strong": bench.strong,
+        "variants": bench.variants,
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
         "rows": [asdict(t) for t in timings.values()],

@@ -109,6 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--saliency", default="spectral_residual", help="spectral_residual | fine_grained | none")
     p.add_argument("--goal-marker", default="fetch", help="fetch | visible (dcct.envs.goal_marker)")
     p.add_argument(
+        "--multisample", type=int, default=4, help="anti-aliasing samples per pixel, 0 off (default 4, Fetch's)"
+    )
+    p.add_argument(
         "--action-repeat", type=int, default=1, help="Fetch steps each expert action is held for (default 1)"
     )
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
@@ -215,6 +218,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--warmup", type=int, default=None, help="untimed repetitions first (default 5)")
     p.add_argument(
         "--strong", default=None, help="also time each method with this strong augmentation (conv, overlay or a mix)"
+    )
+    p.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="NAME='--FIELD VALUE ...'",
+        help="also time each method with these further overrides, as rows <method>-NAME (repeatable)",
     )
     _quick_and_out_arguments(p, "tiny sizes and 3 repeats: a smoke test of the benchmark")
     p.set_defaults(func=cmd_bench, takes_extra=True)

@@ -34,6 +34,7 @@ def cmd_demos(args: argparse.Namespace) -> None:
         saliency=args.saliency,
         action_repeat=args.action_repeat,
         goal_marker=args.goal_marker,
+        multisample=args.multisample,
     )
     save_demos(demos, out)
     print(
@@ -129,6 +130,21 @@ def parse_overrides(extra: list[str]) -> dict[str, object]:
         out[name] = parse_value(value, fields[name], name)
         i += 1
     return out
+
+
+def parse_variants(texts: list[str]) -> dict[str, dict[str, object]]:
+    """`--variant NAME='--field value ...'` options -> name -> typed overrides."""
+    import shlex
+
+    variants: dict[str, dict[str, object]] = {}
+    for text in texts:
+        name, sep, flags = text.partition("=")
+        if not sep or not flags.strip():
+            raise DcctError(f"--variant {text!r} names no overrides; write NAME='--field value ...'")
+        if name in variants:
+            raise DcctError(f"--variant {name} is given twice; give each variant its own name")
+        variants[name] = parse_overrides(shlex.split(flags))
+    return variants
 
 
 def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
@@ -334,6 +350,7 @@ def cmd_bench(args: argparse.Namespace, extra: list[str]) -> None:
         warmup=warmup if args.warmup is None else args.warmup,
         overrides=overrides,
         strong=args.strong,
+        variants=parse_variants(args.variant),
     )
     results = run_bench(bench)
     print(format_table(results))

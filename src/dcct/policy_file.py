@@ -214,6 +214,9 @@ def evaluate_policy_file(path: Path, episodes: int, seed_base: int, video: bool,
         image_size=meta["image_size"],
         saliency=meta["saliency"],
         action_repeat=int(meta.get("action_repeat", 1)),  # files from before the option held each action once
+        # The scene as the policy was trained to see it (files from before these options: Fetch's own).
+        goal_marker=str(meta["config"].get("goal_marker", "fetch")),
+        multisample=int(meta["config"].get("multisample", 4)),
     )
     try:
         result = evaluate(policy, env, episodes, record_first=video, seed_base=seed_base)

@@ -306,3 +306,26 @@ def test_demos_only_batches_hold_demo_transitions_only():
     add_episode(empty, 1)
     with pytest.raises(DcctError, match="no demonstrations"):
         empty.sample(8, demos_only=True)
+
+
+def test_next_views_skip_the_frames_nothing_reads_and_leave_the_rest_as_they_were():
+    """A privileged critic reads no next pixel frame: its batches gather only the views named, and
+    every other entry, the draws included, is what a buffer of every view hands out."""
+
+    def filled(next_views):
+        buffer = ReplayBuffer(SHAPES, ACTION_DIM, capacity=400, seed=7, demo_fraction=0.5, next_views=next_views)
+        for episode in range(5):
+            add_episode(buffer, episode)
+        add_demo(buffer, 0)
+        return buffer
+
+    every, some = filled(None), filled(("eye_to_hand",))
+    for _ in range(3):
+        a, b = every.sample(16), some.sample(16)
+        assert set(b.next_obs) == {"eye_to_hand"} and set(a.next_obs) == set(SHAPES)
+        assert torch.equal(a.next_obs["eye_to_hand"], b.next_obs["eye_to_hand"])
+        for view in SHAPES:
+            assert torch.equal(a.obs[view], b.obs[view])
+        assert torch.equal(a.action, b.action) and torch.equal(a.reward, b.reward)
+    with pytest.raises(DcctError, match="next_views"):
+        ReplayBuffer(SHAPES, ACTION_DIM, capacity=400, next_views=("state",))

@@ -106,6 +106,25 @@ def test_one_update_trains_both_halves_and_the_actor_skips_relabelled_rows():
     assert all(torch.equal(a, b) for a, b in zip(encoder, agent.encoder.parameters(), strict=True))
 
 
+def test_a_demo_row_cap_keeps_the_online_rows_and_the_first_demo_rows():
+    with pytest.raises(DcctError, match="--privileged-critic true or leave it none"):
+        preset("cpu", "push", "dcct").with_overrides({"privileged_actor_demo_rows": 8})
+    with pytest.raises(DcctError, match="non-negative integer"):
+        preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_actor_demo_rows": -1})
+    for name in ("cpu", "paper"):
+        assert preset(name, "push", "dcct").privileged_actor_demo_rows is None
+    capped, every = _filled(privileged_actor_demo_rows=3), _filled()
+    assert capped.agent.actor_demo_rows == 3 and every.agent.actor_demo_rows is None
+    batch = capped.buffer.sample(16)
+    assert batch.is_demo.sum() > 3 and (~batch.relabelled & ~batch.is_demo).any()
+    rows, all_rows = capped.agent._actor_rows(batch), every.agent._actor_rows(batch)
+    demo_rows = torch.nonzero(batch.is_demo).squeeze(1)
+    assert torch.equal(rows[batch.is_demo[rows]], demo_rows[:3])  # the first three demo rows
+    online = all_rows[~batch.is_demo[all_rows]]
+    assert torch.equal(rows[~batch.is_demo[rows]], online) and len(online) > 0  # every unrelabelled online row
+    assert np.isfinite(capped.agent.update(batch, step=0)["pixel_actor_loss"])
+
+
 def test_with_every_row_the_actor_trains_on_relabelled_rows_at_their_own_goal():
     parts = _filled(privileged_actor_rows="all")
     agent = parts.agent

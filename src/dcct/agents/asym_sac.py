@@ -61,6 +61,8 @@ class AsymmetricSACAgent:
     actor_rows: `unrelabelled` or `all`, the rows that train the pixel actor (module docstring).
     distill_weight: weight of the pull toward the state actor's action, scaled by mean |Q| (0: off).
     aux_weight: weight of the state-regression term on the encoder's features, scaled by mean |Q| (0: off).
+    actor_demo_rows: at most this many of a batch's demo rows train the pixel actor, the first ones
+        (drawn at random already; None: all of them). The online rows all stay.
     """
 
     def __init__(
@@ -76,10 +78,14 @@ class AsymmetricSACAgent:
         actor_rows: str = "unrelabelled",
         distill_weight: float = 0.0,
         aux_weight: float = 0.0,
+        actor_demo_rows: int | None = None,
     ):
         if actor_rows not in ACTOR_ROWS:
             raise DcctError(f"actor_rows {actor_rows!r} is unknown; choose from " + ", ".join(ACTOR_ROWS))
+        if actor_demo_rows is not None and actor_demo_rows < 0:
+            raise DcctError(f"actor_demo_rows must be >= 0 or None (all), got {actor_demo_rows}")
         self.actor_rows = actor_rows
+        self.actor_demo_rows = actor_demo_rows
         self.distill_weight = distill_weight
         self.aux_weight = aux_weight
         self.config = config = config if config is not None else SACConfig()
@@ -126,7 +132,7 @@ class AsymmetricSACAgent:
     def acting_view(self, obs: Obs) -> dict[str, Tensor]:
         return center_crop(obs, self.crop_size)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs: Mapping[str, np.ndarray], eval_mode: bool) -> np.ndarray:
         """Action for one observation from its pixel views alone (any state entries are ignored)."""
         batch = observation_batch(obs, self.views, self.device)
@@ -143,15 +149,21 @@ class AsymmetricSACAgent:
         metrics = self.oracle.update(batch, step)
         cfg = self.config
         if step % cfg.actor_update_every == 0 and step >= cfg.actor_warmup_updates:
-            if self.actor_rows == "all":
-                rows = torch.arange(len(batch.relabelled), device=batch.relabelled.device)
-            else:
-                rows = torch.nonzero(~batch.relabelled).squeeze(1)
+            rows = self._actor_rows(batch)
             if len(rows) > 0:
                 pixel = self._update_pixel_actor(batch, self._state_at_own_goal(batch), rows)
                 values = torch.stack(list(pixel.values())).detach().float().tolist()  # one device sync
                 metrics.update({f"pixel_{k}": v for k, v in zip(pixel, values, strict=True)})
         return metrics
+
+    def _actor_rows(self, batch: Batch) -> Tensor:
+        """The batch rows that train the pixel actor: `actor_rows`'s, with at most `actor_demo_rows`
+        of the demo rows (the first; the buffer drew them at random)."""
+        keep = torch.ones_like(batch.relabelled) if self.actor_rows == "all" else ~batch.relabelled
+        if self.actor_demo_rows is not None:
+            demo_rank = torch.cumsum(batch.is_demo.long(), 0)  # 1, 2, ... along the demo rows
+            keep = keep & (~batch.is_demo | (demo_rank <= self.actor_demo_rows))
+        return torch.nonzero(keep).squeeze(1)
 
     def _state_at_own_goal(self, batch: Batch) -> dict[str, Tensor]:
         """The state views of every row at its own episode's goal: as stored, before relabelling

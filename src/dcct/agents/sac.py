@@ -234,7 +234,7 @@ class SACAgent:
         """What the policy sees when acting (in training and in evaluation alike): the centre crop."""
         return center_crop(obs, self.crop_size)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs: Mapping[str, np.ndarray], eval_mode: bool) -> np.ndarray:
         """Action for one observation (view -> uint8 CHW): the mean if `eval_mode`, else a sample."""
         view = self.acting_view(observation_batch(obs, self.views, self.device))
@@ -247,7 +247,7 @@ class SACAgent:
             action = torch.where(take_higher(q_rl, q_bc), proposal, action)
         return action[0].cpu().numpy()
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def imitation_action(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         """IBRL's BC actor's action for one observation (its warm-up steps)."""
         if self.ibrl is None:

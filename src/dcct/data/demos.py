@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from dcct.envs.multisample import FETCH_MULTISAMPLE
 from dcct.errors import DcctError
 from dcct.files import open_replacing, writing
 
@@ -100,6 +101,7 @@ def load_demos(
     image_size: int | None = None,
     action_repeat: int | None = None,
     goal_marker: str | None = None,
+    multisample: int | None = None,
 ) -> Demos:
     """Load and verify a demo file; the optional arguments are what the caller expects."""
     path = Path(path)
@@ -145,6 +147,12 @@ def load_demos(
     file_marker = meta.get("goal_marker", "fetch")  # files from before the option: Fetch's marker
     if goal_marker is not None and file_marker != goal_marker:
         raise fail(f"was rendered with the {file_marker!r} goal marker, expected {goal_marker!r}; record demos with it")
+    file_samples = int(meta.get("multisample", FETCH_MULTISAMPLE))  # files from before the option: Fetch's
+    if multisample is not None and file_samples != multisample:
+        raise fail(
+            f"was rendered with multisample {file_samples}, expected {multisample}; "
+            "record demos with that --multisample"
+        )
     return Demos(
         task=meta["task"],
         views=file_views,
@@ -264,6 +272,7 @@ def record_demos(
         dict(
             saliency=env_options.get("saliency", "spectral_residual"),
             goal_marker=env.goal_marker,
+            multisample=env.multisample,
             action_repeat=env.action_repeat,
             cameras=asdict(cameras),
             versions=library_versions(),

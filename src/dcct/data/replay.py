@@ -24,7 +24,7 @@ entry per observation key, any shape), and then may relabel goals in hindsight (
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -60,6 +60,9 @@ class ReplayBuffer:
         gives each entry its own (images and the state vector side by side, for a privileged critic).
     hindsight: relabel that share of each batch's online transitions with future achieved goals
         (vector goals only; None: off). Demo transitions keep their goals.
+    next_views: the observations whose next frame the agent reads (None: all). A batch's `next_obs`
+        holds only these; a privileged critic's agent reads no next pixel frame, so its batches
+        skip gathering them.
     """
 
     def __init__(
@@ -75,6 +78,7 @@ class ReplayBuffer:
         discount: float = 0.99,
         obs_dtype: np.dtype | type | Mapping[str, np.dtype | type] = np.uint8,
         hindsight: HindsightGoals | None = None,
+        next_views: Collection[str] | None = None,
     ):
         if capacity < 2:
             raise DcctError(f"replay capacity must be at least 2, got {capacity}; raise --replay-capacity")
@@ -102,6 +106,10 @@ class ReplayBuffer:
                 )
         self.hindsight = hindsight
         self.obs_shapes = {v: tuple(int(d) for d in s) for v, s in obs_shapes.items()}
+        unknown = sorted(set(next_views or ()) - set(obs_shapes))
+        if unknown:
+            raise DcctError(f"next_views {unknown} are not observations of this buffer ({', '.join(obs_shapes)})")
+        self.next_views = tuple(self.obs_shapes if next_views is None else (v for v in obs_shapes if v in next_views))
         self.action_dim = action_dim
         self.capacity = capacity
         self.device = torch.device(device)
@@ -313,13 +321,18 @@ class ReplayBuffer:
         valid = store.valid_index()
         return valid[self._rng.integers(0, len(valid), size=count)]
 
-    def _gather_frames(self, parts: list[tuple[FrameStore, np.ndarray]]) -> dict[str, Tensor]:
-        """Frames at the given slots of each store, concatenated in order, on the training device."""
+    def _gather_frames(
+        self, parts: list[tuple[FrameStore, np.ndarray]], views: Collection[str] | None = None
+    ) -> dict[str, Tensor]:
+        """Frames of `views` (default all) at the given slots of each store, concatenated in order,
+        on the training device."""
         total = sum(len(idx) for _, idx in parts)
         storage = self.storage_device
         pin = storage.type == "cpu" and self.device.type == "cuda"
         out: dict[str, Tensor] = {}
         for view, shape in self.obs_shapes.items():
+            if views is not None and view not in views:
+                continue
             gathered = torch.empty((total, *shape), dtype=self._torch_dtypes[view], device=storage, pin_memory=pin)
             start = 0
             for store, idx in parts:
@@ -371,12 +384,14 @@ class ReplayBuffer:
         online_reward, online_not_done, online_discount, online_next = self._returns(
             self._online, online_idx, None if relabel is None else relabel[2]
         )
-        # obs and next_obs in one gather per view: [demo obs, online obs, demo next, online next]
-        frames = self._gather_frames(
-            [(self._demos, demo_idx), (self._online, online_idx), (self._demos, demo_next), (self._online, online_next)]
-        )
-        obs = {v: f[:batch_size] for v, f in frames.items()}
-        next_obs = {v: f[batch_size:] for v, f in frames.items()}
+        # obs and next_obs in one gather per view: [demo obs, online obs, demo next, online next];
+        # the views whose next frame nothing reads (`next_views`) gather their obs only.
+        now = [(self._demos, demo_idx), (self._online, online_idx)]
+        later = [(self._demos, demo_next), (self._online, online_next)]
+        frames = self._gather_frames(now + later, self.next_views)
+        frames.update(self._gather_frames(now, [v for v in self.obs_shapes if v not in self.next_views]))
+        obs = {v: frames[v][:batch_size] for v in self.obs_shapes}
+        next_obs = {v: frames[v][batch_size:] for v in self.next_views}
         own_goal_obs = None
         if self.hindsight is not None:
             own_goal_obs = {self.hindsight.state_view: obs[self.hindsight.state_view].clone()}

@@ -18,6 +18,7 @@ import numpy as np
 
 from dcct.envs.gl import rendering_error, require_gl_backend
 from dcct.envs.mujoco_import import mujoco
+from dcct.envs.multisample import FETCH_MULTISAMPLE, check_multisample
 from dcct.envs.saliency import SaliencyFn, to_uint8_map
 
 CAMERA_OF_VIEW = {"eye_in_hand": "gripper_camera_rgb", "eye_to_hand": "external_camera_0"}
@@ -82,17 +83,47 @@ def _register_exit_hook() -> None:
         _exit_hook_registered = True
 
 
-class MultiViewRenderer:
-    """Renders the requested views of one MuJoCo scene as a dict of uint8 CHW arrays."""
+def _offscreen_renderer(model: mujoco.MjModel, image_size: int, multisample: int) -> mujoco.Renderer:
+    """A renderer whose offscreen framebuffer is `image_size` square with `multisample` samples.
 
-    def __init__(self, model: mujoco.MjModel, views: tuple[str, ...], image_size: int, saliency: SaliencyFn):
+    The Fetch models declare a 480x480 framebuffer, and each render clears and resolves all of it: a
+    framebuffer of the image's own size gives the same pixels (a test compares them byte for byte)
+    for about two thirds of the time on Mesa's software renderer (docs/performance.md). MuJoCo reads
+    both sizes and the sample count when it makes the context, so the model's values are put back
+    afterwards.
+    """
+    size = (model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples)
+    model.vis.global_.offwidth = model.vis.global_.offheight = image_size
+    model.vis.quality.offsamples = multisample
+    try:
+        return mujoco.Renderer(model, image_size, image_size)
+    finally:
+        model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples = size
+
+
+class MultiViewRenderer:
+    """Renders the requested views of one MuJoCo scene as a dict of uint8 CHW arrays.
+
+    multisample: samples per pixel of MuJoCo's offscreen anti-aliasing (Fetch's 4; 0 turns it off,
+        which changes the pixels at edges and renders about twice as fast on a software renderer).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        views: tuple[str, ...],
+        image_size: int,
+        saliency: SaliencyFn,
+        multisample: int = FETCH_MULTISAMPLE,
+    ):
         self.views = views
         self._saliency = saliency
+        self.multisample = check_multisample(multisample)
         self.scene_hook: Callable[[mujoco.MjvScene], None] | None = None
         """Called after each `update_scene`, before drawing: may add geoms or lights (see envs.perturb)."""
         require_gl_backend()
         try:
-            self._renderer = mujoco.Renderer(model, image_size, image_size)
+            self._renderer = _offscreen_renderer(model, image_size, self.multisample)
         except Exception as exc:  # mujoco raises plain Exceptions for GL failures
             raise rendering_error(exc) from exc
         # Free the GL context at interpreter exit too, while EGL is still loaded; otherwise

@@ -19,6 +19,7 @@ from dcct.envs.fetch_physics import (
 )
 from dcct.envs.goal_marker import set_goal_marker
 from dcct.envs.mujoco_import import mujoco
+from dcct.envs.multisample import FETCH_MULTISAMPLE
 from dcct.envs.perturb import Perturber
 from dcct.envs.rerender import EpisodeRecord, render_with_goal
 from dcct.envs.saliency import make_saliency
@@ -52,6 +53,8 @@ class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     ``record_episodes``: keep each episode's physics, actions and achieved goals, so that
     `hindsight_episode` can render it again with the goal it finally achieved (HER for pixels).
     ``goal_marker``: how the goal is drawn, Fetch's own or `visible` (`dcct.envs.goal_marker`).
+    ``multisample``: samples per pixel of the renderer's anti-aliasing (Fetch's 4; 0: off, cheaper,
+    and a change to the pixels at edges).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -70,6 +73,7 @@ class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         action_repeat: int = 1,
         record_episodes: bool = False,
         goal_marker: str = "fetch",
+        multisample: int = FETCH_MULTISAMPLE,
     ):
         self.task = get_task(task)
         self.views = check_views(views)
@@ -93,7 +97,10 @@ class FetchPixelsEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         configure_cameras(self.fetch.model, cameras)
         set_goal_marker(self.fetch.model, goal_marker)
         self.goal_marker = goal_marker
-        self._renderer = MultiViewRenderer(self.fetch.model, self.views, image_size, make_saliency(saliency))
+        self._renderer = MultiViewRenderer(
+            self.fetch.model, self.views, image_size, make_saliency(saliency), multisample=multisample
+        )
+        self.multisample = self._renderer.multisample
         self._perturber: Perturber | None = None
         if perturbation:
             self.set_perturbation(perturbation)

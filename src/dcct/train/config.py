@@ -20,6 +20,7 @@ from dcct.agents.ibrl import IBRLConfig
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.strong_augment import check_strong_for
 from dcct.agents.svea import SVEAConfig
+from dcct.envs.multisample import check_multisample
 from dcct.envs.tasks import check_action_repeat, get_task
 from dcct.errors import DcctError
 from dcct.files import write_text_whole
@@ -75,6 +76,11 @@ class TrainConfig:
     Fetch's 2 cm opaque sphere, which the block hides when the goal is its centre; `visible`, a 4 cm
     half-opaque sphere the block cannot hide. `visible` changes the environment's look: results name
     it (`dcct.envs.goal_marker`). Pixel methods only; both presets keep `fetch`."""
+    multisample: int = 4
+    """Samples per pixel of the renderer's anti-aliasing, in every render (training, evaluation, demos,
+    relabelled copies): Fetch's own 4. 0 turns it off: a 64 px frame of Push renders about twice as
+    fast on Mesa's software renderer, and the pixels at edges change, so results name it (`-ms0`;
+    docs/performance.md). Pixel methods only; both presets keep 4."""
 
     demo_episodes: int = 10
     """Successful expert demonstrations put in the replay buffer (the paper: 10)."""
@@ -144,6 +150,13 @@ class TrainConfig:
     every row, the critic asked at the row's own episode goal, the one its pixels show (results named
     `<method>-asym-allrows`). With the cpu recipe's half-demo batches and her_ratio 0.8, `unrelabelled`
     leaves the actor about 6 online rows in 64."""
+    privileged_actor_demo_rows: int | None = None
+    """`privileged_critic` only: at most this many of each batch's demo rows train the pixel actor (the
+    first ones; the buffer draws them at random), its online rows all kept. With the cpu recipe's
+    half-demo batches of 64, the actor's rows are 32 demo rows and about 6 online ones, and their
+    forward and backward through the encoder are most of a step: 8 demo rows make the actor's update
+    about a third as costly (docs/performance.md; results named `<method>-asym-demo<N>`). None: all
+    of them."""
     privileged_distill_weight: float = 0.0
     """`privileged_critic` only: weight of a term that pulls the pixel actor's mean action toward the
     oracle's state actor's (the teacher, detached) on the actor's rows, at their own goal, scaled by
@@ -210,6 +223,7 @@ class TrainConfig:
 
         make_saliency(self.saliency)
         check_goal_marker(self.goal_marker)
+        check_multisample(self.multisample, _flag("multisample"))
         if self.preset not in PRESETS:
             raise DcctError(f"unknown preset {self.preset!r}; choose from " + ", ".join(PRESETS))
         if self.device not in DEVICES:

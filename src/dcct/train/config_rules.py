@@ -25,11 +25,21 @@ def check_fields_of_the_wiring(config: Any) -> None:
         for name in ("hindsight_rerender", "bc_pretrain_iterations"):
             if getattr(config, name):
                 raise DcctError(f"{_flag(name)} is not built for {_flag('privileged_critic')}; leave it off")
+    demo_rows = config.privileged_actor_demo_rows
+    if demo_rows is not None and (not isinstance(demo_rows, int) or isinstance(demo_rows, bool) or demo_rows < 0):
+        raise DcctError(
+            f"{_flag('privileged_actor_demo_rows')} must be a non-negative integer or none (all), got {demo_rows!r}"
+        )
     if not config.privileged_critic:
         if config.privileged_actor_rows != "unrelabelled":
             raise DcctError(
                 f"{_flag('privileged_actor_rows')} chooses the rows of a privileged critic's pixel actor; "
                 f"set {_flag('privileged_critic')} true or leave it unrelabelled"
+            )
+        if config.privileged_actor_demo_rows is not None:
+            raise DcctError(
+                f"{_flag('privileged_actor_demo_rows')} caps the demo rows of a privileged critic's pixel actor; "
+                f"set {_flag('privileged_critic')} true or leave it none"
             )
         if config.privileged_distill_weight:
             raise DcctError(
@@ -67,5 +77,7 @@ def check_fields_of_the_wiring(config: Any) -> None:
         )
     if config.goal_marker != "fetch":
         raise DcctError(f"{_flag('goal_marker')} changes what cameras see; method {config.method} sees none")
+    if config.multisample != 4:
+        raise DcctError(f"{_flag('multisample')} changes how cameras render; method {config.method} renders none")
     if config.demos is not None:
         raise DcctError(f"method {config.method} records its own state demos; {_flag('demos')} is for pixel methods")

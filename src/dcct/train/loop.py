@@ -109,7 +109,9 @@ class Trainer:
 
     # ------------------------------------------------------------------ setup
 
-    def _demos(self, progress: RunProgress) -> None:
+    def add_demos(self, progress: RunProgress) -> None:
+        """Record (or load) the run's demos into its buffer and fit the agent to them (a run's first
+        phase; public for `dcct bench`, whose updates should see the rows a run's do)."""
         cfg = self.config
         if cfg.demo_episodes == 0 and cfg.demos is None:
             return
@@ -327,7 +329,7 @@ class Trainer:
                     progress.log(f"resumed {self.run_dir} at step {self.step}")
                 else:
                     progress.log(f"{cfg.method} on {cfg.task}, preset {cfg.preset}, device {device_name(self.device)}")
-                    self._demos(progress)
+                    self.add_demos(progress)
                     self._pretrain(progress)
                     self._bc_pretrain(progress)
                     self._ibrl_bc(progress)

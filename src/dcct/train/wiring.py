@@ -167,6 +167,7 @@ class PixelWiring:
             saliency=cfg.saliency,
             action_repeat=cfg.action_repeat,
             goal_marker=cfg.goal_marker,
+            multisample=cfg.multisample,
             **options,
         )
 
@@ -186,7 +187,12 @@ class PixelWiring:
     def _load(self, path: Path) -> Demos:
         cfg = self.config
         return load_demos(
-            path, task=cfg.task, image_size=cfg.image_size, action_repeat=cfg.action_repeat, goal_marker=cfg.goal_marker
+            path,
+            task=cfg.task,
+            image_size=cfg.image_size,
+            action_repeat=cfg.action_repeat,
+            goal_marker=cfg.goal_marker,
+            multisample=cfg.multisample,
         )
 
     def demos(self, run_dir: Path) -> Demos:
@@ -208,6 +214,7 @@ class PixelWiring:
             saliency=cfg.saliency,
             action_repeat=cfg.action_repeat,
             goal_marker=cfg.goal_marker,
+            multisample=cfg.multisample,
         )
         save_demos(demos, path)
         return demos
@@ -319,6 +326,7 @@ class PrivilegedCriticWiring:
             actor_rows=cfg.privileged_actor_rows,
             distill_weight=cfg.privileged_distill_weight,
             aux_weight=cfg.privileged_aux_weight,
+            actor_demo_rows=cfg.privileged_actor_demo_rows,
         )
 
     def make_buffer(self, device: torch.device, seed: np.random.SeedSequence) -> ReplayBuffer:
@@ -326,7 +334,15 @@ class PrivilegedCriticWiring:
         pixels = dict(observation_shapes(self.method.views, cfg.image_size))
         states = state_shapes(cfg.task)
         dtypes = {**{v: np.dtype(np.uint8) for v in pixels}, **{k: np.dtype(np.float32) for k in states}}
-        return replay_buffer(cfg, {**pixels, **states}, device, seed, obs_dtype=dtypes, hindsight=_hindsight(cfg))
+        return replay_buffer(
+            cfg,
+            {**pixels, **states},
+            device,
+            seed,
+            obs_dtype=dtypes,
+            hindsight=_hindsight(cfg),
+            next_views=tuple(states),  # the critic reads the next state; nothing reads the next frames
+        )
 
     def make_train_env(self) -> RunEnv:
         from dcct.envs.privileged import WithPrivilegedState
