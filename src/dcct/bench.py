@@ -161,12 +161,9 @@ def _median_ms(fn: Callable[[], Any], repeats: int, warmup: int, device: torch.d
 
 def update_cycle(config: TrainConfig) -> int:
     """Updates after which an update's schedule repeats: the least common multiple of the actor's
-    and the targets' periods (and CURL's, when it runs during RL)."""
-    sac = config.sac
-    periods = [sac.actor_update_every, sac.target_update_every]
-    if config.spec.pretrain and config.curl.during_rl:
-        periods.append(config.curl.update_every)
-    return math.lcm(*periods)
+    and the targets' periods (and CURL's, when it runs during RL). `dcct floor` counts one."""
+    curl_every = config.curl.update_every if config.curl.during_rl else 1
+    return math.lcm(config.sac.actor_update_every, config.sac.target_update_every, curl_every)
 
 
 @contextlib.contextmanager

@@ -14,7 +14,6 @@ scaled to the preset's batch. That makes the paper preset countable on a laptop 
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -23,7 +22,7 @@ from typing import Any
 import torch
 from torch.utils.flop_counter import FlopCounterMode, sdpa_backward_flop_count, sdpa_flop_count
 
-from dcct.bench import device_sync, filled_trainer
+from dcct.bench import device_sync, filled_trainer, update_cycle
 from dcct.errors import DcctError
 from dcct.methods import get_pixel_method
 from dcct.train.config import TrainConfig, preset
@@ -60,12 +59,6 @@ CPU_ATTENTION_FLOPS = {
 }
 
 
-def schedule_period(config: TrainConfig) -> int:
-    """Updates after which the actor, target and CURL schedule repeats."""
-    curl_every = config.curl.update_every if config.curl.during_rl else 1
-    return math.lcm(config.sac.actor_update_every, config.sac.target_update_every, curl_every)
-
-
 def update_flops(config: TrainConfig, count_batch: int = 8) -> UpdateFlops:
     """Count the FLOPs of one update of `config`'s method, run at `count_batch` and scaled to its batch size."""
     batch_size = config.sac.batch_size
@@ -73,7 +66,7 @@ def update_flops(config: TrainConfig, count_batch: int = 8) -> UpdateFlops:
     if count_batch < 1:
         raise DcctError(f"count batch must be >= 1, got {count_batch}")
     config = config.with_overrides({"sac.batch_size": count_batch, "replay_capacity": max(1000, 4 * count_batch)})
-    period = schedule_period(config)
+    period = update_cycle(config)
     with filled_trainer(config) as (trainer, _env):
         agent, buffer = trainer.agent, trainer.buffer
 
