@@ -1,6 +1,7 @@
 """Where the milliseconds of an all-in training step go, in a real `dcct train` run.
 
     python benchmarks/step_profile.py [--steps 4000] [--out FILE.json] [FIELD overrides ...]
+    python benchmarks/step_profile.py --compare BEFORE.json AFTER.json
 
 It builds the run exactly as `dcct train` does (the privileged-critic Push recipe of
 docs/decisions.md unless overrides say otherwise), wraps the functions that do the work with
@@ -150,6 +151,34 @@ def instrument(watch: Stopwatch, trainer: Any) -> None:
     watch.wrap(trainer, "save", "checkpoint")
 
 
+def compare(before: dict[str, Any], after: dict[str, Any]) -> str:
+    """Two `--out` JSON files side by side, as the Markdown table docs/performance.md shows."""
+    parts = list(dict.fromkeys([r["part"] for r in before["rows"]] + [r["part"] for r in after["rows"]]))
+
+    def ms(result: dict[str, Any], part: str) -> str:
+        row = next((r for r in result["rows"] if r["part"] == part), None)
+        return "–" if row is None else f"{row['ms_per_step']:.2f}"
+
+    lines = ["| part | before (ms per step) | after (ms per step) |", "|---|---|---|"]
+    lines += [f"| {part} | {ms(before, part)} | {ms(after, part)} |" for part in parts]
+    lines.append(f"| **all of a step** | **{before['step_ms']:.1f}** | **{after['step_ms']:.1f}** |")
+    lines += ["", "| per evaluation (s) | before | after |", "|---|---|---|"]
+    eval_parts = list(dict.fromkeys(p["part"] for r in (before, after) for p in r["evaluation_parts"]))
+    for part in eval_parts:
+        cells = [
+            next((f"{p['ms_per_eval'] / 1000:.2f}" for p in r["evaluation_parts"] if p["part"] == part), "–")
+            for r in (before, after)
+        ]
+        lines.append(f"| {part} | {cells[0]} | {cells[1]} |")
+    lines.append(f"| **one evaluation** | **{before['evaluation_s']:.2f}** | **{after['evaluation_s']:.2f}** |")
+    n = before["projection_run_steps"]
+    lines += ["", f"| a {n // 1000}K-step run (s) | before | after | ratio |", "|---|---|---|---|"]
+    for key in ("steps_s", "evaluations_s", "checkpoints_s", "pretraining_s", "total_s"):
+        b, a = before["projection"][key], after["projection"][key]
+        lines.append(f"| {key.removesuffix('_s')} | {b:.0f} | {a:.0f} | {b / a:.2f} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=4000, help="env steps to run (the first 1000 are random)")
@@ -158,7 +187,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "--run-pretrain-iters", type=int, default=1000, help="CURL iterations of the run the projection is for"
     )
     parser.add_argument("--out", help="write the table as JSON here too")
+    parser.add_argument(
+        "--compare", nargs=2, metavar=("BEFORE.json", "AFTER.json"), help="print two --out files side by side"
+    )
     args, rest = parser.parse_known_args(argv)
+    if args.compare:
+        before, after = (json.loads(Path(f).read_text()) for f in args.compare)
+        print(compare(before, after))
+        return {}
     overrides = {**RECIPE, **parse_overrides(rest)}
     from dcct.train.build import make_trainer
 

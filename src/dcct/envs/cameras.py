@@ -86,11 +86,10 @@ def _register_exit_hook() -> None:
 def _offscreen_renderer(model: mujoco.MjModel, image_size: int, multisample: int) -> mujoco.Renderer:
     """A renderer whose offscreen framebuffer is `image_size` square with `multisample` samples.
 
-    The Fetch models declare a 480x480 framebuffer, and each render clears and resolves all of it: a
-    framebuffer of the image's own size gives the same pixels (a test compares them byte for byte)
-    for about two thirds of the time on Mesa's software renderer (docs/performance.md). MuJoCo reads
-    both sizes and the sample count when it makes the context, so the model's values are put back
-    afterwards.
+    The Fetch models declare a 480x480 framebuffer; one of the image's own size gives the same
+    pixels (a test compares them byte for byte) in the same time within noise (docs/performance.md).
+    MuJoCo reads both sizes and the sample count when it makes the context, so they are set for
+    that moment and the model's own values put back afterwards.
     """
     size = (model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples)
     model.vis.global_.offwidth = model.vis.global_.offheight = image_size
@@ -105,7 +104,7 @@ class MultiViewRenderer:
     """Renders the requested views of one MuJoCo scene as a dict of uint8 CHW arrays.
 
     multisample: samples per pixel of MuJoCo's offscreen anti-aliasing (Fetch's 4; 0 turns it off,
-        which changes the pixels at edges and renders about twice as fast on a software renderer).
+        which changes the pixels at edges and renders in about 40% of the time on a software renderer).
     """
 
     def __init__(

@@ -1,8 +1,8 @@
 """The renderer's anti-aliasing: how many samples per pixel MuJoCo's offscreen framebuffer takes.
 
 Fetch's models keep MuJoCo's default of 4 (`model.vis.quality.offsamples`). Turning it off (0)
-renders a 64 px frame about twice as fast on Mesa's software renderer, and changes the pixels at
-edges (docs/performance.md measures both), so it is a named option that results carry in their
+renders Push's two 64 px views in about 40% of the time on Mesa's software renderer, and changes
+the pixels at edges (docs/performance.md measures both), so it is a named option that results carry in their
 name, off in both presets. No MuJoCo import here: configs and demo files check the value too.
 """
 

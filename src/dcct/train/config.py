@@ -78,9 +78,9 @@ class TrainConfig:
     it (`dcct.envs.goal_marker`). Pixel methods only; both presets keep `fetch`."""
     multisample: int = 4
     """Samples per pixel of the renderer's anti-aliasing, in every render (training, evaluation, demos,
-    relabelled copies): Fetch's own 4. 0 turns it off: a 64 px frame of Push renders about twice as
-    fast on Mesa's software renderer, and the pixels at edges change, so results name it (`-ms0`;
-    docs/performance.md). Pixel methods only; both presets keep 4."""
+    relabelled copies): Fetch's own 4. 0 turns it off: Push's two 64 px views render in about 40% of
+    the time on Mesa's software renderer, and the pixels at edges change, so results name it
+    (`-ms0`; docs/performance.md). Pixel methods only; both presets keep 4."""
 
     demo_episodes: int = 10
     """Successful expert demonstrations put in the replay buffer (the paper: 10)."""
@@ -155,7 +155,7 @@ class TrainConfig:
     first ones; the buffer draws them at random), its online rows all kept. With the cpu recipe's
     half-demo batches of 64, the actor's rows are 32 demo rows and about 6 online ones, and their
     forward and backward through the encoder are most of a step: 8 demo rows make the actor's update
-    about a third as costly (docs/performance.md; results named `<method>-asym-demo<N>`). None: all
+    about half as costly (docs/performance.md; results named `<method>-asym-demo<N>`). None: all
     of them."""
     privileged_distill_weight: float = 0.0
     """`privileged_critic` only: weight of a term that pulls the pixel actor's mean action toward the
