@@ -79,3 +79,15 @@ def test_evaluation_seeds_past_the_last_one_are_refused_first(tmp_path, capsys):
     assert main(["eval", str(tmp_path / "nowhere"), "--seed", "4294967295", "--episodes", "2"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "runs past the last seed 4294967295" in err and "--seed 4294967294" in err
+
+
+def test_a_run_without_evaluations_says_so_instead_of_printing_nan():
+    from dcct.commands import run_outcome
+
+    base = {"steps": 40, "finished": True, "timers": {"train_s": 2.0}, "device": "cpu"}
+    line = run_outcome({**base, "metrics": {}}, steps=40, eval_every=0)
+    assert "no evaluation ran (--eval-every 0)" in line and "50.0 ms/step" in line and "nan" not in line
+    evaluated = run_outcome({**base, "metrics": {"final_success": 0.25, "ms_per_step": 48.0}}, steps=40, eval_every=20)
+    assert "final success 0.25" in evaluated and "48.0 ms/step" in evaluated
+    paused = run_outcome({**base, "finished": False, "metrics": {}}, steps=100, eval_every=0)
+    assert paused.startswith("paused at 40 of 100 steps")

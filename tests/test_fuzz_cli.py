@@ -34,6 +34,13 @@ def _files(tmp: Path) -> dict[str, Path]:
         out[name] = tmp / f"{name}.json"
     (tmp / "cfg_recursion.json").write_text("[" * 100_000 + "]" * 100_000)
     out["cfg_recursion"] = tmp / "cfg_recursion.json"
+    digits = "7" * 5000  # over Python's limit on an int's digits (4300)
+    (tmp / "cfg_bigint.json").write_text(f'{{"seed": {digits}}}')
+    out["cfg_bigint"] = tmp / "cfg_bigint.json"
+    bigint_run = tmp / "bigint_run"
+    bigint_run.mkdir()
+    (bigint_run / "config.json").write_text(f'{{"task": "reach", "seed": {digits}}}')
+    out["bigint_run"] = bigint_run
     sweep = tmp / "sweep"
     (sweep / "runs" / "r").mkdir(parents=True)
     (sweep / "runs" / "r" / "eval.csv").write_bytes(b"step,success_last\n0,\xff\xfe\n")
@@ -67,12 +74,21 @@ def _cases() -> list[str]:
     for field in ("sac.hidden-dim", "encoder.transformer.embed-dim", "encoder.feature-dim", "sac.batch-size"):
         cases += [f"{TRAIN} --{field} {n}" for n in ("10000000", "0", "-5")]
     cases += [f"{TRAIN} --saliency bogus", f"{TRAIN} --image-size 100000"]
-    for name in ("cfg_section", "cfg_type", "cfg_lr", "cfg_list", "cfg_deep", "cfg_long", "cfg_recursion"):
+    for name in (
+        "cfg_section",
+        "cfg_type",
+        "cfg_lr",
+        "cfg_list",
+        "cfg_deep",
+        "cfg_long",
+        "cfg_recursion",
+        "cfg_bigint",
+    ):
         cases.append(f"train --preset cpu --config {{{name}}} --out {{tmp}}/run")
     for verb in ("demos --task reach --out", "render --task reach --out", "bench --quick --out", "floor --quick --out"):
         cases += [f"{verb} {{a_file}}/x.json", f"{verb} {{folder}}"]
     cases += ["render --task reach --out {tmp}/v.bogus", "export {no_agent} --out {a_file}/p.safetensors"]
-    cases += ["report {sweep}", "train --resume {badutf_run}"]
+    cases += ["report {sweep}", "train --resume {badutf_run}", "train --resume {bigint_run}"]
     for name in ("no_agent", "wrong_config", "config_list"):
         cases += [f"eval {{{name}}} --episodes 1", f"export {{{name}}} --out {{tmp}}/p.safetensors"]
     return cases

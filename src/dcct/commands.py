@@ -9,6 +9,7 @@ import argparse
 import shutil
 import time
 from pathlib import Path
+from typing import Any
 
 from dcct.errors import DcctError
 from dcct.files import check_output_file
@@ -200,15 +201,25 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
                     shutil.rmtree(run_dir, ignore_errors=True)
                 raise
             summary = trainer.run(stop_at=args.stop_at)
-    m = summary["metrics"]
-    steps = (
-        f"{summary['steps']} steps" if summary["finished"] else f"paused at {summary['steps']} of {config.steps} steps"
-    )
     print(
-        f"{run_dir}: {steps}, final success {m.get('final_success', float('nan')):.2f} "
-        f"(last-step rate, mean of the last 3 evaluations), {m.get('ms_per_step', float('nan')):.1f} ms/step on "
-        f"{summary['device']}; see {run_dir}/summary.json, eval.csv, train.csv, videos/, tb/"
+        f"{run_dir}: {run_outcome(summary, config.steps, config.eval_every)}; see {run_dir}/summary.json, eval.csv, "
+        "train.csv, videos/, tb/"
     )
+
+
+def run_outcome(summary: dict[str, Any], steps: int, eval_every: int) -> str:
+    """What a run's last line says: its steps, its final success (or that no evaluation ran) and its ms/step."""
+    from dcct import metrics
+
+    m = summary["metrics"]
+    done = f"{summary['steps']} steps" if summary["finished"] else f"paused at {summary['steps']} of {steps} steps"
+    if m:
+        result = f"final success {m['final_success']:.2f} (last-step rate, mean of the last 3 evaluations)"
+        ms_per_step = m["ms_per_step"]
+    else:
+        result = f"no evaluation ran (--eval-every {eval_every}), so it has no success rate"
+        ms_per_step = metrics.ms_per_step(summary["timers"]["train_s"], max(summary["steps"], 1))
+    return f"{done}, {result}, {ms_per_step:.1f} ms/step on {summary['device']}"
 
 
 def cmd_eval(args: argparse.Namespace) -> None:

@@ -265,12 +265,18 @@ def test_onnx_and_torch_policies_refuse_the_same_observations(obs, message):
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory) -> Path:
-    from tiny_runs import cli, record_demo_file, tiny
+def demo_file(tmp_path_factory) -> Path:
+    from tiny_runs import record_demo_file
 
-    folder = tmp_path_factory.mktemp("integrity")
-    out = folder / "run"
-    result = cli(*tiny(record_demo_file(folder), "--steps", "100", "--out", str(out)))
+    return record_demo_file(tmp_path_factory.mktemp("integrity_demos"))
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory, demo_file) -> Path:
+    from tiny_runs import cli, tiny
+
+    out = tmp_path_factory.mktemp("integrity") / "run"
+    result = cli(*tiny(demo_file, "--steps", "100", "--out", str(out)))
     assert result.returncode == 0, result.stderr
     return out
 
@@ -318,3 +324,104 @@ def test_a_bad_value_is_refused_before_anything_is_written_and_a_retry_may_use_t
     assert main(["train", "--preset", "cpu", "--saliency", "bogus", "--out", str(out)]) == 2
     assert not out.exists()
     check_new_run_dir(out)  # a corrected retry is not refused as "already holds a run"
+
+
+def _rewrite_latest(run: Path, change) -> None:
+    """Replace the run's latest checkpoint by a changed copy with a valid checksum, as a foreign or
+    buggy writer would leave it; checkpoint.prev.pt stays whole."""
+    state = load_checkpoint(run / "checkpoint.pt")
+    change(state)
+    save_checkpoint(run / "checkpoint.pt", state, keep_previous=False)
+
+
+def _no_counters(state: dict) -> None:
+    del state["counters"]
+
+
+def _config_not_json(state: dict) -> None:
+    state["config"] = "{not json"
+
+
+def _replay_of_another_shape(state: dict) -> None:
+    frames = state["buffer"]["online"]["frames"]
+    view = next(iter(frames))
+    frames[view] = frames[view][:, :, :-4]
+
+
+CONTENT_DAMAGE = {
+    "counters missing": (_no_counters, "holds no counters"),
+    "config not JSON": (_config_not_json, "its config is not valid JSON"),
+    "replay of another shape": (_replay_of_another_shape, r"replay state\.online\.frames\.\w+ has shape"),
+}
+
+
+CONTENT_CASES = [(damage, verb) for damage in CONTENT_DAMAGE for verb in ("eval", "resume")]
+CONTENT_CASES.remove(("replay of another shape", "eval"))  # evaluation reads no replay
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("damage, verb", CONTENT_CASES)
+def test_a_checksummed_checkpoint_with_wrong_content_is_one_line_or_a_fallback(
+    tiny_run, tmp_path, capsys, damage, verb
+):
+    import re
+
+    from dcct.cli import main
+
+    change, message = CONTENT_DAMAGE[damage]
+    command = ["eval", "--episodes", "1"] if verb == "eval" else ["train", "--steps", "100", "--quiet", "--resume"]
+    # With the previous checkpoint whole, it is used, with a warning that names the damage.
+    run = _copy_run(tiny_run, tmp_path / "run")
+    _rewrite_latest(run, change)
+    assert main([*command, str(run)]) == 0
+    err = capsys.readouterr().err
+    assert re.search(message, err) and "using the previous checkpoint" in err, err
+    # Without it, one error line and status 2, and the files are untouched.
+    run = _copy_run(tiny_run, tmp_path / "alone")
+    previous_path(run / "checkpoint.pt").unlink()
+    _rewrite_latest(run, change)
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.name != LOCK_FILE}
+    assert main([*command, str(run)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and re.search(message, lines[0]), lines
+    assert before == {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.name != LOCK_FILE}
+
+
+@pytest.fixture
+def roomy_disk(tmp_path):
+    """A 100 MB tmpfs: room for a tiny run's checkpoints at the start, filled later by the test."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=100m", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("mounting a tmpfs needs root")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
+
+
+@pytest.mark.slow
+def test_a_disk_that_fills_mid_run_ends_it_with_one_line_and_the_checkpoint_whole(roomy_disk, demo_file):
+    import sys
+    import time
+
+    from tiny_runs import tiny
+
+    run = roomy_disk / "run"
+    argv = tiny(demo_file, "--steps", "3000", "--checkpoint-every", "1000", "--out", str(run))
+    proc = subprocess.Popen([sys.executable, "-m", "dcct.cli", *argv], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not (run / "checkpoint.pt").exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(0.5)  # the step-0 checkpoint is renamed into place before the first step
+        saved = (run / "checkpoint.pt").read_bytes()
+        _fill(roomy_disk)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    lines = err.strip().splitlines()
+    assert proc.returncode == 2, err
+    assert lines[-1].startswith("error:") and "No space left on device" in lines[-1], err
+    assert "Traceback" not in err and sum(line.startswith("error:") for line in lines) == 1, err
+    assert (run / "checkpoint.pt").read_bytes() == saved

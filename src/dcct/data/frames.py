@@ -117,6 +117,30 @@ class FrameStore:
             "valid": self.valid[:upto].copy(),
         }
 
+    def check_arrays(self, state: Any, where: str, max_rows: int | None) -> None:
+        """Refuse `state` (what `arrays` returned, read back from a file) unless its frames and
+        transitions have this store's shapes, with at most `max_rows` rows (None: any number)."""
+        if not isinstance(state, Mapping) or not isinstance(state.get("frames"), Mapping):
+            raise DcctError(f"{where} is not a set of replay arrays")
+        valid = state.get("valid")
+        if not isinstance(valid, np.ndarray) or valid.ndim != 1:
+            raise DcctError(f"{where}.valid is not a 1-d array")
+        n = len(valid)
+        if max_rows is not None and n > max_rows:
+            raise DcctError(f"{where} holds {n} rows, more than the {max_rows} slots it is loaded into")
+        wanted: dict[str, tuple[int, ...]] = {
+            **{f"frames.{v}": (n, *t.shape[1:]) for v, t in self.frames.items()},
+            "action": (n, self.action.shape[1]),
+            "reward": (n,),
+            "not_done": (n,),
+        }
+        for name, shape in wanted.items():
+            head, _, view = name.partition(".")
+            array = state["frames"].get(view) if view else state.get(head)
+            if not isinstance(array, np.ndarray) or array.shape != shape:
+                found = array.shape if isinstance(array, np.ndarray) else type(array).__name__
+                raise DcctError(f"{where}.{name} has shape {found}, where this run's replay needs {shape}")
+
     def load_arrays(self, state: Mapping[str, Any]) -> None:
         n = len(state["valid"])
         for v, t in self.frames.items():

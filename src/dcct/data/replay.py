@@ -470,6 +470,12 @@ class ReplayBuffer:
         names = {v: str(d) for v, d in self.obs_dtypes.items()}
         return next(iter(names.values())) if len(set(names.values())) == 1 else names
 
+    #: What every saved state holds (``obs_dtype`` came later: a state without it holds uint8).
+    state_dict_keys = (
+        "version", "obs_shapes", "action_dim", "capacity", "online", "head", "filled", "episode_open",
+        "last_next", "demos", "rng",
+    )  # fmt: skip
+
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume: numpy arrays (the filled part only) and counters."""
         return {
@@ -487,13 +493,21 @@ class ReplayBuffer:
             "rng": self._rng.bit_generator.state,
         }
 
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        """Restore a `state_dict()`; the buffer must have been built with the same shapes and capacity."""
+    def check_state(self, state: Any) -> None:
+        """Refuse a `state_dict()` read back from a file unless `load_state_dict` can take it whole:
+        this buffer's version, shapes, dtypes and capacity, and arrays of those shapes."""
+        if not isinstance(state, Mapping):
+            raise DcctError("replay state is not a dict")
+        missing = [k for k in self.state_dict_keys if k not in state]
+        if missing:
+            raise DcctError(f"replay state lacks {missing[0]!r}")
         if state.get("version") != _STATE_VERSION:
             raise DcctError(
                 f"replay state has version {state.get('version')!r}, expected {_STATE_VERSION}; "
                 "it was saved by another dcct"
             )
+        if not isinstance(state["obs_shapes"], Mapping):
+            raise DcctError("replay state's obs_shapes is not a dict of view shapes")
         saved = {v: tuple(s) for v, s in state["obs_shapes"].items()}
         if state.get("obs_dtype", "uint8") != self._saved_dtypes():
             raise DcctError(
@@ -504,6 +518,18 @@ class ReplayBuffer:
                 f"replay state holds {saved}, action_dim {state['action_dim']}, capacity {state['capacity']}; this "
                 f"buffer has {self.obs_shapes}, {self.action_dim}, {self.capacity}; build it with the saved settings"
             )
+        self._online.check_arrays(state["online"], "replay state.online", max_rows=self.capacity)
+        self._demos.check_arrays(state["demos"], "replay state.demos", max_rows=None)
+        filled, head = state["filled"], state["head"]
+        if filled != len(state["online"]["valid"]) or not (isinstance(head, int) and 0 <= head < self.capacity):
+            raise DcctError(
+                f"replay state's counters (filled {filled!r}, head {head!r}) do not fit its "
+                f"{len(state['online']['valid'])} online rows and capacity {self.capacity}"
+            )
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore a `state_dict()`; the buffer must have been built with the same shapes and capacity."""
+        self.check_state(state)
         self._online.load_arrays(state["online"])
         self._head, self._filled = int(state["head"]), int(state["filled"])
         self._episode_open = bool(state["episode_open"])

@@ -27,6 +27,7 @@ import random
 import re
 import sys
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
@@ -223,7 +224,11 @@ def save_checkpoint(path: str | os.PathLike[str], state: dict[str, Any], keep_pr
         kept = [str(p) for p in (path, previous_path(path)) if p.is_file()]
         raise CheckpointWriteError(
             f"could not write checkpoint {path} ({reason}); "
-            + (f"{' and '.join(kept)} are untouched" if kept else "no earlier checkpoint exists")
+            + (
+                f"{' and '.join(kept)} {'is' if len(kept) == 1 else 'are'} untouched"
+                if kept
+                else "no earlier checkpoint exists"
+            )
             + "; free space or fix permissions, then resume with `dcct train --resume`"
         ) from None
     except BaseException:
@@ -341,16 +346,29 @@ def load_checkpoint(path: str | os.PathLike[str], map_location: Any = "cpu") -> 
     return state
 
 
-def load_latest(path: str | os.PathLike[str], map_location: Any = "cpu") -> tuple[dict[str, Any], Path]:
+def load_latest(
+    path: str | os.PathLike[str],
+    map_location: Any = "cpu",
+    check: Callable[[dict[str, Any], Path], None] | None = None,
+) -> tuple[dict[str, Any], Path]:
     """Load the checkpoint at `path`, or, when that one is missing or damaged, the previous one.
 
     Returns the state and the file it came from. Falling back prints a warning naming both files.
-    A refused unsafe file is not a damaged one: that error is raised, not fallen back from.
+    `check(state, file)` may refuse a whole file's content by raising `DamagedCheckpointError`
+    (`dcct.train.checkpoint_content`); that counts as damage too. A refused unsafe file is not a
+    damaged one: that error is raised, not fallen back from.
     """
     path = Path(path)
     previous = previous_path(path)
+
+    def load(file: Path) -> dict[str, Any]:
+        state = load_checkpoint(file, map_location)
+        if check is not None:
+            check(state, file)
+        return state
+
     try:
-        return load_checkpoint(path, map_location), path
+        return load(path), path
     except UnsafeCheckpointError:
         raise
     except DcctError as exc:
@@ -358,7 +376,7 @@ def load_latest(path: str | os.PathLike[str], map_location: Any = "cpu") -> tupl
             raise
         reason = str(exc).removeprefix(f"checkpoint {path}: ")
         try:
-            state = load_checkpoint(previous, map_location)
+            state = load(previous)
         except UnsafeCheckpointError:
             raise
         except DcctError as previous_exc:

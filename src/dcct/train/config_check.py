@@ -36,6 +36,10 @@ def read_json(path: Path, what: str) -> Any:
         raise DcctError(f"{what} {path} is nested too deeply to be a config (at most {MAX_DEPTH} levels)") from None
     except json.JSONDecodeError as exc:
         raise DcctError(f"{what} {path} is not valid JSON ({exc})") from None
+    except ValueError as exc:  # Python's limit on an int's digits (sys.get_int_max_str_digits)
+        raise DcctError(
+            f"{what} {path} holds a number too long to read ({str(exc).split(';')[0]}); no config value needs one"
+        ) from None
 
 
 def _check_bounds(value: Any, where: str, depth: int, count: list[int]) -> None:

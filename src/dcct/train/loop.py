@@ -25,6 +25,7 @@ from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
 from dcct.files import write_text_whole
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
+from dcct.train.checkpoint_content import saved_config, training_state_check
 from dcct.train.evaluate import evaluate
 from dcct.train.guard import DivergenceGuard, OverestimationWatch, TrainingDiverged, float_tensors
 from dcct.train.parts import RunParts
@@ -229,7 +230,7 @@ class Trainer:
 
     def load_state_dict(self, state: dict[str, Any], env: RunEnv, path: Path | None = None) -> None:
         path = path or self.run_dir / CHECKPOINT_FILE
-        diff = checkpoint_config_differences(json.loads(state["config"]), self.config)
+        diff = checkpoint_config_differences(saved_config(state, path), self.config)
         if diff:
             raise DcctError(
                 f"checkpoint {path} was made with another config (differs in {', '.join(diff)}); "
@@ -308,7 +309,8 @@ class Trainer:
         checkpoint = self.run_dir / CHECKPOINT_FILE
         state: dict[str, Any] | None = None
         if resume and (checkpoint.exists() or previous_path(checkpoint).exists()):
-            state, source = load_latest(checkpoint)  # a refused or damaged file fails before any env is built
+            # a refused or damaged file fails before any env is built
+            state, source = load_latest(checkpoint, check=training_state_check(self.buffer.check_state))
             check_resume_steps(self.run_dir, cfg, state, source)
         env = self.parts.make_train_env()
         eval_env = self.parts.make_eval_env()

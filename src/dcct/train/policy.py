@@ -14,6 +14,7 @@ from dcct.files import write_text_whole
 from dcct.methods import get_pixel_method
 from dcct.train.build import build_policy
 from dcct.train.checkpoint import load_latest, previous_path
+from dcct.train.checkpoint_content import check_policy_state, saved_config
 from dcct.train.config import TrainConfig, config_from_dict
 from dcct.train.evaluate import EVAL_SEED_BASE, EvalResult, evaluate
 from dcct.train.run_dir import CHECKPOINT_FILE, resolve_device
@@ -51,10 +52,8 @@ def load_checkpoint_policy(target: str | Path, device: str = "auto") -> SavedRun
     """The policy saved in a run directory or a checkpoint file (the whole agent; `dcct.load_policy`
     reads exported policy files instead)."""
     path = checkpoint_path(target)
-    state, path = load_latest(path)
-    if not isinstance(state.get("config"), str) or "agent" not in state:
-        raise DcctError(f"checkpoint {path} holds no dcct training state; pass a run directory or its checkpoint.pt")
-    config = config_from_dict(json.loads(state["config"]))
+    state, path = load_latest(path, check=check_policy_state)
+    config = config_from_dict(saved_config(state, path))
     agent, wiring = build_policy(config, resolve_device(device))
     try:
         agent.load_state_dict(state["agent"])

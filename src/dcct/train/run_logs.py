@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import os
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -162,6 +163,25 @@ def _wait_past_the_newest_event_file(tb_dir: Path) -> None:
         time.sleep(0.05)
 
 
+def _quiet_tensorboard_write_errors() -> None:
+    """Keep TensorBoard's writer thread from printing a traceback when a write fails (a full disk).
+
+    The thread keeps the error and TensorBoard raises it again at the next call from the training
+    thread, where `writing` turns it into dcct's one-line storage error; the printed traceback only
+    doubled that line. Other threads' errors go to the hook that was installed before."""
+    previous = threading.excepthook
+    if getattr(previous, "dcct_tensorboard", False):
+        return
+
+    def hook(args: threading.ExceptHookArgs) -> None:
+        from_tensorboard = type(args.thread).__module__.startswith("tensorboard.")
+        if not (from_tensorboard and args.exc_type is not None and issubclass(args.exc_type, OSError)):
+            previous(args)
+
+    hook.dcct_tensorboard = True  # type: ignore[attr-defined]
+    threading.excepthook = hook
+
+
 class RunLogger:
     """The logs of one run directory: ``eval.csv``, ``train.csv`` and TensorBoard events in ``tb/``.
 
@@ -201,6 +221,7 @@ class RunLogger:
             # purge_step makes TensorBoard drop the earlier session's events at steps >= it.
             purge = None if resume_step is None else resume_step + 1
             _wait_past_the_newest_event_file(self.run_dir / "tb")
+            _quiet_tensorboard_write_errors()
             with writing(self.run_dir / "tb", "TensorBoard log"):
                 self.writer = SummaryWriter(log_dir=str(self.run_dir / "tb"), purge_step=purge)
 
