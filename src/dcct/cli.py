@@ -157,6 +157,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="run directory (default runs/TASK-METHOD-PRESET-sSEED)")
     p.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue a run from its last checkpoint")
     p.add_argument(
+        "--storage",
+        metavar="URI",
+        default=None,
+        help="keep a copy of the run directory in URI/NAME (a local path or an fsspec URL such as s3://bucket/dcct), "
+        "updated at every checkpoint; --resume with the same URI goes on from it on a machine without the run",
+    )
+    p.add_argument(
         "--stop-at",
         type=_positive_step,
         metavar="STEP",
@@ -187,6 +194,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tasks", type=_task_list, default=None, help="comma-separated subset of the experiment's tasks")
     p.add_argument("--device", choices=DEVICES, default="auto")
     p.add_argument("--out", default=None, help="sweep directory (default sweeps/EXPERIMENT-PRESET)")
+    p.add_argument(
+        "--storage",
+        metavar="URI",
+        default=None,
+        help="keep the sweep and every run in URI (a local path or an fsspec URL), each run updated at every "
+        "checkpoint; the same command on another machine goes on from there",
+    )
     p.add_argument(
         "--address",
         default=None,
@@ -274,6 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from dcct.experiments.sweep_cells import die_with_parent_if_asked
+
+    die_with_parent_if_asked()  # a sweep's run dies with the Ray worker that started it
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra and not getattr(args, "takes_extra", False):

@@ -7,13 +7,17 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dcct.errors import DcctError
 from dcct.files import check_output_file
 from dcct.registry import TASK_NAMES
+
+if TYPE_CHECKING:
+    from dcct.train.run_store import RunStore
 
 
 def cmd_demos(args: argparse.Namespace) -> None:
@@ -160,6 +164,7 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
         prepare_new_run,
     )
     from dcct.train.run_lock import run_lock
+    from dcct.train.run_store import RunStore
     from dcct.train.storage import make_run_dir
 
     if args.help_config:
@@ -178,8 +183,11 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
             raise DcctError("--out and --resume name different directories; give only --resume RUN_DIR")
         if args.config or args.preset:
             raise DcctError("--config and --preset cannot change a resumed run; give only --resume RUN_DIR")
+        store = RunStore(args.storage, run_dir.resolve().name) if args.storage else None
+        if store is not None:
+            _bring_stored_run(run_dir, store)
         config = check_resume_overrides(load_run_config(run_dir), overrides)
-        trainer = make_trainer(config, run_dir, quiet=args.quiet)
+        trainer = make_trainer(config, run_dir, quiet=args.quiet, store=store)
         with run_lock(run_dir):
             trainer.check_storage()
             summary = trainer.run(resume=True, stop_at=args.stop_at)
@@ -187,7 +195,13 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
         file_values = load_config_file(args.config) if args.config else {}
         config = resolve_config(args.preset, file_values, overrides)
         run_dir = Path(args.out) if args.out else default_run_dir(config)
-        trainer = make_trainer(config, run_dir, quiet=args.quiet)  # builds everything before touching disk
+        store = RunStore(args.storage, run_dir.resolve().name) if args.storage else None
+        if store is not None and store.holds_run():
+            raise DcctError(
+                f"--storage already holds a run at {store.where}; continue it with `dcct train --resume {run_dir} "
+                f"--storage {args.storage}`, or choose another --out"
+            )
+        trainer = make_trainer(config, run_dir, quiet=args.quiet, store=store)  # builds everything first
         warn_if_paper_on_cpu(config.preset, trainer.device.type == "cuda", "this run")
         check_new_run_dir(run_dir)
         created = not run_dir.exists()
@@ -205,6 +219,32 @@ def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
         f"{run_dir}: {run_outcome(summary, config.steps, config.eval_every)}; see {run_dir}/summary.json, eval.csv, "
         "train.csv, videos/, tb/"
     )
+
+
+def _bring_stored_run(run_dir: Path, store: RunStore) -> None:
+    """Copy the stored run into `run_dir` when it is ahead of the local one (or there is none), under
+    the run lock, so that no live run is written over."""
+    from dcct.train.run_lock import run_lock
+    from dcct.train.run_store import prepare_resume
+    from dcct.train.storage import make_run_dir
+
+    created = not run_dir.exists()
+    make_run_dir(run_dir)
+    try:
+        with run_lock(run_dir):
+            copied = prepare_resume(run_dir, store)
+    except DcctError:
+        if created:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+    if copied:
+        print(copied, file=sys.stderr)
+    elif created:
+        shutil.rmtree(run_dir, ignore_errors=True)
+        raise DcctError(
+            f"neither {run_dir} nor its stored copy {store.where} holds a run; check the run's name and "
+            "--storage, or start a new run with --out"
+        )
 
 
 def run_outcome(summary: dict[str, Any], steps: int, eval_every: int) -> str:
@@ -293,7 +333,15 @@ def _eval_robustness(args: argparse.Namespace) -> None:
 
 def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
     from dcct.experiments.grids import EXPERIMENTS
-    from dcct.experiments.sweep import Resources, SweepSpec, default_resources, plan, run_status, run_sweep
+    from dcct.experiments.sweep import (
+        Resources,
+        SweepCellsFailed,
+        SweepSpec,
+        default_resources,
+        plan,
+        run_sweep,
+    )
+    from dcct.train.run_dir import run_status
 
     if args.list:
         for experiment in EXPERIMENTS.values():
@@ -330,11 +378,13 @@ def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
     import torch
 
     warn_if_paper_on_cpu(spec.preset, args.device != "cpu" and torch.cuda.is_available(), "this sweep")
-    outcome = run_sweep(spec, out, device=args.device, address=args.address, resources=resources)
+    outcome = run_sweep(spec, out, device=args.device, address=args.address, resources=resources, storage=args.storage)
     if outcome.failed:
-        names = ", ".join(outcome.failed)
-        raise DcctError(
-            f"{len(outcome.failed)} run(s) failed: {names}; see {out}/logs/, fix, and run the same command again"
+        failures = "; ".join(f"{name}: {r.error or f'status {r.status}'}" for name, r in outcome.failed.items())
+        raise SweepCellsFailed(
+            f"{len(outcome.failed)} of {len(outcome.ran)} runs failed ({failures}); the others finished; see "
+            f"{out}/outcome.json and {out}/logs/, fix, and run the same command again",
+            len(outcome.failed),
         )
     print(f"{out}: all runs finished; write the report with `dcct report {out}`")
 

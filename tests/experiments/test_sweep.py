@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -10,10 +12,12 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 
 from dcct.errors import DcctError
 from dcct.experiments.grids import EXPERIMENTS, get_experiment
-from dcct.experiments.sweep import SweepSpec, plan, run_status, write_or_check_sweep_file
+from dcct.experiments.sweep import SweepSpec, plan, write_or_check_sweep_file
+from dcct.train.run_dir import run_status
 
 
 def test_table1_on_reach_plans_every_method_and_seed():
@@ -184,3 +188,137 @@ def test_sweep_cli_errors_are_one_line(tmp_path):
         result = subprocess.run([sys.executable, "-m", "dcct.cli", *args], capture_output=True, text=True, timeout=120)
         assert result.returncode == 2, (args, result.stderr)
         assert result.stderr.startswith("error: ") and message in result.stderr and result.stderr.count("\n") == 1
+
+
+# ---------------------------------------------------------------- faults: the machine, a worker, a cell, the disk
+
+FAST = [a if a != "300" else "200" for a in TINY]  # 200 steps
+TWO_AT_ONCE = [a if (i == 0 or FAST[i - 1] != "--cpus-per-run") else "1" for i, a in enumerate(FAST)]
+
+
+def _sweep(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "dcct.cli", "sweep", "ablation-transformer", "--out", str(out), *extra]
+
+
+def _eval_results(run: Path) -> list[tuple[str, ...]]:
+    """eval.csv without its clock columns (train_s, wall_s), which no two runs share."""
+    with open(run / "eval.csv", newline="") as f:
+        return [(r["step"], r["success_last"], r["success_any"], r["mean_return"]) for r in csv.DictReader(f)]
+
+
+def _final_weights(run: Path) -> dict[str, torch.Tensor]:
+    from dcct.train.checkpoint import load_checkpoint
+
+    agent = load_checkpoint(run / "checkpoint.pt")["agent"]
+    return {f"{part}.{k}": v for part in ("actor", "critic") for k, v in agent[part].items()}
+
+
+def _train_processes(out: Path) -> list[int]:
+    found = subprocess.run(["pgrep", "-f", f"dcct.cli train .*{out}"], capture_output=True, text=True).stdout
+    return [int(pid) for pid in found.split()]
+
+
+def _wait(condition, proc: subprocess.Popen, what: str, seconds: float = 900) -> None:
+    deadline = time.time() + seconds
+    while not condition():
+        if proc.poll() is not None:
+            pytest.fail(f"the sweep ended before {what}: {proc.stdout.read() if proc.stdout else ''}")
+        if time.time() > deadline:
+            proc.kill()
+            pytest.fail(f"the sweep did not reach {what}")
+        time.sleep(0.2)
+
+
+@pytest.mark.slow
+def test_a_sweep_that_loses_its_machine_goes_on_from_storage_as_if_never_stopped(tmp_path):
+    import random
+
+    from dcct.train.run_store import RunStore
+
+    out, storage, reference = tmp_path / "sweep", tmp_path / "storage", tmp_path / "reference"
+    names = [f"reach-{m}-s{s}" for m in ("dcct", "cnn-only") for s in (0, 1)]
+    args = [*TWO_AT_ONCE, "--seeds", "2", "--storage", str(storage)]
+    proc = subprocess.Popen(_sweep(out, *args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    stored = {name: RunStore(str(storage / "runs"), name) for name in names}
+    _wait(lambda: all(s.stored_step() is not None for s in stored.values()), proc, "a checkpoint of every cell")
+    time.sleep(random.uniform(0, 3))  # the kill lands anywhere: mid-step, mid-checkpoint, mid-copy
+    proc.kill()  # the driver, with SIGKILL: nothing of it runs after this
+    proc.wait()
+    deadline = time.time() + 60
+    while _train_processes(out) and time.time() < deadline:  # the runs die with their Ray workers
+        time.sleep(0.2)
+    assert not _train_processes(out), "a run outlived its sweep"
+    shutil.rmtree(out)  # the machine is gone, and its disk with it
+
+    again = subprocess.run(_sweep(out, *args), capture_output=True, text=True, timeout=900)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "4 runs" in again.stdout and "stored in" in again.stdout
+    whole = subprocess.run(_sweep(reference, *TWO_AT_ONCE, "--seeds", "2"), capture_output=True, text=True, timeout=900)
+    assert whole.returncode == 0, whole.stdout + whole.stderr
+    for name in names:
+        run, ref = out / "runs" / name, reference / "runs" / name
+        assert run_status(run) == "finished" and stored[name].finished()
+        assert _eval_results(run) == _eval_results(ref), name
+        a, b = _final_weights(run), _final_weights(ref)
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
+    outcome = json.loads((out / "outcome.json").read_text())
+    assert outcome["failed"] == {} and sorted(outcome["ran"] + outcome["finished_before"]) == sorted(names)
+
+
+@pytest.mark.slow
+def test_a_killed_worker_costs_its_cell_only_and_a_failing_cell_is_reported(tmp_path):
+    import os
+
+    from dcct.train.run_store import local_checkpoint_step
+
+    out = tmp_path / "sweep"
+    victim, failing = out / "runs" / "reach-dcct-s0", out / "runs" / "reach-cnn-only-s0"
+    failing.mkdir(parents=True)
+    (failing / "not-a-run.txt").write_text("this folder is in the way\n")  # its `dcct train` refuses it
+    proc = subprocess.Popen(_sweep(out, *TWO_AT_ONCE), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    _wait(lambda: (local_checkpoint_step(victim) or 0) >= 100 and bool(_train_processes(victim)), proc, "step 100")
+    (child,) = _train_processes(victim)
+    worker = int(open(f"/proc/{child}/stat").read().rsplit(")", 1)[1].split()[1])
+    saved = local_checkpoint_step(victim)
+    os.kill(worker, signal.SIGKILL)  # the Ray worker running the cell; its `dcct train` dies with it
+    output = proc.communicate(timeout=900)[0]
+    assert proc.returncode == 11, output  # 10 + one failed cell
+    assert "1 of 2 runs failed" in output and "is not empty" in output
+    outcome = json.loads((out / "outcome.json").read_text())
+    assert list(outcome["failed"]) == ["reach-cnn-only-s0"] and outcome["failed"]["reach-cnn-only-s0"]["status"] == 2
+    assert "exists and is not empty" in outcome["failed"]["reach-cnn-only-s0"]["error"]
+    assert run_status(victim) == "finished"
+    log = (out / "logs" / "reach-dcct-s0.log").read_text()
+    resumed = [int(line.rsplit("at step", 1)[1]) for line in log.splitlines() if "resumed" in line]
+    assert len(resumed) == 1 and resumed[0] >= saved, log  # from its last checkpoint, not from the start
+    assert eval_steps(victim) == [0, 100, 200]
+
+
+@pytest.mark.slow
+def test_a_full_disk_stops_the_sweep_with_one_line_and_damages_no_cell(tmp_path):
+    from dcct.train.checkpoint import load_latest
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200m", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("mounting a tmpfs needs root")
+    try:
+        out = disk / "sweep"
+        first, second = out / "runs" / "reach-dcct-s0", out / "runs" / "reach-cnn-only-s0"
+        proc = subprocess.Popen(_sweep(out, *FAST), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait(lambda: (first / "checkpoint.pt").exists(), proc, "the first checkpoint")
+        with open(disk / "filler", "wb") as f:
+            try:
+                while f.write(b"\0" * 65536):
+                    f.flush()
+            except OSError:
+                pass
+        stdout, stderr = proc.communicate(timeout=600)
+        errors = [line for line in stderr.splitlines() if line.startswith("error:")]
+        assert proc.returncode == 2, stdout + stderr
+        assert len(errors) == 1 and "the disk is full" in errors[0] and "Traceback" not in stderr, stderr
+        assert not (second / "checkpoint.pt").exists()  # the sweep stopped: the next cell never started
+        state, _ = load_latest(first / "checkpoint.pt")
+        assert state["counters"]["step"] >= 0  # whole, and loadable
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)

@@ -6,12 +6,17 @@ Layout of a sweep directory (format 1, read by `dcct.experiments.report`):
     SWEEP_DIR/configs/N.json  the resolved config of run N (passed to `dcct train --config`)
     SWEEP_DIR/runs/N/         run N's directory, as `dcct train` writes it
     SWEEP_DIR/logs/N.log      run N's output
+    SWEEP_DIR/outcome.json    when the sweep ends: the runs that ran, and each failed one's error line
 
 Ray does the scheduling: each run is a Ray task that asks for `cpus_per_run` CPUs and
-`gpus_per_run` (possibly fractional) GPUs, and runs `dcct train` in a subprocess. Runs that
-finished are skipped and interrupted ones are resumed, so repeating the command after a crash
-finishes the job. With `address`, the tasks go to an existing Ray cluster; the sweep directory
-must then be on a file system that every node sees at the same path.
+`gpus_per_run` (possibly fractional) GPUs, and runs `dcct train` in a subprocess
+(`dcct.experiments.sweep_cells`). Runs that finished are skipped and interrupted ones are resumed,
+so repeating the command after a crash finishes the job. A run killed by a signal, or whose Ray
+worker died, is resumed by its task; a run that fails is reported and the others go on; a full
+disk stops the sweep. With `storage`, every run is kept in that URI as it goes
+(`dcct.experiments.sweep_store`), so the sweep goes on from there on a new machine. With `address`,
+the tasks go to an existing Ray cluster; the sweep directory must then be on a file system that
+every node sees at the same path.
 """
 
 from __future__ import annotations
@@ -19,10 +24,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -31,16 +33,19 @@ from typing import Any
 
 from dcct.errors import DcctError
 from dcct.experiments.grids import get_experiment
-from dcct.files import write_text_whole
+from dcct.experiments.sweep_cells import RESTARTS, CellJob, CellResult, run_cell
+from dcct.experiments.sweep_store import SweepStore
+from dcct.files import StorageError, write_text_whole
 from dcct.registry import PRESETS
 from dcct.train.config import TrainConfig, resolve_config
+from dcct.train.run_dir import run_status
 
 SWEEP_FORMAT = 1
 SWEEP_FILE = "sweep.json"
 STOP_FILE = "STOP"
 """Created in the sweep directory on Ctrl-C: running tasks see it, checkpoint and stop."""
-STOPPED_BEFORE_START = -1
-"""What a task returns when the sweep was stopped before its run began."""
+OUTCOME_FILE = "outcome.json"
+"""Written when the sweep ends: the runs that finished before, ran, and failed (with their error lines)."""
 
 
 @dataclass(frozen=True)
@@ -121,18 +126,6 @@ def plan(spec: SweepSpec, device: str = "auto") -> list[PlannedRun]:
     return runs
 
 
-def run_status(run_dir: Path) -> str:
-    """`finished` (summary.json says so), `interrupted` (started, not finished) or `new`."""
-    summary = run_dir / "summary.json"
-    if summary.exists():
-        try:
-            if json.loads(summary.read_text()).get("finished"):
-                return "finished"
-        except (OSError, json.JSONDecodeError):
-            pass
-    return "interrupted" if (run_dir / "config.json").exists() else "new"
-
-
 def write_or_check_sweep_file(out: Path, spec: SweepSpec, runs: Sequence[PlannedRun]) -> None:
     """Create sweep.json, or check that the one there describes this same sweep."""
     path = out / SWEEP_FILE
@@ -140,7 +133,7 @@ def write_or_check_sweep_file(out: Path, spec: SweepSpec, runs: Sequence[Planned
     if path.exists():
         try:
             old = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError) as exc:
             raise DcctError(f"{path} is unreadable ({exc}); move it away or choose another --out") from None
         for key in ("format", "experiment", "preset", "seeds", "steps", "tasks", "overrides"):
             if old.get(key) != record[key]:
@@ -153,52 +146,17 @@ def write_or_check_sweep_file(out: Path, spec: SweepSpec, runs: Sequence[Planned
     write_text_whole(path, json.dumps(record, indent=2) + "\n")
 
 
-def train_argv(run: PlannedRun, out: Path, status: str, device: str) -> list[str]:
-    """The `dcct train` command line that starts or resumes `run`."""
-    run_dir = out / "runs" / run.name
-    dcct = [sys.executable, "-m", "dcct.cli", "train"]
-    if status == "interrupted":
-        return [*dcct, "--resume", str(run_dir), "--device", device, "--quiet"]
-    config_file = out / "configs" / f"{run.name}.json"
-    config_file.parent.mkdir(parents=True, exist_ok=True)
-    write_text_whole(config_file, json.dumps(run.config.to_dict(), indent=2) + "\n")
-    return [*dcct, "--config", str(config_file), "--out", str(run_dir), "--quiet"]
-
-
-def train_in_subprocess(argv: list[str], log_path: str, threads: int, stop_file: str) -> int:
-    """Run one `dcct train`, output to `log_path`; when `stop_file` appears, let it checkpoint and stop.
-
-    Runs inside a Ray worker. The driver asks running tasks to stop by creating `stop_file` (on the
-    sweep directory, which every node sees) rather than through `ray.cancel`, which cannot interrupt
-    a task blocked in a wait. The child then gets SIGINT, on which `dcct train` saves a checkpoint
-    and exits.
-    """
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "egl")
-    # One run per `threads` cores: without this, torch starts a thread per core. Mesa's software
-    # renderer already keeps to the calling thread (dcct.envs.gl).
-    env.update(OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
-    if os.path.exists(stop_file):
-        return STOPPED_BEFORE_START
-    Path(log_path).parent.mkdir(parents=True, exist_ok=True)
-    with open(log_path, "a") as log:
-        log.write(f"$ {' '.join(argv)}\n")
-        log.flush()
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env)
-        try:
-            while not os.path.exists(stop_file):
-                try:
-                    return proc.wait(timeout=0.5)
-                except subprocess.TimeoutExpired:
-                    continue
-        except KeyboardInterrupt:
-            pass
-        proc.send_signal(signal.SIGINT)
-        try:
-            return proc.wait(timeout=120)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            return proc.wait()
+def cell_job(run: PlannedRun, out: Path, device: str, threads: int, storage: str | None) -> CellJob:
+    return CellJob(
+        run.name,
+        out / "runs" / run.name,
+        run.config.to_dict(),
+        out / "configs" / f"{run.name}.json",
+        out / "logs" / f"{run.name}.log",
+        device,
+        threads,
+        storage,
+    )
 
 
 @dataclass(frozen=True)
@@ -222,8 +180,38 @@ def default_resources(cuda: bool) -> Resources:
 class SweepOutcome:
     finished_before: list[str]
     ran: list[str]
-    failed: dict[str, int]
-    """Run name -> exit status, for runs whose `dcct train` failed."""
+    failed: dict[str, CellResult]
+    """Run name -> the result of each run whose `dcct train` failed."""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "finished_before": self.finished_before,
+            "ran": self.ran,
+            "failed": {name: {"status": r.status, "error": r.error} for name, r in self.failed.items()},
+        }
+
+
+class SweepCellsFailed(DcctError):
+    """Some cells of a sweep failed; the others finished. The exit status is 10 + how many failed."""
+
+    def __init__(self, message: str, count: int):
+        super().__init__(message)
+        self.exit_status = min(10 + count, 99)
+
+
+def _sync_sweep_file(out: Path, store: SweepStore | None) -> None:
+    """On a machine without the sweep directory, take sweep.json from the store."""
+    if store is not None and not (out / SWEEP_FILE).exists() and store.has(SWEEP_FILE):
+        store.get(SWEEP_FILE, out / SWEEP_FILE)
+
+
+def _write_outcome(out: Path, outcome: SweepOutcome, store: SweepStore | None, echo: Callable[[str], None]) -> None:
+    try:
+        write_text_whole(out / OUTCOME_FILE, json.dumps(outcome.to_json(), indent=2) + "\n")
+        if store is not None:
+            store.put(out / OUTCOME_FILE, OUTCOME_FILE)
+    except DcctError as exc:  # a full disk: the sweep's own error says more than this one
+        echo(f"warning: {exc}")
 
 
 def run_sweep(
@@ -233,20 +221,32 @@ def run_sweep(
     address: str | None = None,
     resources: Resources | None = None,
     echo: Callable[[str], None] = print,
+    storage: str | None = None,
 ) -> SweepOutcome:
     """Train every run of `spec` that has not finished, as Ray tasks; see the module docstring."""
     runs = plan(spec, device)
+    store = SweepStore(storage) if storage is not None else None
+    _sync_sweep_file(out, store)
     write_or_check_sweep_file(out, spec, runs)
-    status = {r.name: run_status(out / "runs" / r.name) for r in runs}
-    todo = [r for r in runs if status[r.name] != "finished"]
+    if store is not None:
+        store.put(out / SWEEP_FILE, SWEEP_FILE)
+    status = {
+        r.name: run_status(out / "runs" / r.name) if store is None else store.cell_status(r.name, out / "runs" / r.name)
+        for r in runs
+    }
     done_before = [r.name for r in runs if status[r.name] == "finished"]
+    if store is not None:
+        for name in done_before:
+            store.bring_finished(name, out / "runs" / name, out / "logs" / f"{name}.log")
+    todo = [r for r in runs if status[r.name] != "finished"]
     resumed = sum(status[r.name] == "interrupted" for r in todo)
     echo(
         f"{spec.experiment}: {len(runs)} runs in {out}: {len(done_before)} finished, {resumed} to resume, "
-        f"{len(todo) - resumed} to start"
+        f"{len(todo) - resumed} to start" + (f"; stored in {storage}" if storage else "")
     )
     outcome = SweepOutcome(done_before, [], {})
     if not todo:
+        _write_outcome(out, outcome, store, echo)
         return outcome
 
     import ray
@@ -257,30 +257,15 @@ def run_sweep(
         resources = default_resources(torch.cuda.is_available())
     _start_ray(address)
     try:
-        total = ray.cluster_resources()
-        echo(
-            f"ray: {total.get('CPU', 0):g} CPUs, {total.get('GPU', 0):g} GPUs; each run takes "
-            f"{resources.cpus_per_run:g} CPUs and {resources.gpus_per_run:g} GPUs"
-        )
-        if resources.cpus_per_run > total.get("CPU", 0) or resources.gpus_per_run > total.get("GPU", 0):
-            raise DcctError(
-                f"no node can hold a run asking for {resources.cpus_per_run:g} CPUs and "
-                f"{resources.gpus_per_run:g} GPUs "
-                f"(the cluster has {total.get('CPU', 0):g} CPUs, {total.get('GPU', 0):g} GPUs); "
-                "lower --cpus-per-run or --gpus-per-run"
-            )
-        task = ray.remote(train_in_subprocess).options(
-            num_cpus=resources.cpus_per_run, num_gpus=resources.gpus_per_run, max_retries=0
+        _check_resources(resources, echo)
+        # A task whose worker dies is run again by Ray, and resumes its cell (`dcct.experiments.sweep_cells`).
+        task = ray.remote(run_cell).options(
+            num_cpus=resources.cpus_per_run, num_gpus=resources.gpus_per_run, max_retries=RESTARTS
         )
         stop_file = out / STOP_FILE
         stop_file.unlink(missing_ok=True)
         pending = {
-            task.remote(
-                train_argv(r, out, status[r.name], device),
-                str(out / "logs" / f"{r.name}.log"),
-                resources.threads,
-                str(stop_file.resolve()),
-            ): r.name
+            task.remote(cell_job(r, out, device, resources.threads, storage), str(stop_file.resolve())): r.name
             for r in todo
         }
         started = time.perf_counter()
@@ -292,30 +277,73 @@ def run_sweep(
                 if not ready:
                     continue
                 name = pending.pop(ready[0])
-                code = ray.get(ready[0])
+                result = _result_of(ready[0], name)
                 outcome.ran.append(name)
-                minutes = (time.perf_counter() - started) / 60
-                if code == 0:
-                    echo(f"[{len(outcome.ran)}/{len(todo)}] {name} finished ({minutes:.1f} min into the sweep)")
-                else:
-                    outcome.failed[name] = code
-                    echo(
-                        f"[{len(outcome.ran)}/{len(todo)}] {name} FAILED with exit status {code}; "
-                        f"see {out / 'logs' / (name + '.log')}"
+                where = f"{(time.perf_counter() - started) / 60:.1f} min into the sweep"
+                if result.status == 0:
+                    echo(f"[{len(outcome.ran)}/{len(todo)}] {name} finished ({where})")
+                    continue
+                outcome.failed[name] = result
+                echo(
+                    f"[{len(outcome.ran)}/{len(todo)}] {name} FAILED with exit status {result.status} ({where}): "
+                    f"{result.error or 'no error line'}; see {out / 'logs' / (name + '.log')}"
+                )
+                if result.full_disk:
+                    _stop_running(stop_file, pending)
+                    _write_outcome(out, outcome, store, echo)
+                    raise StorageError(
+                        f"the disk is full: {name} stopped with {result.error!r}; the other runs saved their "
+                        f"checkpoints and stopped; free space and run the same command again to resume {out}"
                     )
         except KeyboardInterrupt:
-            stop_file.touch()  # the running runs checkpoint and return
-            for ref in pending:  # the queued ones never start
-                ray.cancel(ref)
-            ray.wait(list(pending), num_returns=len(pending), timeout=150)
-            stop_file.unlink(missing_ok=True)
+            _stop_running(stop_file, pending)
             echo(f"sweep interrupted; the running runs saved checkpoints. Run the same command again to resume {out}")
             raise
         finally:
             _restore_signals(previous)
     finally:
         ray.shutdown()
+    _write_outcome(out, outcome, store, echo)
     return outcome
+
+
+def _result_of(ref: Any, name: str) -> CellResult:
+    """The task's result; a task that Ray gave up on (its worker died `RESTARTS` + 1 times) is a failure."""
+    import ray
+
+    try:
+        result: CellResult = ray.get(ref)
+    except ray.exceptions.RayError as exc:
+        return CellResult(name, 1, f"error: its Ray task failed ({type(exc).__name__})")
+    return result
+
+
+def _stop_running(stop_file: Path, pending: dict[Any, str]) -> None:
+    """Ask the running tasks to checkpoint and stop, cancel the queued ones, and wait for them."""
+    import ray
+
+    stop_file.touch()
+    for ref in pending:
+        ray.cancel(ref)
+    ray.wait(list(pending), num_returns=len(pending), timeout=150)
+    stop_file.unlink(missing_ok=True)
+
+
+def _check_resources(resources: Resources, echo: Callable[[str], None]) -> None:
+    import ray
+
+    total = ray.cluster_resources()
+    echo(
+        f"ray: {total.get('CPU', 0):g} CPUs, {total.get('GPU', 0):g} GPUs; each run takes "
+        f"{resources.cpus_per_run:g} CPUs and {resources.gpus_per_run:g} GPUs"
+    )
+    if resources.cpus_per_run > total.get("CPU", 0) or resources.gpus_per_run > total.get("GPU", 0):
+        raise DcctError(
+            f"no node can hold a run asking for {resources.cpus_per_run:g} CPUs and "
+            f"{resources.gpus_per_run:g} GPUs "
+            f"(the cluster has {total.get('CPU', 0):g} CPUs, {total.get('GPU', 0):g} GPUs); "
+            "lower --cpus-per-run or --gpus-per-run"
+        )
 
 
 def _raise_interrupt(signum: int, frame: object) -> None:

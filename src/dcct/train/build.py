@@ -26,6 +26,7 @@ from dcct.train.config import TrainConfig
 from dcct.train.loop import Trainer
 from dcct.train.parts import RunParts, RunStreams
 from dcct.train.run_dir import resolve_device
+from dcct.train.run_store import RunStore
 from dcct.train.seeds import seed_everything
 from dcct.train.wiring import ObservationWiring, PixelWiring, PrivilegedCriticWiring, StateWiring
 
@@ -66,6 +67,6 @@ def build_policy(config: TrainConfig, device: torch.device | str = "cpu") -> tup
     return wiring.make_agent(torch.device(device)), wiring
 
 
-def make_trainer(config: TrainConfig, run_dir: Path, quiet: bool = False) -> Trainer:
-    """A trainer for `config` (built, not run), writing into `run_dir`."""
-    return Trainer(build_run(config), run_dir, quiet=quiet)
+def make_trainer(config: TrainConfig, run_dir: Path, quiet: bool = False, store: RunStore | None = None) -> Trainer:
+    """A trainer for `config` (built, not run), writing into `run_dir` (and copying it to `store`)."""
+    return Trainer(build_run(config), run_dir, quiet=quiet, store=store)

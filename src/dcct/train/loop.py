@@ -11,6 +11,7 @@ schedule (`steps`) unchanged, so that part of a long run can be compared with an
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -40,6 +41,7 @@ from dcct.train.run_dir import (
     device_name,
 )
 from dcct.train.run_logs import RunLogger
+from dcct.train.run_store import RunStore
 from dcct.train.seeds import train_episode_seed
 from dcct.train.stop import StopRequested
 from dcct.train.storage import check_free_space, check_writable
@@ -61,8 +63,9 @@ class Trainer:
     """One run: demos, pretraining, then the online loop, on the parts `dcct.train.build.build_run`
     made (`dcct.train.build.make_trainer` builds them from a config)."""
 
-    def __init__(self, parts: RunParts, run_dir: Path, quiet: bool = False):
+    def __init__(self, parts: RunParts, run_dir: Path, quiet: bool = False, store: RunStore | None = None):
         self.parts = parts
+        self.store = store  # the run's durable copy (--storage): updated at every checkpoint
         self.config = parts.config
         self.spec = parts.method
         self.agent = parts.agent
@@ -260,6 +263,11 @@ class Trainer:
         self.timers["wall_s"] = self._wall()
         save_checkpoint(self.run_dir / CHECKPOINT_FILE, self.state_dict(env), keep_previous=self.latest_whole)
         self.saved_step, self.saved_path, self.latest_whole = self.step, self.run_dir / CHECKPOINT_FILE, True
+        if self.store is not None:
+            try:
+                self.store.push(self.run_dir)
+            except DcctError as exc:  # the local checkpoint is whole; the next one tries the copy again
+                print(f"warning: {exc}; training goes on, and the next checkpoint copies again", file=sys.stderr)
 
     def _diverged(self, exc: TrainingDiverged) -> TrainingDiverged:
         """`exc` with where the run can go on from."""
@@ -345,7 +353,10 @@ class Trainer:
                 logger.close()
             env.close()
             eval_env.close()
-        return self.summary()
+        summary = self.summary()
+        if self.store is not None:
+            self.store.push(self.run_dir)  # now with summary.json; a failure here is the run's error
+        return summary
 
     def _train(self, env: RunEnv, eval_env: RunEnv, logger: RunLogger, progress: RunProgress, stop_at: int) -> None:
         cfg = self.config

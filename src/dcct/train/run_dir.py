@@ -98,6 +98,18 @@ def versions() -> dict[str, str]:
     return out
 
 
+def run_status(run_dir: Path) -> str:
+    """`finished` (summary.json says so), `interrupted` (started, not finished) or `new`."""
+    summary = run_dir / SUMMARY_FILE
+    if summary.exists():
+        try:
+            if json.loads(summary.read_text()).get("finished"):
+                return "finished"
+        except (OSError, ValueError):
+            pass
+    return "interrupted" if (run_dir / CONFIG_FILE).exists() else "new"
+
+
 def check_new_run_dir(run_dir: Path) -> None:
     """Refuse a directory that holds a run, or anything else (a lock file left by a failed start aside)."""
     if run_dir.exists() and not run_dir.is_dir():
