@@ -341,6 +341,7 @@ def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
         plan,
         run_sweep,
     )
+    from dcct.experiments.sweep_store import SweepStore
     from dcct.train.run_dir import run_status
 
     if args.list:
@@ -361,8 +362,11 @@ def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
     )
     out = Path(args.out) if args.out else Path("sweeps") / f"{args.experiment}-{args.preset}"
     if args.dry_run:
+        store = SweepStore(args.storage) if args.storage else None
         for run in plan(spec, args.device):
-            print(f"{run.name:32s} {run_status(out / 'runs' / run.name):12s} {run.task} {run.label} seed {run.seed}")
+            run_dir = out / "runs" / run.name
+            status = run_status(run_dir) if store is None else store.cell_status(run.name, run_dir)
+            print(f"{run.name:32s} {status:12s} {run.task} {run.label} seed {run.seed}")
         return
     resources = None
     if args.cpus_per_run is not None or args.gpus_per_run is not None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import shutil
 import signal
@@ -12,12 +11,14 @@ import time
 from pathlib import Path
 
 import pytest
-import torch
 
 from dcct.errors import DcctError
 from dcct.experiments.grids import EXPERIMENTS, get_experiment
 from dcct.experiments.sweep import SweepSpec, plan, write_or_check_sweep_file
 from dcct.train.run_dir import run_status
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "train"))
+from tiny_runs import eval_results, fill_disk, final_weights, mounted_tmpfs, same_weights  # noqa: E402
 
 
 def test_table1_on_reach_plans_every_method_and_seed():
@@ -200,19 +201,6 @@ def _sweep(out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "dcct.cli", "sweep", "ablation-transformer", "--out", str(out), *extra]
 
 
-def _eval_results(run: Path) -> list[tuple[str, ...]]:
-    """eval.csv without its clock columns (train_s, wall_s), which no two runs share."""
-    with open(run / "eval.csv", newline="") as f:
-        return [(r["step"], r["success_last"], r["success_any"], r["mean_return"]) for r in csv.DictReader(f)]
-
-
-def _final_weights(run: Path) -> dict[str, torch.Tensor]:
-    from dcct.train.checkpoint import load_checkpoint
-
-    agent = load_checkpoint(run / "checkpoint.pt")["agent"]
-    return {f"{part}.{k}": v for part in ("actor", "critic") for k, v in agent[part].items()}
-
-
 def _train_processes(out: Path) -> list[int]:
     found = subprocess.run(["pgrep", "-f", f"dcct.cli train .*{out}"], capture_output=True, text=True).stdout
     return [int(pid) for pid in found.split()]
@@ -258,9 +246,8 @@ def test_a_sweep_that_loses_its_machine_goes_on_from_storage_as_if_never_stopped
     for name in names:
         run, ref = out / "runs" / name, reference / "runs" / name
         assert run_status(run) == "finished" and stored[name].finished()
-        assert _eval_results(run) == _eval_results(ref), name
-        a, b = _final_weights(run), _final_weights(ref)
-        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
+        assert eval_results(run) == eval_results(ref), name
+        assert same_weights(final_weights(run), final_weights(ref)), name
     outcome = json.loads((out / "outcome.json").read_text())
     assert outcome["failed"] == {} and sorted(outcome["ran"] + outcome["finished_before"]) == sorted(names)
 
@@ -298,21 +285,12 @@ def test_a_killed_worker_costs_its_cell_only_and_a_failing_cell_is_reported(tmp_
 def test_a_full_disk_stops_the_sweep_with_one_line_and_damages_no_cell(tmp_path):
     from dcct.train.checkpoint import load_latest
 
-    disk = tmp_path / "disk"
-    disk.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200m", "tmpfs", str(disk)], capture_output=True).returncode:
-        pytest.skip("mounting a tmpfs needs root")
-    try:
+    with mounted_tmpfs(tmp_path / "disk", "200m") as disk:
         out = disk / "sweep"
         first, second = out / "runs" / "reach-dcct-s0", out / "runs" / "reach-cnn-only-s0"
         proc = subprocess.Popen(_sweep(out, *FAST), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         _wait(lambda: (first / "checkpoint.pt").exists(), proc, "the first checkpoint")
-        with open(disk / "filler", "wb") as f:
-            try:
-                while f.write(b"\0" * 65536):
-                    f.flush()
-            except OSError:
-                pass
+        fill_disk(disk)
         stdout, stderr = proc.communicate(timeout=600)
         errors = [line for line in stderr.splitlines() if line.startswith("error:")]
         assert proc.returncode == 2, stdout + stderr
@@ -320,5 +298,3 @@ def test_a_full_disk_stops_the_sweep_with_one_line_and_damages_no_cell(tmp_path)
         assert not (second / "checkpoint.pt").exists()  # the sweep stopped: the next cell never started
         state, _ = load_latest(first / "checkpoint.pt")
         assert state["counters"]["step"] >= 0  # whole, and loadable
-    finally:
-        subprocess.run(["umount", str(disk)], check=False)

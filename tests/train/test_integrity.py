@@ -4,9 +4,9 @@ and the run lock holds when its file is deleted."""
 from __future__ import annotations
 
 import json
-import os
 import struct
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -27,6 +27,9 @@ from dcct.train.checkpoint import (
 from dcct.train.run_lock import LOCK_FILE, run_lock
 from dcct.train.run_logs import CsvLog
 from dcct.train.storage import check_writable
+
+sys.path.insert(0, str(Path(__file__).parent))
+from tiny_runs import fill_disk, mounted_tmpfs  # noqa: E402
 
 
 def _state(seed: int = 0) -> dict:
@@ -166,25 +169,8 @@ def test_a_symlinked_lock_file_is_refused(tmp_path):
 
 @pytest.fixture
 def full_disk(tmp_path):
-    disk = tmp_path / "disk"
-    disk.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)], capture_output=True).returncode:
-        pytest.skip("mounting a tmpfs needs root")
-    try:
+    with mounted_tmpfs(tmp_path / "disk", "256k") as disk:
         yield disk
-    finally:
-        subprocess.run(["umount", str(disk)], check=False)
-
-
-def _fill(disk: Path) -> None:
-    fd = os.open(disk / "filler", os.O_WRONLY | os.O_CREAT)
-    try:
-        while os.write(fd, b"\0" * 512):
-            pass
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def test_every_write_on_a_full_disk_is_one_error_and_nothing_on_disk_is_truncated(full_disk):
@@ -195,7 +181,7 @@ def test_every_write_on_a_full_disk_is_one_error_and_nothing_on_disk_is_truncate
     log = CsvLog(full_disk / "train.csv", ["step", "loss"])
     log.append({"step": 1, "loss": 0.5})
     before = {p.name: p.read_bytes() for p in full_disk.iterdir()}
-    _fill(full_disk)
+    fill_disk(full_disk)
 
     with pytest.raises(CheckpointWriteError, match="No space left on device"):
         save_checkpoint(full_disk / "checkpoint.pt", {"w": torch.zeros(200_000)})
@@ -389,15 +375,9 @@ def test_a_checksummed_checkpoint_with_wrong_content_is_one_line_or_a_fallback(
 
 @pytest.fixture
 def roomy_disk(tmp_path):
-    """A 100 MB tmpfs: room for a tiny run's checkpoints at the start, filled later by the test."""
-    disk = tmp_path / "disk"
-    disk.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=100m", "tmpfs", str(disk)], capture_output=True).returncode:
-        pytest.skip("mounting a tmpfs needs root")
-    try:
+    """Room for a tiny run's checkpoints at the start, filled later by the test."""
+    with mounted_tmpfs(tmp_path / "disk", "100m") as disk:
         yield disk
-    finally:
-        subprocess.run(["umount", str(disk)], check=False)
 
 
 @pytest.mark.slow
@@ -416,7 +396,7 @@ def test_a_disk_that_fills_mid_run_ends_it_with_one_line_and_the_checkpoint_whol
             time.sleep(0.1)
         time.sleep(0.5)  # the step-0 checkpoint is renamed into place before the first step
         saved = (run / "checkpoint.pt").read_bytes()
-        _fill(roomy_disk)
+        fill_disk(roomy_disk)
         _, err = proc.communicate(timeout=300)
     finally:
         proc.kill()

@@ -5,7 +5,6 @@ takes, and a real run that loses its directory and goes on from the stored copy,
 
 from __future__ import annotations
 
-import csv
 import os
 import shutil
 from pathlib import Path
@@ -156,23 +155,12 @@ def test_an_s3_store_keeps_and_brings_back_the_same_files(s3, tmp_path):
     assert (again / "eval.csv").read_bytes() == (run / "eval.csv").read_bytes()
 
 
-def _eval_results(run: Path) -> list[tuple[str, ...]]:
-    """eval.csv without its clock columns (train_s, wall_s), which no two runs share."""
-    with open(run / "eval.csv", newline="") as f:
-        return [(r["step"], r["success_last"], r["success_any"], r["mean_return"]) for r in csv.DictReader(f)]
-
-
-def _weights(run: Path) -> dict[str, torch.Tensor]:
-    agent = load_checkpoint(run / "checkpoint.pt")["agent"]
-    return {f"{part}.{k}": v for part in ("actor", "critic") for k, v in agent[part].items()}
-
-
 @pytest.mark.slow
 def test_a_run_that_loses_its_directory_goes_on_from_s3_as_if_never_stopped(s3, tmp_path):
     import subprocess
     import sys
 
-    from tiny_runs import record_demo_file, tiny
+    from tiny_runs import eval_results, final_weights, record_demo_file, same_weights, tiny
 
     demos = record_demo_file(tmp_path)
 
@@ -189,9 +177,8 @@ def test_a_run_that_loses_its_directory_goes_on_from_s3_as_if_never_stopped(s3, 
     again = train("train", "--resume", str(cut), "--quiet", *storage)
     assert again.returncode == 0, again.stderr
     assert "its checkpoint at step 100" in again.stderr and "resumed" in again.stderr
-    assert _eval_results(cut) == _eval_results(whole)
-    a, b = _weights(cut), _weights(whole)
-    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert eval_results(cut) == eval_results(whole)
+    assert same_weights(final_weights(cut), final_weights(whole))
     stored = RunStore("s3://dcct-runs/train", "cut")
     assert stored.finished() and stored.stored_step() == 200
     refused = train(*tiny(demos, "--steps", "200", "--out", str(tmp_path / "x" / "cut"), *storage))
