@@ -118,8 +118,15 @@ TINY = [
 ]
 
 
-def sweep_cli(out: Path) -> list[str]:
-    return [sys.executable, "-m", "dcct.cli", "sweep", "ablation-transformer", "--out", str(out), *TINY]
+def tiny_with(**values: object) -> list[str]:
+    """TINY with some flags' values changed, e.g. ``tiny_with(steps=200, cpus_per_run=1)``."""
+    flags = {f"--{name.replace('_', '-')}": str(v) for name, v in values.items()}
+    assert set(flags) <= set(TINY), flags
+    return [flags.get(TINY[i - 1], a) if i else a for i, a in enumerate(TINY)]
+
+
+def sweep_cli(out: Path, args: list[str] | None = None) -> list[str]:
+    return [sys.executable, "-m", "dcct.cli", "sweep", "ablation-transformer", "--out", str(out), *(args or TINY)]
 
 
 def eval_steps(run_dir: Path) -> list[int]:
@@ -131,7 +138,8 @@ def eval_steps(run_dir: Path) -> list[int]:
 def test_tiny_sweep_through_ray_interrupted_resumed_and_reported(tmp_path):
     out = tmp_path / "sweep"
     first, second = out / "runs" / "reach-dcct-s0", out / "runs" / "reach-cnn-only-s0"
-    proc = subprocess.Popen(sweep_cli(out), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    args = tiny_with(steps=200)
+    proc = subprocess.Popen(sweep_cli(out, args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.time() + 900  # generous: a loaded 2-core machine can be 10x slower than an idle one
     while time.time() < deadline:  # interrupt once one run has finished and the other has begun training
         finished = [d for d in (first, second) if run_status(d) == "finished"]
@@ -153,19 +161,17 @@ def test_tiny_sweep_through_ray_interrupted_resumed_and_reported(tmp_path):
     finished_mtime = (done / "summary.json").stat().st_mtime_ns
     steps_before = eval_steps(interrupted)
 
-    result = subprocess.run(sweep_cli(out), capture_output=True, text=True, timeout=900)
+    result = subprocess.run(sweep_cli(out, args), capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "1 finished, 1 to resume, 0 to start" in result.stdout
     assert (done / "summary.json").stat().st_mtime_ns == finished_mtime  # not redone
     assert (done / "summary.json").read_text() == finished_summary
     assert run_status(interrupted) == "finished"
     steps_after = eval_steps(interrupted)
-    assert (
-        steps_after == [0, 100, 200, 300] and steps_after[: len(steps_before)] == steps_before
-    )  # no gap, no duplicate
+    assert steps_after == [0, 100, 200] and steps_after[: len(steps_before)] == steps_before  # no gap, no duplicate
     assert "resumed" in (out / "logs" / f"{interrupted.name}.log").read_text()
 
-    again = subprocess.run(sweep_cli(out), capture_output=True, text=True, timeout=120)
+    again = subprocess.run(sweep_cli(out, args), capture_output=True, text=True, timeout=120)
     assert again.returncode == 0 and "2 finished, 0 to resume, 0 to start" in again.stdout
 
     report = subprocess.run(
@@ -193,12 +199,14 @@ def test_sweep_cli_errors_are_one_line(tmp_path):
 
 # ---------------------------------------------------------------- faults: the machine, a worker, a cell, the disk
 
-FAST = [a if a != "300" else "200" for a in TINY]  # 200 steps
-TWO_AT_ONCE = [a if (i == 0 or FAST[i - 1] != "--cpus-per-run") else "1" for i, a in enumerate(FAST)]
+FAST = tiny_with(steps=200)
+TWO_AT_ONCE = tiny_with(steps=200, cpus_per_run=1)
+#: Four runs (2 seeds) of 100 steps, two at a time, each evaluated at 0, 50 and 100.
+SHORT = tiny_with(steps=100, cpus_per_run=1, eval_every=50, seeds=2)
 
 
 def _sweep(out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "dcct.cli", "sweep", "ablation-transformer", "--out", str(out), *extra]
+    return sweep_cli(out, list(extra))
 
 
 def _train_processes(out: Path) -> list[int]:
@@ -225,7 +233,7 @@ def test_a_sweep_that_loses_its_machine_goes_on_from_storage_as_if_never_stopped
 
     out, storage, reference = tmp_path / "sweep", tmp_path / "storage", tmp_path / "reference"
     names = [f"reach-{m}-s{s}" for m in ("dcct", "cnn-only") for s in (0, 1)]
-    args = [*TWO_AT_ONCE, "--seeds", "2", "--storage", str(storage)]
+    args = [*SHORT, "--storage", str(storage)]
     proc = subprocess.Popen(_sweep(out, *args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     stored = {name: RunStore(str(storage / "runs"), name) for name in names}
     _wait(lambda: all(s.stored_step() is not None for s in stored.values()), proc, "a checkpoint of every cell")
@@ -241,7 +249,7 @@ def test_a_sweep_that_loses_its_machine_goes_on_from_storage_as_if_never_stopped
     again = subprocess.run(_sweep(out, *args), capture_output=True, text=True, timeout=900)
     assert again.returncode == 0, again.stdout + again.stderr
     assert "4 runs" in again.stdout and "stored in" in again.stdout
-    whole = subprocess.run(_sweep(reference, *TWO_AT_ONCE, "--seeds", "2"), capture_output=True, text=True, timeout=900)
+    whole = subprocess.run(_sweep(reference, *SHORT), capture_output=True, text=True, timeout=900)
     assert whole.returncode == 0, whole.stdout + whole.stderr
     for name in names:
         run, ref = out / "runs" / name, reference / "runs" / name

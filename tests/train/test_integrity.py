@@ -355,7 +355,8 @@ def test_a_checksummed_checkpoint_with_wrong_content_is_one_line_or_a_fallback(
     from dcct.cli import main
 
     change, message = CONTENT_DAMAGE[damage]
-    command = ["eval", "--episodes", "1"] if verb == "eval" else ["train", "--steps", "100", "--quiet", "--resume"]
+    # the fallback resumes at step 0 (the previous checkpoint's); one step and a checkpoint show it went on
+    command = ["eval", "--episodes", "1"] if verb == "eval" else ["train", "--stop-at", "1", "--quiet", "--resume"]
     # With the previous checkpoint whole, it is used, with a warning that names the damage.
     run = _copy_run(tiny_run, tmp_path / "run")
     _rewrite_latest(run, change)

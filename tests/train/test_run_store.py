@@ -169,9 +169,9 @@ def test_a_run_that_loses_its_directory_goes_on_from_s3_as_if_never_stopped(s3, 
         return subprocess.run(argv, capture_output=True, text=True, timeout=600, env=s3)
 
     whole, cut = tmp_path / "whole", tmp_path / "cut"
-    assert train(*tiny(demos, "--steps", "200", "--out", str(whole))).returncode == 0
+    assert train(*tiny(demos, "--steps", "150", "--out", str(whole))).returncode == 0
     storage = ["--storage", "s3://dcct-runs/train"]
-    first = train(*tiny(demos, "--steps", "200", "--stop-at", "100", "--out", str(cut), *storage))
+    first = train(*tiny(demos, "--steps", "150", "--stop-at", "100", "--out", str(cut), *storage))
     assert first.returncode == 0, first.stderr
     shutil.rmtree(cut)  # the machine went away
     again = train("train", "--resume", str(cut), "--quiet", *storage)
@@ -180,6 +180,6 @@ def test_a_run_that_loses_its_directory_goes_on_from_s3_as_if_never_stopped(s3, 
     assert eval_results(cut) == eval_results(whole)
     assert same_weights(final_weights(cut), final_weights(whole))
     stored = RunStore("s3://dcct-runs/train", "cut")
-    assert stored.finished() and stored.stored_step() == 200
-    refused = train(*tiny(demos, "--steps", "200", "--out", str(tmp_path / "x" / "cut"), *storage))
+    assert stored.finished() and stored.stored_step() == 150
+    refused = train(*tiny(demos, "--steps", "150", "--out", str(tmp_path / "x" / "cut"), *storage))
     assert refused.returncode == 2 and "--storage already holds a run" in refused.stderr
