@@ -1,7 +1,7 @@
 """`--storage`: a run's durable copy, on a local path and on an S3 server (moto's, started here).
 
 The layout and the order of a push, a copy cut short, which of the local and stored runs a resume
-takes, and a real run that loses its directory and goes on from the stored copy, bit for bit."""
+takes, and a real run that loses its directory and goes on from the copy in S3."""
 
 from __future__ import annotations
 
@@ -156,11 +156,14 @@ def test_an_s3_store_keeps_and_brings_back_the_same_files(s3, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_run_that_loses_its_directory_goes_on_from_s3_as_if_never_stopped(s3, tmp_path):
+def test_a_run_that_loses_its_directory_goes_on_from_s3(s3, tmp_path):
+    """The S3 leg of the storage: the stored checkpoint comes back byte for byte, the run resumes from
+    it and finishes, and the store ends finished. (That a resume from a stored copy equals a run never
+    stopped, bit for bit, tests/experiments/test_sweep.py shows on local storage.)"""
     import subprocess
     import sys
 
-    from tiny_runs import eval_results, final_weights, record_demo_file, same_weights, tiny
+    from tiny_runs import eval_results, record_demo_file, tiny
 
     demos = record_demo_file(tmp_path)
 
@@ -168,17 +171,17 @@ def test_a_run_that_loses_its_directory_goes_on_from_s3_as_if_never_stopped(s3, 
         argv = [sys.executable, "-m", "dcct.cli", *args]
         return subprocess.run(argv, capture_output=True, text=True, timeout=600, env=s3)
 
-    whole, cut = tmp_path / "whole", tmp_path / "cut"
-    assert train(*tiny(demos, "--steps", "150", "--out", str(whole))).returncode == 0
+    cut = tmp_path / "cut"
     storage = ["--storage", "s3://dcct-runs/train"]
     first = train(*tiny(demos, "--steps", "150", "--stop-at", "100", "--out", str(cut), *storage))
     assert first.returncode == 0, first.stderr
+    paused = (cut / "checkpoint.pt").read_bytes()
     shutil.rmtree(cut)  # the machine went away
     again = train("train", "--resume", str(cut), "--quiet", *storage)
     assert again.returncode == 0, again.stderr
     assert "its checkpoint at step 100" in again.stderr and "resumed" in again.stderr
-    assert eval_results(cut) == eval_results(whole)
-    assert same_weights(final_weights(cut), final_weights(whole))
+    assert (cut / "checkpoint.prev.pt").read_bytes() == paused  # what the resume started from
+    assert [r[0] for r in eval_results(cut)] == ["0", "100", "150"]
     stored = RunStore("s3://dcct-runs/train", "cut")
     assert stored.finished() and stored.stored_step() == 150
     refused = train(*tiny(demos, "--steps", "150", "--out", str(tmp_path / "x" / "cut"), *storage))

@@ -163,6 +163,12 @@ class RunStore:
         self.fs.put_file(str(local), partial)
         self.fs.mv(partial, self._path(relative))
 
+    def _pipe_whole(self, relative: str, data: bytes) -> None:
+        """Write `data` to `relative` whole: a reader sees the old bytes or the new ones, never a part."""
+        partial = self._path(f".{relative}{PARTIAL}")
+        self.fs.pipe_file(partial, data)
+        self.fs.mv(partial, self._path(relative))
+
     def _changed(self, run_dir: Path) -> list[tuple[Path, str]]:
         skip = {CHECKPOINT_FILE, previous_path(Path(CHECKPOINT_FILE)).name, SUMMARY_FILE, STORED_FILE}
         out = []
@@ -193,7 +199,7 @@ class RunStore:
                     self.fs.mv(self._path(CHECKPOINT_FILE), self._path(previous_path(Path(CHECKPOINT_FILE)).name))
                 self.fs.mv(partial, self._path(CHECKPOINT_FILE))
                 self._pushed[CHECKPOINT_FILE] = (held.st_size, held.st_mtime_ns)
-                self.fs.pipe_file(self._path(STORED_FILE), json.dumps({"step": step}).encode())
+                self._pipe_whole(STORED_FILE, json.dumps({"step": step}).encode())
             summary = run_dir / SUMMARY_FILE
             if summary.is_file():
                 self._put_whole(summary, SUMMARY_FILE)
