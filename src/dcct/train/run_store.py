@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import json
 import posixpath
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -75,24 +74,16 @@ def local_checkpoint_step(run_dir: Path) -> int | None:
     return max(steps) if steps else None
 
 
-@dataclass
-class RunStore:
-    """The stored copy of one run directory, at `uri` + `name`."""
+class StoredFolder:
+    """A folder in a file system that `open_file_system` opens, written file by file, each whole.
 
-    uri: str
-    """What the user passed as ``--storage``: the folder that holds stored runs."""
-    name: str
-    """The run directory's name; its copy is ``uri/name``."""
-    _pushed: dict[str, tuple[int, int]] = field(default_factory=dict, repr=False)
-    """Relative path -> (size, mtime_ns) of each local file as last copied."""
+    The folder is `below` (a relative path, "" for itself) under `uri`, the user's ``--storage``;
+    `label` names it in errors; every file-system error becomes one `DcctError` line."""
 
-    def __post_init__(self) -> None:
-        self.fs, base = open_file_system(self.uri)
-        self.root = posixpath.join(base, self.name)
-
-    @property
-    def where(self) -> str:
-        return f"{self.uri.rstrip('/')}/{self.name}"
+    def __init__(self, uri: str, label: str, below: str = ""):
+        self.fs, base = open_file_system(uri)
+        self.root = posixpath.join(base, below) if below else base
+        self.label = label
 
     def _path(self, relative: str) -> str:
         return posixpath.join(self.root, relative)
@@ -100,41 +91,101 @@ class RunStore:
     def _fail(self, doing: str, exc: Exception) -> DcctError:
         text = str(exc).strip()
         reason = getattr(exc, "strerror", None) or (text.splitlines()[0] if text else type(exc).__name__)
-        return DcctError(
-            f"cannot {doing} the stored copy {self.where} ({reason}); check that --storage is reachable and writable"
-        )
+        return DcctError(f"cannot {doing} {self.label} ({reason}); check that --storage is reachable and writable")
 
-    # ------------------------------------------------------------------ reading
+    def _partial(self, relative: str) -> str:
+        folder, name = posixpath.split(relative)
+        return self._path(posixpath.join(folder, f".{name}{PARTIAL}"))
 
     def _exists(self, relative: str) -> bool:
         self.fs.invalidate_cache(self.root)
         return bool(self.fs.exists(self._path(relative)))
 
-    def holds_run(self) -> bool:
-        """Whether a run was stored here (its config.json is)."""
+    def _upload(self, local: Path, relative: str) -> str:
+        """Copy `local` to the partial name of `relative`; return that name."""
+        partial = self._partial(relative)
+        self.fs.makedirs(posixpath.dirname(partial), exist_ok=True)
+        self.fs.put_file(str(local), partial)
+        return partial
+
+    def _put_whole(self, local: Path, relative: str) -> None:
+        self.fs.mv(self._upload(local, relative), self._path(relative))
+
+    def _pipe_whole(self, relative: str, data: bytes) -> None:
+        """Write `data` to `relative` whole: a reader sees the old bytes or the new ones, never a part."""
+        partial = self._partial(relative)
+        self.fs.pipe_file(partial, data)
+        self.fs.mv(partial, self._path(relative))
+
+    def _read_json(self, relative: str) -> Any:
+        """The JSON at `relative`, or None when there is no such file."""
+        if not self._exists(relative):
+            return None
+        return json.loads(self.fs.cat_file(self._path(relative)))
+
+    def _get(self, remote: str, local: Path) -> None:
+        local.parent.mkdir(parents=True, exist_ok=True)
+        with replacing(local) as tmp:
+            self.fs.get_file(remote, str(tmp))
+
+    def has(self, relative: str) -> bool:
         try:
-            return self._exists(CONFIG_FILE)
+            return self._exists(relative)
         except Exception as exc:
             raise self._fail("read", exc) from None
+
+    def put(self, local: Path, relative: str) -> None:
+        """Copy `local` to `relative`, whole: to a partial name first, then renamed into place."""
+        try:
+            self._put_whole(local, relative)
+        except Exception as exc:
+            raise self._fail("write", exc) from None
+
+    def get(self, relative: str, local: Path) -> None:
+        """Copy `relative` to `local`, whole, through a local temporary."""
+        try:
+            self._get(self._path(relative), local)
+        except DcctError:
+            raise
+        except Exception as exc:
+            raise self._fail("read", exc) from None
+
+
+class RunStore(StoredFolder):
+    """The stored copy of one run directory: `name` under `uri` (what the user passed as ``--storage``)."""
+
+    def __init__(self, uri: str, name: str):
+        self.uri, self.name = uri, name
+        super().__init__(uri, f"the stored copy {self.where}", below=name)
+        self._pushed: dict[str, tuple[int, int]] = {}
+        """Relative path -> (size, mtime_ns) of each local file as last copied."""
+
+    @property
+    def where(self) -> str:
+        return f"{self.uri.rstrip('/')}/{self.name}"
+
+    # ------------------------------------------------------------------ reading
+
+    def holds_run(self) -> bool:
+        """Whether a run was stored here (its config.json is)."""
+        return self.has(CONFIG_FILE)
 
     def stored_step(self) -> int | None:
         """The step of the stored checkpoint, or None when none is stored."""
         try:
-            if not self._exists(STORED_FILE):
-                return None
-            step = json.loads(self.fs.cat_file(self._path(STORED_FILE)))["step"]
+            stored = self._read_json(STORED_FILE)
         except Exception as exc:
             raise self._fail("read", exc) from None
+        step = stored.get("step") if isinstance(stored, dict) else None
         return step if isinstance(step, int) else None
 
     def finished(self) -> bool:
         """Whether the stored run's summary says it finished."""
         try:
-            if not self._exists(SUMMARY_FILE):
-                return False
-            return bool(json.loads(self.fs.cat_file(self._path(SUMMARY_FILE))).get("finished"))
+            summary = self._read_json(SUMMARY_FILE)
         except Exception as exc:
             raise self._fail("read", exc) from None
+        return isinstance(summary, dict) and bool(summary.get("finished"))
 
     def pull(self, run_dir: Path) -> int:
         """Copy every stored file into `run_dir` (each whole, through a temporary); return how many."""
@@ -144,9 +195,7 @@ class RunStore:
             for remote in stored:
                 relative = posixpath.relpath(remote, self.root)
                 local = run_dir.joinpath(*relative.split("/"))
-                local.parent.mkdir(parents=True, exist_ok=True)
-                with replacing(local) as tmp:
-                    self.fs.get_file(remote, str(tmp))
+                self._get(remote, local)
                 st = local.stat()
                 self._pushed[relative] = (st.st_size, st.st_mtime_ns)
         except DcctError:
@@ -156,18 +205,6 @@ class RunStore:
         return len(stored)
 
     # ------------------------------------------------------------------ writing
-
-    def _put_whole(self, local: Path, relative: str) -> None:
-        partial = self._path(posixpath.join(posixpath.dirname(relative), f".{posixpath.basename(relative)}{PARTIAL}"))
-        self.fs.makedirs(posixpath.dirname(self._path(relative)), exist_ok=True)
-        self.fs.put_file(str(local), partial)
-        self.fs.mv(partial, self._path(relative))
-
-    def _pipe_whole(self, relative: str, data: bytes) -> None:
-        """Write `data` to `relative` whole: a reader sees the old bytes or the new ones, never a part."""
-        partial = self._path(f".{relative}{PARTIAL}")
-        self.fs.pipe_file(partial, data)
-        self.fs.mv(partial, self._path(relative))
 
     def _changed(self, run_dir: Path) -> list[tuple[Path, str]]:
         skip = {CHECKPOINT_FILE, previous_path(Path(CHECKPOINT_FILE)).name, SUMMARY_FILE, STORED_FILE}
@@ -192,9 +229,7 @@ class RunStore:
             step = _step_in(checkpoint) if checkpoint.is_file() else None
             held = checkpoint.stat() if step is not None else None
             if held is not None and self._pushed.get(CHECKPOINT_FILE) != (held.st_size, held.st_mtime_ns):
-                partial = self._path(f".{CHECKPOINT_FILE}{PARTIAL}")
-                self.fs.makedirs(self.root, exist_ok=True)
-                self.fs.put_file(str(checkpoint), partial)
+                partial = self._upload(checkpoint, CHECKPOINT_FILE)
                 if self._exists(CHECKPOINT_FILE):
                     self.fs.mv(self._path(CHECKPOINT_FILE), self._path(previous_path(Path(CHECKPOINT_FILE)).name))
                 self.fs.mv(partial, self._path(CHECKPOINT_FILE))
