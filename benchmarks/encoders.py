@@ -32,7 +32,7 @@ from pathlib import Path
 
 import torch
 
-from dcct.methods import get_method
+from dcct.methods import METHODS, get_method
 from dcct.models import CPU, PAPER, EncoderConfig, TransformerConfig, make_encoder
 from dcct.models.fusion import LateFusionEncoder
 from dcct.views import VIEW_CHANNELS
@@ -117,7 +117,7 @@ def measure_group(cases: Sequence[Case], repeats: int, warmup: int) -> list[dict
     built = []
     for case in cases:
         torch.manual_seed(0)
-        encoder = make_encoder(case.method, case.size, case.config)
+        encoder = make_encoder(METHODS[case.method], case.size, case.config)
         built.append((encoder, random_obs(encoder.views, case.batch, case.size)))
     times: list[list[float]] = [[] for _ in cases]
     loads: list[float] = []

@@ -23,7 +23,7 @@ def main() -> None:
     torch.set_num_threads(1)
     c = preset("cpu", "reach", args.method)
     agent = make_agent(
-        c.method,
+        c.spec,
         c.image_size,
         c.crop_size,
         4,

@@ -16,7 +16,6 @@ goal is the gripper, so the travel is the gripper's.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 from pathlib import Path
 
@@ -34,9 +33,9 @@ SCENE_SEED_BASE = 3_500_000_000
 @torch.no_grad()
 def hindsight_moves(run: Path, episodes: int, copies: int, min_move: float, seed: int = 0) -> dict:
     saved = load_checkpoint_policy(run, "cpu")
-    if not saved.wiring.renders or saved.config.privileged_critic:
+    if not saved.wiring.renders or saved.config.privileged.critic:
         raise DcctError(f"{run} is not a pixel run; pixel HER re-renders only pixel runs' episodes")
-    recording = dataclasses.replace(saved.config, hindsight_rerender=True, overlap_env=False)
+    recording = saved.config.with_overrides({"hindsight.rerender": True, "overlap_env": False})
     env = wiring_for(recording).make_train_env()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)

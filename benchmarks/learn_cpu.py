@@ -35,57 +35,11 @@ from _machine import describe_machine  # noqa: E402
 from dcct.commands import parse_overrides  # noqa: E402
 from dcct.metrics import format_steps, summarize  # noqa: E402
 from dcct.registry import TASK_NAMES  # noqa: E402
+from dcct.train.config import config_from_dict, resolve_config  # noqa: E402
 from dcct.train.run_logs import read_rows  # noqa: E402
 
 RUNS = Path("benchmarks/runs")
 RESULTS = Path("docs/results")
-
-
-def results_label(method: str, config: dict) -> str:
-    """The results' name of a run of `method` with `config` (a saved config, or dotted overrides):
-    the method, then `-asym` for a privileged critic (then `-allrows` when its actor trains on every
-    row, `-distill` with the state-actor term, `-aux` with the state-regression term and `-demo<N>`
-    with its demo rows capped at N), `-aug` for
-    a strong augmentation that is not its own (svea-* have theirs), `-ibrl` for IBRL, `-uniform` for
-    demos sampled as uniformly as online steps (`--demo-fraction none`), `-her` for pixel
-    HER by re-rendering (`-her-future` with HER's `future` goals, then `-move` when copies are kept
-    only past `hindsight_min_move`), `-marker` for the visible goal marker and `-ms<N>` for
-    anti-aliasing other than Fetch's 4 samples, in that order."""
-
-    def value(dotted: str) -> object:
-        if dotted in config:
-            return config[dotted]
-        head, _, leaf = dotted.partition(".")
-        section = config.get(head)
-        return section.get(leaf) if isinstance(section, dict) and leaf else None
-
-    label = method
-    if value("privileged_critic") in (True, "true", "True"):
-        label += "-asym"
-        if value("privileged_actor_rows") == "all":
-            label += "-allrows"
-        if value("privileged_distill_weight") not in (None, 0, 0.0, "0", "0.0"):
-            label += "-distill"
-        if value("privileged_aux_weight") not in (None, 0, 0.0, "0", "0.0"):
-            label += "-aux"
-        if value("privileged_actor_demo_rows") not in (None, "none", "None"):
-            label += f"-demo{value('privileged_actor_demo_rows')}"
-    strong = value("svea.strong")
-    if strong not in (None, "none") and not (method.startswith("svea-") and strong == "conv"):
-        label += "-aug"
-    if value("ibrl.enabled") in (True, "true", "True"):
-        label += "-ibrl"
-    if "demo_fraction" in config and config["demo_fraction"] is None:  # the cpu preset oversamples demos: 0.5
-        label += "-uniform"
-    if value("hindsight_rerender") in (True, "true", "True"):
-        label += "-her-future" if value("hindsight_strategy") == "future" else "-her"
-        if value("hindsight_min_move") not in (None, 0, 0.0, "0", "0.0"):
-            label += "-move"
-    if value("goal_marker") not in (None, "fetch"):
-        label += "-marker"
-    if value("multisample") not in (None, 4, "4"):
-        label += f"-ms{value('multisample')}"
-    return label
 
 
 def train_command(
@@ -170,7 +124,7 @@ def measure(out: Path, command: list[str] | None) -> dict:
     config = json.loads((out / "config.json").read_text())
     if config["method"] == "state-sac":
         privileged = "state-sac reads Fetch's state vector (observation + desired goal), not pixels"
-    elif config.get("privileged_critic"):
+    elif config_from_dict(config).privileged.critic:
         privileged = "PRIVILEGED TRAINING: the critic read Fetch's state; the deployed actor reads pixels only"
     else:
         privileged = None
@@ -239,7 +193,8 @@ def main() -> None:
         help="where the results go (default docs/results/cpu_<task>; another recipe's own folder)",
     )
     args, extra = parser.parse_known_args()
-    label_name = args.name or results_label(args.method, parse_overrides(extra))
+    asked = {**parse_overrides(extra), "task": args.task, "method": args.method}
+    label_name = args.name or resolve_config("cpu", None, asked).results_name
     out = args.run_dir or RUNS / f"{args.task}-{label_name}-cpu-s{args.seed}"
     command = (
         None
@@ -258,7 +213,7 @@ def main() -> None:
     results = args.results_dir or RESULTS / f"cpu_{args.task}"
     results.mkdir(parents=True, exist_ok=True)
     if args.name is None:  # a resumed or reported run is named by what it was built with
-        label_name = results_label(args.method, json.loads((out / "config.json").read_text()))
+        label_name = config_from_dict(json.loads((out / "config.json").read_text())).results_name
     name = f"{label_name}_s{args.seed}"
     if result["finished"] and args.final_episodes > 0:
         torch.set_num_threads(args.threads)  # a thread per core, beside another run, is several times slower

@@ -21,47 +21,6 @@ def test_a_relative_run_directory_is_kept():
     assert portable_command(command, out) == "python -m dcct.cli train --resume benchmarks/runs/reach-dcct-cpu-s0"
 
 
-def test_a_run_is_named_by_what_it_was_built_with():
-    from dcct.commands import parse_overrides
-    from learn_cpu import results_label
-
-    assert results_label("dcct", parse_overrides(["--privileged-critic", "true", "--her-ratio", "0.8"])) == "dcct-asym"
-    assert results_label("dcct", parse_overrides(["--svea.strong", "conv,overlay"])) == "dcct-aug"
-    fast = ["--privileged-critic", "true", "--privileged-actor-demo-rows", "8", "--multisample", "0"]
-    assert results_label("dcct", parse_overrides(fast)) == "dcct-asym-demo8-ms0"
-    assert results_label("dcct", {"privileged_critic": True, "privileged_actor_demo_rows": None, "multisample": 4}) == (
-        "dcct-asym"
-    )
-    assert results_label("svea-cnn", parse_overrides(["--svea.strong", "conv"])) == "svea-cnn"
-    assert results_label("svea-cnn", {"svea": {"strong": "overlay"}}) == "svea-cnn-aug"
-    assert results_label("dcct", {"svea": {"strong": "none"}, "privileged_critic": False}) == "dcct"
-    both = parse_overrides(["--ibrl.enabled", "true", "--goal-marker", "visible"])
-    assert results_label("dcct", both) == "dcct-ibrl-marker"
-    uniform = parse_overrides(["--ibrl.enabled", "true", "--demo-fraction", "none"])
-    assert results_label("dcct", uniform) == "dcct-ibrl-uniform"
-    assert results_label("dcct", {"ibrl": {"enabled": True}, "demo_fraction": 0.5}) == "dcct-ibrl"
-    her = ["--hindsight-rerender", "true", "--hindsight-strategy", "future", "--goal-marker", "visible"]
-    assert results_label("dcct", parse_overrides(her)) == "dcct-her-future-marker"
-    moved = parse_overrides([*her, "--hindsight-min-move", "0.05"])
-    assert results_label("dcct", moved) == "dcct-her-future-move-marker"
-    final = {"hindsight_rerender": True, "hindsight_strategy": "final", "hindsight_min_move": 0.0}
-    assert results_label("dcct", final) == "dcct-her"
-    marked = parse_overrides(["--privileged-critic", "true", "--goal-marker", "visible"])
-    assert results_label("dcct", marked) == "dcct-asym-marker"
-    rows = parse_overrides(
-        ["--privileged-critic", "true", "--privileged-actor-rows", "all", "--goal-marker", "visible"]
-    )
-    assert results_label("dcct", rows) == "dcct-asym-allrows-marker"
-    taught = parse_overrides(["--privileged-critic", "true", "--privileged-distill-weight", "1.0"])
-    assert results_label("dcct", taught) == "dcct-asym-distill"
-    assert results_label("dcct", {"privileged_critic": True, "privileged_distill_weight": 0.0}) == "dcct-asym"
-    aux = parse_overrides(
-        ["--privileged-critic", "true", "--privileged-actor-rows", "all", "--privileged-aux-weight", "1"]
-    )
-    assert results_label("dcct", aux) == "dcct-asym-allrows-aux"
-    assert results_label("dcct", {"privileged_critic": True, "privileged_actor_rows": "unrelabelled"}) == "dcct-asym"
-
-
 def test_the_final_evaluation_uses_the_runs_own_evaluation_episodes(tmp_path, monkeypatch):
     """A probe evaluates on the validation episodes; its final evaluation must not touch the test ones."""
     import json

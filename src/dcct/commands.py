@@ -111,7 +111,7 @@ def check_episode_seeds(first: int, episodes: int) -> None:
 
 def parse_overrides(extra: list[str]) -> dict[str, object]:
     """`--field-name value` pairs (dotted for nested sections: --sac.batch-size 64) -> typed overrides."""
-    from dcct.train.config import all_fields, current_name
+    from dcct.train.config import all_fields, field_name
     from dcct.train.config_fields import parse_value
 
     fields = all_fields()
@@ -122,7 +122,7 @@ def parse_overrides(extra: list[str]) -> dict[str, object]:
         if not token.startswith("--"):
             raise DcctError(f"unexpected argument {token!r}; config fields are given as --field-name value")
         name, _, value = token[2:].partition("=")
-        name = current_name(name.replace("-", "_"))
+        name = field_name(name)
         if name not in fields:
             raise DcctError(
                 f"unknown option --{token[2:].split('=')[0]}; `dcct train --help-config` lists every config field"

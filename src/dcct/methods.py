@@ -70,10 +70,14 @@ def get_method(name: str) -> MethodSpec:
 
 def get_pixel_method(name: str, tool: str) -> MethodSpec:
     """Like `get_method`, but refuse an oracle: `tool` (e.g. "dcct bench") works on pixels only."""
-    spec = get_method(name)
-    if name not in METHODS:
+    return require_pixels(get_method(name), tool)
+
+
+def require_pixels(spec: MethodSpec, tool: str) -> MethodSpec:
+    """`spec`, unless it is an oracle: `tool` (e.g. "dcct eval --perturb") works on pixels only."""
+    if spec.observation != "pixels":
         raise DcctError(
-            f"{tool} works on pixel methods only; {name} acts on privileged state and renders "
+            f"{tool} works on pixel methods only; {spec.name} acts on privileged state and renders "
             f"nothing (choose from {', '.join(METHODS)})"
         )
     return spec

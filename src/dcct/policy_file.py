@@ -49,9 +49,7 @@ def _check_target(out: Path) -> None:
 
 def _check_exportable(config: Any, target: str | os.PathLike[str]) -> None:
     """Refuse what `load_policy` could not load back: a policy file holds an image encoder and its actor."""
-    from dcct.methods import get_method
-
-    if get_method(config.method).observation != "pixels":
+    if config.spec.observation != "pixels":
         raise DcctError(
             f"{target}: method {config.method} acts on the privileged state, not on images, and a policy file "
             "holds an image policy; evaluate the run with `dcct eval RUN_DIR` instead"
@@ -185,7 +183,7 @@ def load_policy(path: str | os.PathLike[str], device: str = "cpu") -> Any:
             f"{path}: its metadata names method {meta['method']} but its config {config.method}; export it again"
         )
     _check_exportable(config, path)
-    encoder = make_encoder(config.method, config.crop_size, config.encoder)
+    encoder = make_encoder(config.spec, config.crop_size, config.encoder)
     sac = config.sac
     actor = Actor(encoder.feature_dim, int(meta["action_dim"]), sac.hidden_dim, sac.log_std_min, sac.log_std_max)
     try:

@@ -96,21 +96,21 @@ def test_make_agent_gives_each_method_its_own_head(method):
     config = preset("cpu", "reach", method)
     assert config.actor_own_head is True
     agent = make_agent(
-        method, obs_image_size=56, crop_size=48, action_dim=ACTION_DIM, sac_config=SMALL, actor_own_head=True
+        METHODS[method], obs_image_size=56, crop_size=48, action_dim=ACTION_DIM, sac_config=SMALL, actor_own_head=True
     )
     assert agent.actor_head is not None
 
 
 def test_the_wiring_can_be_overridden_per_run_for_the_wiring_comparison():
-    assert make_agent("dcct", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=False).actor_head is None
-    assert make_agent("ferm", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=False).actor_head is None
+    assert make_agent(METHODS["dcct"], 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=False).actor_head is None
+    assert make_agent(METHODS["ferm"], 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=False).actor_head is None
 
 
 def test_late_fusion_splits_into_the_streams_and_the_fusion_head():
     """dcct's encoder is a trunk (streams, pooled) and a head (the fusion's Linear -> LayerNorm), and the
     head is the fusion's own layers, so saved parameter names do not move."""
     torch.manual_seed(0)
-    agent = make_agent("dcct", 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=True)
+    agent = make_agent(METHODS["dcct"], 56, 48, ACTION_DIM, sac_config=SMALL, actor_own_head=True)
     encoder = agent.critic.encoder
     obs = {v: torch.randint(0, 256, (2, VIEW_CHANNELS[v], 48, 48), dtype=torch.uint8) for v in agent.views}
     torch.testing.assert_close(encoder.head(encoder.trunk(obs)), encoder(obs))

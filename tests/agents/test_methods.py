@@ -24,7 +24,7 @@ def test_one_gradient_step_of_each_method(method):
     torch.manual_seed(0)
     # As a run builds it: every method is handed a CURL config; only those that pretrain use it.
     agent = make_agent(
-        method, RENDER, CROP, ACTION_DIM, "cpu", SACConfig(hidden_dim=32), CPU, CurlConfig(), actor_own_head=True
+        spec, RENDER, CROP, ACTION_DIM, "cpu", SACConfig(hidden_dim=32), CPU, CurlConfig(), actor_own_head=True
     )
     assert isinstance(agent, SVEAAgent) == (spec.rl == "svea")
     assert (agent.curl is not None) == spec.pretrain
@@ -47,4 +47,4 @@ def test_one_gradient_step_of_each_method(method):
 
 def test_make_agent_rejects_a_crop_larger_than_the_render():
     with pytest.raises(DcctError, match="crop size"):
-        make_agent("ferm", 32, 48, ACTION_DIM, actor_own_head=True)
+        make_agent(METHODS["ferm"], 32, 48, ACTION_DIM, actor_own_head=True)

@@ -14,6 +14,7 @@ from dcct.data.overlay_images import PHOTOGRAPHS, photograph_bank
 from dcct.data.pixels import to_unit_float
 from dcct.data.saliency_torch import spectral_residual
 from dcct.errors import DcctError
+from dcct.methods import METHODS
 from dcct.views import ALL_VIEWS
 
 
@@ -96,13 +97,15 @@ def test_a_strong_copy_is_cut_where_the_crop_is(tiny_encoder, batch_factory):
 
 def test_the_factory_gives_dcct_the_strong_augmentation_it_names(batch_factory):
     sac = SACConfig(hidden_dim=32, batch_size=4)
-    plain = make_agent("dcct", 64, 56, 4, sac_config=sac, actor_own_head=True)
-    aug = make_agent("dcct", 64, 56, 4, sac_config=sac, svea_config=SVEAConfig(strong="overlay"), actor_own_head=True)
-    svea = make_agent("svea-cnn", 64, 56, 4, sac_config=sac, actor_own_head=True)
+    plain = make_agent(METHODS["dcct"], 64, 56, 4, sac_config=sac, actor_own_head=True)
+    aug = make_agent(
+        METHODS["dcct"], 64, 56, 4, sac_config=sac, svea_config=SVEAConfig(strong="overlay"), actor_own_head=True
+    )
+    svea = make_agent(METHODS["svea-cnn"], 64, 56, 4, sac_config=sac, actor_own_head=True)
     assert plain.strong is None
     assert aug.strong is not None and aug.strong.kinds == ("overlay",) and aug.strong.recompute_saliency
     assert svea.strong is not None and svea.strong.kinds == ("conv",)
     metrics = aug.update(batch_factory(views=ALL_VIEWS, size=64, batch=4), step=0)
     assert all(torch.isfinite(torch.tensor(v)) for v in metrics.values())
     with pytest.raises(DcctError, match="SVEA because of its strong"):
-        make_agent("svea-cnn", 64, 56, 4, svea_config=SVEAConfig(strong="none"), actor_own_head=True)
+        make_agent(METHODS["svea-cnn"], 64, 56, 4, svea_config=SVEAConfig(strong="none"), actor_own_head=True)

@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 from dcct.errors import DcctError
-from dcct.methods import METHODS
+from dcct.methods import METHODS, get_method
 from dcct.models import (
     CPU,
     PAPER,
@@ -90,7 +90,7 @@ def test_make_encoder_follows_the_method_registry(method):
         "svea_vit": SveaViTEncoder,
     }
     spec = METHODS[method]
-    encoder = make_encoder(method, SIZE, TINY)
+    encoder = make_encoder(spec, SIZE, TINY)
     assert type(encoder) is expected_class[spec.encoder]
     assert encoder.views == spec.views
     assert encoder(random_obs(spec.views)).shape == (3, TINY.feature_dim)
@@ -99,7 +99,7 @@ def test_make_encoder_follows_the_method_registry(method):
 
 
 def test_make_encoder_accepts_other_views():
-    encoder = make_encoder("dcct", SIZE, TINY, views=["eye_to_hand", "eye_in_hand"])
+    encoder = make_encoder(METHODS["dcct"], SIZE, TINY, views=["eye_to_hand", "eye_in_hand"])
     assert encoder.views == ("eye_in_hand", "eye_to_hand")
 
 
@@ -156,7 +156,7 @@ def test_views_have_separate_weights(kind):
 
 
 def test_paper_tokenizer_gives_441_tokens_at_84_px():
-    encoder = make_encoder("dcct", 84, PAPER)
+    encoder = make_encoder(METHODS["dcct"], 84, PAPER)
     for stream in encoder.streams.values():
         assert stream.num_tokens == 441
         assert stream.tokenizer.grid_size == 21
@@ -166,7 +166,7 @@ def test_paper_tokenizer_gives_441_tokens_at_84_px():
 
 
 def test_paper_tokenizer_matches_cct_3x2():
-    tokenizer = make_encoder("dcct", 84, PAPER).streams["eye_in_hand"].tokenizer
+    tokenizer = make_encoder(METHODS["dcct"], 84, PAPER).streams["eye_in_hand"].tokenizer
     convs = [m for m in tokenizer.modules() if isinstance(m, nn.Conv2d)]
     pools = [m for m in tokenizer.modules() if isinstance(m, nn.MaxPool2d)]
     assert [(c.in_channels, c.out_channels) for c in convs] == [(3, 128), (128, 128)]
@@ -185,7 +185,7 @@ def test_token_count_follows_size_and_first_stride(size, stride, tokens):
 
 
 def test_cpu_preset_gives_49_tokens_at_56_px():
-    encoder = make_encoder("dcct", 56, CPU)
+    encoder = make_encoder(METHODS["dcct"], 56, CPU)
     assert all(s.num_tokens == 49 for s in encoder.streams.values())
     assert encoder(random_obs(ALL_VIEWS, 2, 56)).shape == (2, 50)
 
@@ -246,17 +246,17 @@ def test_fusion_modes_differ_in_the_width_of_the_fusion_linear(kind):
 
 
 def test_ferm_cnn_matches_ferm_at_84_px():
-    encoder = make_encoder("ferm", 84, PAPER)
+    encoder = make_encoder(METHODS["ferm"], 84, PAPER)
     convs = [m for m in encoder.modules() if isinstance(m, nn.Conv2d)]
     assert [c.stride for c in convs] == [(2, 2), (1, 1), (1, 1), (1, 1)]
     assert convs[0].in_channels == 6 and all(c.out_channels == 32 for c in convs)
     assert encoder.head[0].in_features == 32 * 35 * 35 and encoder.head[0].out_features == 50
     assert isinstance(encoder.head[-1], nn.LayerNorm)
-    assert make_encoder("ferm", 84, PAPER, views=ALL_VIEWS).convs[0].in_channels == 7  # + saliency channel
+    assert make_encoder(METHODS["ferm"], 84, PAPER, views=ALL_VIEWS).convs[0].in_channels == 7  # + saliency channel
 
 
 def test_svea_cnn_matches_svea_at_84_px():
-    encoder = make_encoder("svea-cnn", 84, PAPER)
+    encoder = make_encoder(METHODS["svea-cnn"], 84, PAPER)
     convs = [m for m in encoder.modules() if isinstance(m, nn.Conv2d)]
     assert len(convs) == 11 and convs[0].stride == (2, 2) and all(c.stride == (1, 1) for c in convs[1:])
     assert encoder.head[0].in_features == 32 * 21 * 21
@@ -340,11 +340,11 @@ def test_smallest_accepted_cnn_sizes_work():
 
 def test_unknown_method_and_kind_raise_dcct_error():
     with pytest.raises(DcctError, match="unknown method"):
-        make_encoder("dcct-7view", SIZE, TINY)
+        get_method("dcct-7view")
     with pytest.raises(DcctError, match="unknown encoder kind"):
         make_encoder_of_kind("resnet", ALL_VIEWS, SIZE, TINY)
     with pytest.raises(DcctError, match="saliency view needs the eye_to_hand"):
-        make_encoder("dcct", SIZE, TINY, views=["saliency"])
+        make_encoder(METHODS["dcct"], SIZE, TINY, views=["saliency"])
 
 
 @pytest.mark.parametrize("kind", ["lite_vit", "ferm_cnn"])

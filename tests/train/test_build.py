@@ -68,3 +68,14 @@ def test_building_a_policy_changes_no_global_state():
     assert isinstance(agent, StateSACAgent)
     # Building the networks draws from torch's stream, but nothing re-seeds it.
     assert not torch.equal(torch.rand(1), before)
+
+
+@pytest.mark.parametrize("method", ["dcct", "ferm"])
+def test_an_unset_actor_wiring_builds_the_methods_own_head(method):
+    """`actor_own_head` None (a config made outside a preset) means the method's own wiring, which
+    for every pixel method is the actor's own head; it once became False through bool(None)."""
+    config = preset("cpu", "reach", method).with_overrides({"actor_own_head": None})
+    assert config.actor_own_head is None and config.spec.actor_own_head is True
+    agent, _ = build_policy(config)
+    assert agent.actor_head is not None
+    assert build_policy(config.with_overrides({"actor_own_head": False}))[0].actor_head is None

@@ -4,7 +4,6 @@ import pytest
 
 from dcct.errors import DcctError
 from dcct.methods import METHODS
-from dcct.models import SveaViTConfig, TransformerConfig
 from dcct.registry import TABLE1_TASKS
 from dcct.train.config import (
     TrainConfig,
@@ -15,6 +14,7 @@ from dcct.train.config import (
     resolve_config,
 )
 from dcct.train.config_fields import describe_fields, field_docs, parse_value
+from dcct.train.levers import spelled_flag
 
 
 def test_presets_follow_the_design():
@@ -55,7 +55,7 @@ def test_every_field_is_documented_and_parseable():
     undocumented = [name for name in fields if not docs.get(name)]
     assert not undocumented, f"fields without a docstring: {undocumented}"
     for name, line in zip(fields, listing.splitlines(), strict=True):
-        assert line.startswith("--" + name.replace("_", "-")) and line.endswith(docs[name]), line
+        assert line.startswith(spelled_flag(name) + " ") and line.endswith(docs[name]), line
     assert parse_value("none", fields["demo_fraction"], "demo_fraction") is None
     assert parse_value("0.25", fields["demo_fraction"], "demo_fraction") == 0.25
     assert parse_value("mean", fields["encoder.fusion"], "encoder.fusion") == "mean"
@@ -95,7 +95,7 @@ def test_paper_budgets_cover_table_1_and_the_cpu_recipe_is_the_same_for_every_me
     for task, largest in table1_largest.items():
         assert preset("paper", task).steps >= 1.2 * largest
     paper = preset("paper", "push")
-    assert (paper.demo_fraction, paper.nstep, paper.expert_reset_share, paper.sac.bc_weight) == (None, 1, 0.0, 0.0)
+    assert (paper.demo_fraction, paper.nstep, paper.expert_reset.share, paper.sac.bc_weight) == (None, 1, 0.0, 0.0)
     for task in table1_largest:
         recipes = {m: preset("cpu", task, m).to_dict() for m in ("dcct", "dcct-2view", "ferm", "svea-cnn", "svea-vit")}
         for r in recipes.values():  # the method's own strong augmentation is part of the method
@@ -112,6 +112,7 @@ def test_paper_budgets_cover_table_1_and_the_cpu_recipe_is_the_same_for_every_me
         ({"nstep": 0}, "--nstep must be a positive integer"),
         ({"expert_reset_share": 1.5}, "--expert-reset-share must be in"),
         ({"expert_reset_until": -0.1}, "--expert-reset-until must be in"),
+        ({"expert_reset.max_steps": 0}, "--expert-reset-max-steps must be a positive integer"),
         ({"threads": 0}, "--threads must be a positive integer"),
         ({"sac.bc_weight": -1.0}, "bc_weight must be >= 0"),
     ],
@@ -122,9 +123,9 @@ def test_lever_values_are_checked(overrides, message):
 
 
 def test_her_is_off_in_the_paper_preset_and_on_only_for_state_sac_at_cpu():
-    assert preset("paper", "push", "state-sac").her_ratio == 0.0
-    assert preset("cpu", "push", "state-sac").her_ratio == 0.8
-    assert all(preset(p, "push", m).her_ratio == 0.0 for p in ("paper", "cpu") for m in ("dcct", "ferm"))
+    assert preset("paper", "push", "state-sac").her.ratio == 0.0
+    assert preset("cpu", "push", "state-sac").her.ratio == 0.8
+    assert all(preset(p, "push", m).her.ratio == 0.0 for p in ("paper", "cpu") for m in ("dcct", "ferm"))
     with pytest.raises(DcctError, match="--her-ratio must be in"):
         preset("cpu", "push", "state-sac").with_overrides({"her_ratio": 1.5})
 
@@ -136,7 +137,7 @@ def test_the_pixel_levers_beyond_the_paper_are_off_in_both_presets():
                 config = preset(name, task, method)
                 assert not config.ibrl.enabled, (name, task, method)
                 assert config.goal_marker == "fetch", (name, task, method)
-                assert not config.hindsight_rerender and config.hindsight_min_move == 0.0, (name, task, method)
+                assert not config.hindsight.rerender and config.hindsight.min_move == 0.0, (name, task, method)
 
 
 @pytest.mark.slow
@@ -165,49 +166,33 @@ def test_exploration_replay_and_augmentation_draw_from_independent_streams():
     assert torch.equal(trainer.agent.augment(obs)["eye_to_hand"], first)
 
 
-def test_svea_weights_keep_their_old_names_as_aliases(tmp_path):
-    """SVEA's alpha and beta became clean_weight and aug_weight; old configs and flags still load."""
-    old = preset("cpu", "reach", "svea-cnn").to_dict()
-    old["svea"] = {"alpha": 0.3, "beta": 0.7, "shift_pad": 4}
-    config = config_from_dict(old)
-    assert (config.svea.clean_weight, config.svea.aug_weight) == (0.3, 0.7)
-    assert preset("cpu").with_overrides({"svea.beta": 0.2}).svea.aug_weight == 0.2
+def test_a_fields_parts_may_be_joined_by_dots_dashes_or_underscores():
+    """`--privileged-critic`, `privileged_critic` and `privileged.critic` name one field, in flags,
+    overrides and config files alike, so commands and configs written flat still work."""
     from dcct.commands import parse_overrides
 
-    assert parse_overrides(["--svea.alpha", "0.4", "--svea.aug-weight=0.6"]) == {
-        "svea.clean_weight": 0.4,
-        "svea.aug_weight": 0.6,
+    flags = parse_overrides(["--privileged-critic", "true", "--her.ratio=0.8", "--expert-reset-max-steps", "5"])
+    assert flags == {"privileged.critic": True, "her.ratio": 0.8, "expert_reset.max_steps": 5}
+    assert parse_overrides(["--encoder.svea-vit-depth", "1", "--sac-batch-size", "32"]) == {
+        "encoder.svea_vit.depth": 1,
+        "sac.batch_size": 32,
     }
-
-
-def test_transformer_fields_moved_into_sections_still_load_by_their_old_flat_names():
-    """Configs saved before `encoder.transformer` and `encoder.svea_vit` existed (run dirs, policy files) load
-    with the same values, and the old flags still work."""
-    old = preset("cpu", "reach", "svea-vit").to_dict()
-    encoder = old["encoder"]
-    del encoder["transformer"], encoder["svea_vit"]
-    encoder.update(embed_dim=32, depth=3, num_heads=4, mlp_ratio=2.0)
-    encoder.update(svea_vit_patch_size=4, svea_vit_embed_dim=64, svea_vit_depth=2, svea_vit_heads=4)
-    encoder["svea_vit_mlp_ratio"] = 0.5
-    config = config_from_dict(json.loads(json.dumps(old)))
-    assert config.encoder.transformer == TransformerConfig(embed_dim=32, depth=3, num_heads=4, mlp_ratio=2.0)
-    assert config.encoder.svea_vit == SveaViTConfig(patch_size=4, embed_dim=64, depth=2, num_heads=4, mlp_ratio=0.5)
-    assert config.encoder.tokenizer_filters == preset("cpu").encoder.tokenizer_filters
-    from dcct.commands import parse_overrides
-
-    flags = parse_overrides(
-        ["--encoder.embed-dim", "16", "--encoder.svea-vit-heads=2", "--encoder.svea-vit.depth", "1"]
-    )
-    assert flags == {"encoder.transformer.embed_dim": 16, "encoder.svea_vit.num_heads": 2, "encoder.svea_vit.depth": 1}
-    assert preset("cpu").with_overrides(flags).encoder.transformer.embed_dim == 16
-    assert preset("cpu").with_overrides({"encoder.depth": 2}).encoder.transformer.depth == 2
+    flat = {**preset("cpu", "push", "dcct").to_dict(), "privileged": {}, "her_ratio": 0.8, "privileged_critic": True}
+    config = config_from_dict(json.loads(json.dumps(flat)))
+    assert config.privileged.critic and config.her.ratio == 0.8
+    asked = preset("cpu", "push", "dcct").with_overrides({**flags, "expert_reset.max_steps": 25})
+    assert config.to_dict() == asked.to_dict()
+    with pytest.raises(DcctError, match="unknown option --svea.alpha"):
+        parse_overrides(["--svea.alpha", "0.4"])
+    with pytest.raises(DcctError, match="unknown config field 'svea.alpha'"):
+        config_from_dict({"method": "svea-cnn", "svea": {"alpha": 0.3}})
 
 
 def test_help_config_lists_nested_sections_with_their_own_docstrings():
     lines = {line.split()[0]: line for line in describe_fields().splitlines()}
     assert "svea-vit: 4" in lines["--encoder.svea-vit.depth"]
     assert "CCT-2: 2" in lines["--encoder.transformer.depth"]
-    assert "--encoder.embed-dim" not in lines
+    assert "--encoder.embed-dim" not in lines and "--privileged-critic" in lines
 
 
 def test_both_presets_write_the_methods_wiring_out_and_the_state_oracle_has_none():
@@ -231,11 +216,11 @@ def test_a_saved_config_without_a_wiring_is_read_with_the_wiring_of_its_day():
 
 
 def test_one_precedence_rule_preset_then_file_then_overrides():
-    file_values = {"preset": "paper", "task": "push", "steps": 123, "sac": {"batch_size": 32}, "svea": {"alpha": 0.2}}
+    file_values = {"preset": "paper", "task": "push", "steps": 123, "sac": {"batch_size": 32}, "svea_clean_weight": 0.2}
     config = resolve_config("cpu", file_values, {"steps": 7, "sac.batch_size": 16})
     assert config.preset == "cpu" and config.task == "push" and config.image_size == 64  # the named preset wins
     assert config.steps == 7 and config.sac.batch_size == 16  # overrides win over the file
-    assert config.svea.clean_weight == 0.2  # old names in files still work
+    assert config.svea.clean_weight == 0.2  # a flat spelling in a file works
     assert resolve_config(None, file_values).preset == "paper"  # the file's preset when none is named
     assert resolve_config(None, None, {"method": "ferm"}) == preset("paper", "reach", "ferm")
     assert config_from_dict(config.to_dict()) == config

@@ -6,12 +6,15 @@ import pytest
 import torch
 
 from dcct.agents.factory import make_agent
+from dcct.methods import METHODS
 from dcct.models.config import EncoderConfig
 from dcct.train.guard import MAX_RETURN, DivergenceGuard, OverestimationWatch, TrainingDiverged, overestimation_warning
 
 
 def _agent():
-    return make_agent("cnn-only", 48, 44, 4, "cpu", encoder_config=EncoderConfig(cnn_filters=4), actor_own_head=True)
+    return make_agent(
+        METHODS["cnn-only"], 48, 44, 4, "cpu", encoder_config=EncoderConfig(cnn_filters=4), actor_own_head=True
+    )
 
 
 def test_a_healthy_agent_passes_and_finite_metrics_pass():

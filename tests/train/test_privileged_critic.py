@@ -38,20 +38,20 @@ def test_the_variant_is_refused_where_it_cannot_work():
         preset("cpu", "push", "ferm").with_overrides({"her_ratio": 0.8})
     with pytest.raises(DcctError, match="hindsight-rerender"):
         preset("cpu", "push", "ferm").with_overrides({"privileged_critic": True, "hindsight_rerender": True})
-    assert not preset("cpu", "push", "dcct").privileged_critic and not preset("paper", "push", "dcct").privileged_critic
+    assert not preset("cpu", "push", "dcct").privileged.critic and not preset("paper", "push", "dcct").privileged.critic
     with pytest.raises(DcctError, match="--privileged-critic true"):
         preset("cpu", "push", "dcct").with_overrides({"privileged_actor_rows": "all"})
     with pytest.raises(DcctError, match="choose from unrelabelled, all"):
         preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_actor_rows": "every"})
     for name in ("cpu", "paper"):
-        assert preset(name, "push", "dcct").privileged_actor_rows == "unrelabelled"
-        assert preset(name, "push", "dcct").privileged_distill_weight == 0
+        assert preset(name, "push", "dcct").privileged.actor_rows == "unrelabelled"
+        assert preset(name, "push", "dcct").privileged.distill_weight == 0
     with pytest.raises(DcctError, match="--privileged-critic true or leave it 0"):
         preset("cpu", "push", "dcct").with_overrides({"privileged_distill_weight": 1.0})
     with pytest.raises(DcctError, match="must be >= 0"):
         preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_distill_weight": -1.0})
     for name in ("cpu", "paper"):
-        assert preset(name, "push", "dcct").privileged_aux_weight == 0
+        assert preset(name, "push", "dcct").privileged.aux_weight == 0
     with pytest.raises(DcctError, match="--privileged-critic true or leave it 0"):
         preset("cpu", "push", "dcct").with_overrides({"privileged_aux_weight": 1.0})
     with pytest.raises(DcctError, match="must be >= 0"):
@@ -112,7 +112,7 @@ def test_a_demo_row_cap_keeps_the_online_rows_and_the_first_demo_rows():
     with pytest.raises(DcctError, match="non-negative integer"):
         preset("cpu", "push", "dcct").with_overrides({"privileged_critic": True, "privileged_actor_demo_rows": -1})
     for name in ("cpu", "paper"):
-        assert preset(name, "push", "dcct").privileged_actor_demo_rows is None
+        assert preset(name, "push", "dcct").privileged.actor_demo_rows is None
     capped, every = _filled(privileged_actor_demo_rows=3), _filled()
     assert capped.agent.actor_demo_rows == 3 and every.agent.actor_demo_rows is None
     batch = capped.buffer.sample(16)
@@ -242,7 +242,7 @@ def test_a_short_run_trains_exports_and_evaluates_from_pixels(tmp_path, capsys):
     args = ["train", "--task", "push", "--method", "ferm", *TINY, "--steps", "100", "--demo-episodes", "2"]
     assert main([*args, "--privileged-critic", "true", "--her-ratio", "0.8", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["finished"] and json.loads((out / "config.json").read_text())["privileged_critic"] is True
+    assert summary["finished"] and json.loads((out / "config.json").read_text())["privileged"]["critic"] is True
     header, *rows = (out / "train.csv").read_text().splitlines()
     column = header.split(",").index("pixel_actor_loss")
     assert rows and all(np.isfinite(float(r.split(",")[column])) for r in rows if r.split(",")[column])

@@ -16,6 +16,7 @@ from dcct.agents.state_sac import StateSACAgent, make_state_agent
 from dcct.cli import main
 from dcct.data.demos import record_demos, record_state_demos
 from dcct.errors import DcctError
+from dcct.methods import ORACLES
 from dcct.models.factory import make_encoder
 from dcct.train.build import make_trainer
 from dcct.train.config import preset
@@ -71,9 +72,9 @@ def test_the_agent_is_sac_on_an_identity_encoder():
     obs = {"state": torch.randn(8, 28), "achieved_goal": torch.randn(8, 3)}
     assert agent.augment(obs)["state"] is obs["state"]
     with pytest.raises(DcctError, match="pixel methods only"):
-        make_agent("state-sac", 64, 56, 4, actor_own_head=False)
+        make_agent(ORACLES["state-sac"], 64, 56, 4, actor_own_head=False)
     with pytest.raises(DcctError, match="pixel methods only"):
-        make_encoder("state-sac", 56)
+        make_encoder(ORACLES["state-sac"], 56)
 
 
 def test_a_short_run_writes_the_pixel_runs_files_and_learns_from_demos(tmp_path):
@@ -86,7 +87,7 @@ def test_a_short_run_writes_the_pixel_runs_files_and_learns_from_demos(tmp_path)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["method"] == "state-sac" and summary["finished"] and "steps_to_90" in summary["metrics"]
     config = json.loads((out / "config.json").read_text())
-    assert config["her_ratio"] == 0.8 and config["method"] == "state-sac"
+    assert config["her"]["ratio"] == 0.8 and config["method"] == "state-sac"
     assert not (out / "videos").exists() and not (out / "demos.npz").exists()
 
 

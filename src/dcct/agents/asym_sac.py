@@ -49,7 +49,7 @@ from dcct.models.base import Encoder
 Obs = Mapping[str, Tensor]
 Augment = Callable[[Obs], dict[str, Tensor]]
 
-#: Which batch rows train the pixel actor (`TrainConfig.privileged_actor_rows`, the module docstring).
+#: Which batch rows train the pixel actor (`TrainConfig.privileged.actor_rows`, the module docstring).
 ACTOR_ROWS = ("unrelabelled", "all")
 
 

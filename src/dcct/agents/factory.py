@@ -12,13 +12,13 @@ from dcct.agents.sac_config import SACConfig
 from dcct.agents.strong_augment import StrongAugmentation
 from dcct.agents.svea import SVEAAgent, SVEAConfig
 from dcct.errors import DcctError
-from dcct.methods import get_pixel_method
+from dcct.methods import MethodSpec, require_pixels
 from dcct.models.config import EncoderConfig
 from dcct.models.factory import make_encoder
 
 
 def make_agent(
-    method: str,
+    method: MethodSpec,
     obs_image_size: int,
     crop_size: int,
     action_dim: int,
@@ -33,7 +33,7 @@ def make_agent(
     saliency: str = "spectral_residual",
     ibrl_config: IBRLConfig | None = None,
 ) -> SACAgent:
-    """The agent of `method` (a name in `dcct.methods.METHODS`), with its encoder built for `crop_size`.
+    """The agent of `method` (a pixel method of `dcct.methods.METHODS`), with its encoder built for `crop_size`.
 
     Methods that pretrain get a CURL module (`curl_config`, default `CurlConfig()`); the others get
     none, whatever `curl_config` says. SVEA methods get an `SVEAAgent` (`svea_config`, default
@@ -44,7 +44,7 @@ def make_agent(
     wires the actor (`TrainConfig.actor_own_head`); `augment_generator` is the random stream of the
     augmentation and of CURL's crops.
     """
-    spec = get_pixel_method(method, "make_agent")
+    spec = require_pixels(method, "make_agent")
     if not 0 < crop_size <= obs_image_size:
         raise DcctError(
             f"crop size {crop_size} must be between 1 and the rendered size {obs_image_size}; lower the crop size"
@@ -54,7 +54,7 @@ def make_agent(
     svea = svea_config if svea_config is not None else SVEAConfig()
     kinds = svea.strong_kinds(spec.rl == "svea")
     if spec.rl == "svea" and not kinds:
-        raise DcctError(f"{method} is SVEA because of its strong augmentation; choose conv or overlay, not none")
+        raise DcctError(f"{spec.name} is SVEA because of its strong augmentation; choose conv or overlay, not none")
     strong = None
     if kinds:
         recompute = "saliency" in spec.views and saliency == "spectral_residual"

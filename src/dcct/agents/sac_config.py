@@ -42,7 +42,7 @@ class SACConfig:
     """Update the actor and alpha every this many calls to `update`."""
     actor_warmup_updates: int = 0
     """The first this many updates train the critic only (0: none, as FERM). With a BC-pretrained
-    actor (`bc_pretrain_iterations`), this keeps an untrained critic from pushing it around."""
+    actor (`bc_pretrain.iterations`), this keeps an untrained critic from pushing it around."""
     target_update_every: int = 2
     """Update the target networks every this many calls to `update`."""
     hidden_dim: int = 1024

@@ -6,7 +6,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 
 from dcct.errors import DcctError
-from dcct.methods import EncoderKind, get_pixel_method
+from dcct.methods import EncoderKind, MethodSpec, require_pixels
 from dcct.models.base import Encoder
 from dcct.models.cnn import FermCNNEncoder, SveaCNNEncoder
 from dcct.models.config import EncoderConfig
@@ -45,15 +45,15 @@ def make_encoder_of_kind(
 
 
 def make_encoder(
-    method: str,
+    method: MethodSpec,
     image_size: int,
     config: EncoderConfig | None = None,
     views: Sequence[str] | None = None,
 ) -> Encoder:
-    """Build the encoder of `method` (a name in `dcct.methods.METHODS`).
+    """Build the encoder of `method` (a pixel method of `dcct.methods.METHODS`).
 
     `image_size` is the side the encoder sees, i.e. after the crop. `views` defaults to the
     method's views; `config` defaults to the `paper` preset.
     """
-    spec = get_pixel_method(method, "make_encoder")
+    spec = require_pixels(method, "make_encoder")
     return make_encoder_of_kind(spec.encoder, spec.views if views is None else views, image_size, config)

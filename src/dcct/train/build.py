@@ -23,11 +23,14 @@ import torch
 
 from dcct.agents.asym_sac import Agent
 from dcct.train.config import TrainConfig
+from dcct.train.levers import loop_hooks
+from dcct.train.levers.base import HookInputs
 from dcct.train.loop import Trainer
-from dcct.train.parts import RunParts, RunStreams
+from dcct.train.parts import RunParts
 from dcct.train.run_dir import resolve_device
 from dcct.train.run_store import RunStore
 from dcct.train.seeds import seed_everything
+from dcct.train.streams import RunStreams
 from dcct.train.wiring import ObservationWiring, PixelWiring, PrivilegedCriticWiring, StateWiring
 
 #: The wiring of each kind of observation a method declares (`MethodSpec.observation`), and of the
@@ -42,7 +45,7 @@ WIRINGS: dict[str, type[PixelWiring] | type[StateWiring] | type[PrivilegedCritic
 def wiring_for(config: TrainConfig) -> ObservationWiring:
     """How `config`'s method observes: the one place that reads the observation kind."""
     spec = config.spec
-    return WIRINGS["asym" if config.privileged_critic else spec.observation](config, spec)
+    return WIRINGS["asym" if config.privileged.critic else spec.observation](config, spec)
 
 
 def build_run(config: TrainConfig) -> RunParts:
@@ -57,7 +60,8 @@ def build_run(config: TrainConfig) -> RunParts:
     wiring.load_demo_file()
     agent = wiring.make_agent(device, streams.augment)
     buffer = wiring.make_buffer(device, streams.replay)
-    return RunParts(config, config.spec, wiring, device, streams, agent, buffer)
+    hooks = loop_hooks(config, HookInputs(agent, streams, config.steps))
+    return RunParts(config, config.spec, wiring, device, streams, agent, buffer, hooks)
 
 
 def build_policy(config: TrainConfig, device: torch.device | str = "cpu") -> tuple[Agent, ObservationWiring]:

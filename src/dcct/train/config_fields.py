@@ -13,7 +13,8 @@ from typing import Any
 
 from dcct.errors import DcctError
 from dcct.train.config import TrainConfig, _is_dataclass_type, all_fields, field_types
-from dcct.train.config_rules import _flag
+from dcct.train.levers import spelled_flag
+from dcct.train.levers.base import flag as _flag
 
 
 def parse_value(text: str, tp: Any, name: str) -> Any:
@@ -55,7 +56,7 @@ def describe_fields() -> str:
         for part in name.split("."):
             value = value[part]
         type_name = getattr(tp, "__name__", str(tp).replace("typing.", ""))
-        lines.append(f"--{name.replace('_', '-'):32s} {type_name:12s} {value!r:>12}  {docs.get(name, '')}")
+        lines.append(f"{spelled_flag(name):34s} {type_name:12s} {value!r:>12}  {docs.get(name, '')}")
     return "\n".join(lines)
 
 

@@ -14,13 +14,11 @@ import json
 import sys
 import time
 from collections import defaultdict
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dcct.agents.sac import SACAgent
 from dcct.envs.tasks import EPISODE_STEPS
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
@@ -29,6 +27,7 @@ from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path,
 from dcct.train.checkpoint_content import saved_config, training_state_check
 from dcct.train.evaluate import evaluate
 from dcct.train.guard import DivergenceGuard, OverestimationWatch, TrainingDiverged, float_tensors
+from dcct.train.levers.base import DemoPhase
 from dcct.train.parts import RunParts
 from dcct.train.progress import RunProgress
 from dcct.train.run_dir import (
@@ -82,6 +81,7 @@ class Trainer:
             streams.hindsight,
         )
         self.augment_rng = streams.augment
+        self.hooks = parts.hooks  # what the levers do in the loop (`dcct.train.levers`)
         self.guard, self.overestimation = DivergenceGuard(self.agent), OverestimationWatch()
         # Counters and timers: all in the checkpoint.
         self.step = 0
@@ -164,46 +164,23 @@ class Trainer:
         obs = self.buffer.sample_observations(batch_size, demos_only=True)
         return {v: obs[v] for v in self.agent.views}
 
-    def _bc_pretrain(self, progress: RunProgress) -> None:
-        """MoDem's seeding: behaviour cloning of the demos by the actor alone, before any env step."""
-        agent = self.agent
-        if self.config.bc_pretrain_iterations == 0:
-            return
-        assert isinstance(agent, SACAgent), "the config refuses BC pretraining with a privileged critic"
-        iterations = self.config.bc_pretrain_iterations
-        self._clone_demos(progress, "BC pretraining", "bc_pretrain.csv", iterations, agent.bc_pretrain_step)
-
-    def _ibrl_bc(self, progress: RunProgress) -> None:
-        """IBRL's BC actor, trained on the demos and then frozen, before any env step."""
-        agent = self.agent
-        if not self.config.ibrl.enabled:
-            return
-        assert isinstance(agent, SACAgent) and agent.ibrl is not None, "the config gives IBRL to pixel agents"
-        ibrl = agent.ibrl
-
-        def step(batch: Any) -> float:
-            return ibrl.train_step(agent.augment({v: batch.obs[v] for v in agent.views}), batch.action)
-
-        self._clone_demos(progress, "IBRL BC", "ibrl_bc.csv", self.config.ibrl.bc_iterations, step)
-        ibrl.freeze()
-
-    def _clone_demos(
-        self, progress: RunProgress, name: str, csv_name: str, iterations: int, step: Callable[[Any], float]
-    ) -> None:
-        """`iterations` of `step` on demo batches, the losses written to `csv_name`; a stop here
-        restarts the run (no checkpoint is made before the first env step)."""
-        progress.phase(name, iterations)
+    def _clone_demos(self, progress: RunProgress, phase: DemoPhase) -> None:
+        """A lever's steps on demo batches, the losses written to its csv; a stop here restarts the
+        run (no checkpoint is made before the first env step)."""
+        name = phase.name
+        progress.phase(name, phase.iterations)
         started, losses = time.perf_counter(), list[float]()
-        while len(losses) < iterations and not self.stop.flag:
-            losses.append(step(self.buffer.sample(self.config.sac.batch_size, demos_only=True)))
+        while len(losses) < phase.iterations and not self.stop.flag:
+            losses.append(phase.step(self.buffer.sample(self.config.sac.batch_size, demos_only=True)))
             if len(losses) % PRETRAIN_CHUNK == 0:
                 progress.advance(len(losses))
         self.timers["pretrain_s"] += time.perf_counter() - started
         if self.stop.flag:
             progress.log(f"stopped during {name}, before the first checkpoint; --resume {self.run_dir} starts it over")
             raise KeyboardInterrupt
-        write_losses(self.run_dir / csv_name, "bc_loss", losses)
+        write_losses(self.run_dir / phase.csv_name, "bc_loss", losses)
         progress.log(f"{name}: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}")
+        phase.finish()
 
     # ------------------------------------------------------------------ checkpoints
 
@@ -294,9 +271,7 @@ class Trainer:
         decisions, per_episode = cfg.steps // cfg.action_repeat, EPISODE_STEPS // cfg.action_repeat
         episodes = decisions // per_episode
         frames = decisions + episodes + 1
-        if cfg.hindsight_rerender:  # the relabelled copies: whole episodes, or prefixes of T/2 steps on average
-            copy_steps = per_episode if cfg.hindsight_strategy == "final" else cfg.hindsight_copies * per_episode // 2
-            frames += episodes * (copy_steps + 1)
+        frames += self.hooks.extra_frames(episodes, per_episode)
         online = min(cfg.replay_capacity, frames)
         demos = cfg.demo_episodes * (per_episode + 1)
         weights = sum(t.numel() * t.element_size() for t in float_tensors(self.agent.state_dict()))
@@ -341,8 +316,8 @@ class Trainer:
                     progress.log(f"{cfg.method} on {cfg.task}, preset {cfg.preset}, device {device_name(self.device)}")
                     self.add_demos(progress)
                     self._pretrain(progress)
-                    self._bc_pretrain(progress)
-                    self._ibrl_bc(progress)
+                    for phase in self.hooks.demo_phases():
+                        self._clone_demos(progress, phase)
                     self.phase = "train"
                     self.obs = self._reset_train_env(env)
                     self._maybe_evaluate(eval_env, logger, progress, force=True)
@@ -398,12 +373,11 @@ class Trainer:
         episode's end. Public for `dcct bench`, which times it."""
         cfg = self.config
         assert self.obs is not None
-        if self.step < cfg.init_random_steps and cfg.ibrl.enabled:  # IBRL's warm-up: BC rollouts with noise
-            assert isinstance(self.agent, SACAgent)
-            noise = self.explore_rng.normal(0.0, cfg.ibrl.warmup_noise, self.action_dim)
-            action = np.clip(self.agent.imitation_action(self.obs) + noise, -1.0, 1.0).astype(np.float32)
-        elif self.step < cfg.init_random_steps:
-            action = self.explore_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
+        if self.step < cfg.init_random_steps:
+            warmup = self.hooks.warmup_action(self.obs)  # IBRL's: its BC actor's, with noise
+            action = (
+                self.explore_rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32) if warmup is None else warmup
+            )
         else:
             action = self.agent.act(self.obs, eval_mode=False)
         repeat = cfg.action_repeat  # env steps per decision: every counter below is in env steps
@@ -422,41 +396,16 @@ class Trainer:
         self.episode_return += reward
         if terminated or truncated:
             self.last_episode = {"episode_return": self.episode_return, "episode_success": float(info["is_success"])}
-            if cfg.hindsight_rerender:
-                self._store_hindsight(env)
+            self.hooks.episode_ended(env, self.buffer)
             self.episode += 1
             self.episode_return = 0.0
             self.obs = self._reset_train_env(env)
         else:
             self.obs = next_obs
 
-    def _store_hindsight(self, env: Any) -> None:
-        """Store the episode that just ended again, relabelled with goals it reached (`hindsight_strategy`),
-        the copies whose goal lies under `hindsight_min_move` from the episode's start left out."""
-        cfg = self.config
-        if cfg.hindsight_strategy == "final":
-            goal_steps = [env.recorded_steps]
-        else:
-            goal_steps = [int(t) for t in self.hindsight_rng.integers(1, env.recorded_steps + 1, cfg.hindsight_copies)]
-        for goal_step in goal_steps:
-            if env.achieved_moved(goal_step) >= cfg.hindsight_min_move:
-                self.buffer.add_episode(*env.hindsight_episode(goal_step))
-
-    def expert_reset_share(self) -> float:
-        """Share of training episodes starting now that start from an expert state (the curriculum)."""
-        cfg = self.config
-        end = cfg.expert_reset_until * cfg.steps
-        if cfg.expert_reset_share == 0 or self.step >= end:
-            return 0.0
-        return cfg.expert_reset_share * (1.0 - self.step / end)
-
     def _reset_train_env(self, env: RunEnv) -> dict[str, np.ndarray]:
-        cfg = self.config
-        options = None
-        share = self.expert_reset_share()
-        if share > 0 and self.curriculum_rng.random() < share:
-            options = {"expert_steps": int(self.curriculum_rng.integers(1, cfg.expert_reset_max_steps + 1))}
-        obs, _ = env.reset(seed=train_episode_seed(cfg.seed, self.episode), options=options)
+        options = self.hooks.reset_options(self.step)  # the curriculum's expert starts
+        obs, _ = env.reset(seed=train_episode_seed(self.config.seed, self.episode), options=options)
         return obs
 
     def _update(self) -> None:

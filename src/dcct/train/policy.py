@@ -11,7 +11,7 @@ from typing import Any
 from dcct.agents.asym_sac import Agent
 from dcct.errors import DcctError
 from dcct.files import write_text_whole
-from dcct.methods import get_pixel_method
+from dcct.methods import require_pixels
 from dcct.train.build import build_policy
 from dcct.train.checkpoint import load_latest, previous_path
 from dcct.train.checkpoint_content import check_policy_state, saved_config
@@ -124,7 +124,7 @@ def evaluate_robustness(
         raise DcctError(f"--episodes must be at least 1, got {episodes}")
     run = load_checkpoint_policy(target, device)
     agent, config, counters = run.agent, run.config, run.counters
-    get_pixel_method(config.method, "dcct eval --perturb")  # visual perturbations need pixels
+    require_pixels(config.spec, "dcct eval --perturb")  # visual perturbations need pixels
     env: Any = run.wiring.make_eval_env()
     try:
         clean = _rates(evaluate(agent, env, episodes, seed_base=seed_base))

@@ -137,7 +137,7 @@ class PixelWiring:
     def make_agent(self, device: torch.device, augment_generator: torch.Generator | None = None) -> SACAgent:
         cfg = self.config
         return make_agent(
-            cfg.method,
+            self.method,
             cfg.image_size,
             cfg.crop_size,
             action_dim(),
@@ -146,7 +146,7 @@ class PixelWiring:
             encoder_config=cfg.encoder,
             curl_config=cfg.curl,
             svea_config=cfg.svea,
-            actor_own_head=bool(cfg.actor_own_head),
+            actor_own_head=self.method.actor_own_head if cfg.actor_own_head is None else cfg.actor_own_head,
             augment_generator=augment_generator,
             saliency=cfg.saliency,
             ibrl_config=cfg.ibrl,
@@ -172,7 +172,7 @@ class PixelWiring:
         )
 
     def make_train_env(self) -> RunEnv:
-        record = self.config.hindsight_rerender  # the episode's physics, to render it again relabelled
+        record = self.config.hindsight.rerender  # the episode's physics, to render it again relabelled
         return _in_thread_if(self.config.overlap_env, lambda: self._env(self.method.views, record_episodes=record))
 
     def make_eval_env(self) -> RunEnv:
@@ -270,10 +270,10 @@ class StateWiring:
 
 
 def _hindsight(config: TrainConfig) -> HindsightGoals | None:
-    """HER on the state goal, when `her_ratio` asks for it."""
-    if config.her_ratio == 0:
+    """HER on the state goal, when `her.ratio` asks for it."""
+    if config.her.ratio == 0:
         return None
-    return HindsightGoals(config.her_ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
+    return HindsightGoals(config.her.ratio, STATE_VIEW, ACHIEVED_VIEW, GOAL_DIM, SUCCESS_THRESHOLD)
 
 
 class PrivilegedCriticWiring:
@@ -294,8 +294,8 @@ class PrivilegedCriticWiring:
             "pixel_q",
             "pixel_bc_loss",
             "pixel_bc_accepted",
-            *(["pixel_distill_loss"] if config.privileged_distill_weight else []),
-            *(["pixel_aux_loss"] if config.privileged_aux_weight else []),
+            *(["pixel_distill_loss"] if config.privileged.distill_weight else []),
+            *(["pixel_aux_loss"] if config.privileged.aux_weight else []),
         )
         self._pixels = PixelWiring(config, method)
         self._state = StateWiring(config, method)
@@ -303,7 +303,7 @@ class PrivilegedCriticWiring:
     def make_agent(self, device: torch.device, augment_generator: torch.Generator | None = None) -> AsymmetricSACAgent:
         cfg = self.config
         oracle = make_state_agent(cfg.task, action_dim(), device, cfg.sac)
-        encoder = make_encoder(cfg.method, cfg.crop_size, cfg.encoder)
+        encoder = make_encoder(self.method, cfg.crop_size, cfg.encoder)
         if self.method.rl == "svea":  # SVEA's actor sees the shifted centre crop; its strong views were the critic's
 
             def augment(obs: Any) -> dict[str, torch.Tensor]:
@@ -323,10 +323,10 @@ class PrivilegedCriticWiring:
             cfg.sac,
             curl,
             augment_generator,
-            actor_rows=cfg.privileged_actor_rows,
-            distill_weight=cfg.privileged_distill_weight,
-            aux_weight=cfg.privileged_aux_weight,
-            actor_demo_rows=cfg.privileged_actor_demo_rows,
+            actor_rows=cfg.privileged.actor_rows,
+            distill_weight=cfg.privileged.distill_weight,
+            aux_weight=cfg.privileged.aux_weight,
+            actor_demo_rows=cfg.privileged.actor_demo_rows,
         )
 
     def make_buffer(self, device: torch.device, seed: np.random.SeedSequence) -> ReplayBuffer:
