@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dcct.agents.asym_sac import Agent, AsymmetricSACAgent
+from dcct.agents.asym_sac import AsymmetricSACAgent
+from dcct.agents.protocol import Agent
 from dcct.data.augment import center_crop
 from dcct.envs import make_env
 from dcct.envs.experts import make_expert

@@ -184,7 +184,7 @@ def filled_trainer(config: TrainConfig) -> Iterator[tuple[Trainer, Any]]:
             trainer.add_demos(progress)
         env = trainer.parts.make_train_env()
         try:
-            trainer.obs, _ = env.reset(seed=0)
+            trainer.start_episode(env)
             while trainer.step < config.init_random_steps:
                 trainer.step_once(env)
             yield trainer, env

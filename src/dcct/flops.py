@@ -68,11 +68,10 @@ def update_flops(config: TrainConfig, count_batch: int = 8) -> UpdateFlops:
     config = config.with_overrides({"sac.batch_size": count_batch, "replay_capacity": max(1000, 4 * count_batch)})
     period = update_cycle(config)
     with filled_trainer(config) as (trainer, _env):
-        agent, buffer = trainer.agent, trainer.buffer
+        buffer = trainer.buffer
 
         def update() -> None:
-            agent.update(buffer.sample(count_batch), trainer.updates)
-            trainer.updates += 1
+            trainer.update_agent(buffer.sample(count_batch))
 
         for _ in range(period):  # lazy initialisation, not counted
             update()

@@ -161,8 +161,7 @@ def load_policy(path: str | os.PathLike[str], device: str = "cpu") -> Any:
 
     ``.safetensors`` gives a `Policy` (torch); ``.onnx`` an `dcct.policy_onnx.OnnxPolicy` (onnxruntime).
     """
-    from dcct.agents.networks import Actor
-    from dcct.models.factory import make_encoder
+    from dcct.agents.factory import make_acting_networks
     from dcct.train.config import config_from_dict
     from dcct.train.run_dir import resolve_device
 
@@ -183,9 +182,9 @@ def load_policy(path: str | os.PathLike[str], device: str = "cpu") -> Any:
             f"{path}: its metadata names method {meta['method']} but its config {config.method}; export it again"
         )
     _check_exportable(config, path)
-    encoder = make_encoder(config.spec, config.crop_size, config.encoder)
-    sac = config.sac
-    actor = Actor(encoder.feature_dim, int(meta["action_dim"]), sac.hidden_dim, sac.log_std_min, sac.log_std_max)
+    encoder, actor = make_acting_networks(
+        config.spec, config.crop_size, config.encoder, config.sac, int(meta["action_dim"])
+    )
     try:
         encoder.load_state_dict({k[len("encoder.") :]: v for k, v in tensors.items() if k.startswith("encoder.")})
         actor.load_state_dict({k[len("actor.") :]: v for k, v in tensors.items() if k.startswith("actor.")})

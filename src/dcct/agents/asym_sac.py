@@ -38,7 +38,7 @@ from dcct.agents.curl import Curl, CurlConfig
 from dcct.agents.networks import Actor
 from dcct.agents.optim import adam
 from dcct.agents.precision import encode
-from dcct.agents.sac import SACAgent, _frozen, observation_batch
+from dcct.agents.sac import _frozen, observation_batch
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.state_sac import StateSACAgent
 from dcct.data.augment import center_crop
@@ -235,7 +235,3 @@ class AsymmetricSACAgent:
             self.curl.load_state_dict(state["curl"])
         if self.aux_head is not None:
             self.aux_head.load_state_dict(state["aux_head"])
-
-
-#: Any agent a run trains: the paper's methods, the oracle (`SACAgent` subclasses), or this variant.
-Agent = SACAgent | AsymmetricSACAgent

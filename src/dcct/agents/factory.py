@@ -1,18 +1,28 @@
-"""`make_agent`: the agent of a pixel method, with its encoder, as a run's build step makes it."""
+"""Where agents are assembled, as a run's build step (`dcct.train.build`) asks for them: `make_agent`
+for a pixel method, `make_privileged_agent` for its privileged-critic variant, and
+`make_acting_networks` for the networks an exported policy loads into. The state oracle's agent is
+`dcct.agents.state_sac.make_state_agent`."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 
+from dcct.agents.asym_sac import AsymmetricSACAgent
 from dcct.agents.curl import CurlConfig
 from dcct.agents.ibrl import BCActor, IBRLConfig, ImitationProposer
-from dcct.agents.networks import mlp
+from dcct.agents.networks import Actor, mlp
 from dcct.agents.sac import SACAgent
 from dcct.agents.sac_config import SACConfig
+from dcct.agents.state_sac import make_state_agent
 from dcct.agents.strong_augment import StrongAugmentation
 from dcct.agents.svea import SVEAAgent, SVEAConfig
+from dcct.data.augment import center_crop, random_crop, random_shift
+from dcct.envs.tasks import action_dim as fetch_action_dim
 from dcct.errors import DcctError
 from dcct.methods import MethodSpec, require_pixels
+from dcct.models.base import Encoder
 from dcct.models.config import EncoderConfig
 from dcct.models.factory import make_encoder
 
@@ -92,3 +102,59 @@ def make_agent(
         svea=svea,
         ibrl=ibrl,
     )
+
+
+def make_privileged_agent(
+    method: MethodSpec,
+    task: str,
+    crop_size: int,
+    device: torch.device | str,
+    sac_config: SACConfig,
+    encoder_config: EncoderConfig,
+    curl_config: CurlConfig,
+    augment_generator: torch.Generator | None = None,
+    *,
+    shift_pad: int,
+    actor_rows: str,
+    distill_weight: float,
+    aux_weight: float,
+    actor_demo_rows: int | None,
+) -> AsymmetricSACAgent:
+    """PRIVILEGED TRAINING: `method`'s pixel encoder and actor, with the `state-sac` oracle for
+    `task` as their critic (`dcct.agents.asym_sac`). The pixel views get the method's own weak
+    augmentation: SVEA's shift of the centre crop (by `shift_pad`) or the random crop."""
+    oracle = make_state_agent(task, fetch_action_dim(), device, sac_config)
+    encoder = make_encoder(method, crop_size, encoder_config)
+    if method.rl == "svea":  # SVEA's actor sees the shifted centre crop; its strong views were the critic's
+
+        def augment(obs: Any) -> dict[str, torch.Tensor]:
+            return random_shift(center_crop(obs, crop_size), shift_pad, augment_generator)
+    else:
+
+        def augment(obs: Any) -> dict[str, torch.Tensor]:
+            return random_crop(obs, crop_size, augment_generator)
+
+    return AsymmetricSACAgent(
+        encoder,
+        oracle,
+        crop_size,
+        augment,
+        device,
+        sac_config,
+        curl_config if method.pretrain else None,
+        augment_generator,
+        actor_rows=actor_rows,
+        distill_weight=distill_weight,
+        aux_weight=aux_weight,
+        actor_demo_rows=actor_demo_rows,
+    )
+
+
+def make_acting_networks(
+    method: MethodSpec, crop_size: int, encoder_config: EncoderConfig, sac_config: SACConfig, action_dim: int
+) -> tuple[Encoder, Actor]:
+    """The networks a deployed policy acts through, untrained: `method`'s encoder for `crop_size`
+    crops and the actor over its features (`dcct.load_policy` loads an exported policy into them)."""
+    encoder = make_encoder(method, crop_size, encoder_config)
+    sac = sac_config
+    return encoder, Actor(encoder.feature_dim, action_dim, sac.hidden_dim, sac.log_std_min, sac.log_std_max)

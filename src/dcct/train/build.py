@@ -21,7 +21,7 @@ from pathlib import Path
 
 import torch
 
-from dcct.agents.asym_sac import Agent
+from dcct.agents.protocol import Agent
 from dcct.train.config import TrainConfig
 from dcct.train.levers import loop_hooks
 from dcct.train.levers.base import HookInputs

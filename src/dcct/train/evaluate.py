@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dcct.agents.asym_sac import Agent
+from dcct.agents.protocol import Agent
 from dcct.train.wiring import RunEnv
 
 #: Evaluation episodes use seeds EVAL_SEED_BASE + i, the same for every run, method and seed,

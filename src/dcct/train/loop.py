@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from dcct.data.batch import Batch
 from dcct.envs.tasks import EPISODE_STEPS
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
@@ -319,7 +320,7 @@ class Trainer:
                     for phase in self.hooks.demo_phases():
                         self._clone_demos(progress, phase)
                     self.phase = "train"
-                    self.obs = self._reset_train_env(env)
+                    self.start_episode(env)
                     self._maybe_evaluate(eval_env, logger, progress, force=True)
                     self.save(env)
                 self._train(env, eval_env, logger, progress, cfg.steps if stop_at is None else stop_at)
@@ -399,7 +400,7 @@ class Trainer:
             self.hooks.episode_ended(env, self.buffer)
             self.episode += 1
             self.episode_return = 0.0
-            self.obs = self._reset_train_env(env)
+            self.start_episode(env)
         else:
             self.obs = next_obs
 
@@ -408,10 +409,19 @@ class Trainer:
         obs, _ = env.reset(seed=train_episode_seed(self.config.seed, self.episode), options=options)
         return obs
 
+    def update_agent(self, batch: Batch) -> dict[str, float]:
+        """One agent update on `batch`, counted; its metrics. Public for `dcct floor`, which counts its FLOPs."""
+        metrics = self.agent.update(batch, self.updates)
+        self.updates += 1
+        return metrics
+
+    def start_episode(self, env: RunEnv) -> None:
+        """Reset `env` for the next training episode (the curriculum may start it from an expert state)."""
+        self.obs = self._reset_train_env(env)
+
     def _update(self) -> None:
         for _ in range(self.config.updates_per_step):
-            metrics = self.agent.update(self.buffer.sample(self.config.sac.batch_size), self.updates)
-            self.updates += 1
+            metrics = self.update_agent(self.buffer.sample(self.config.sac.batch_size))
             try:
                 self.guard.check_metrics(metrics, f"at step {self.step + 1} (update {self.updates})")
             except TrainingDiverged as exc:

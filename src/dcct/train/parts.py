@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from dcct.agents.asym_sac import Agent
+from dcct.agents.protocol import Agent
 from dcct.data.replay import ReplayBuffer
 from dcct.methods import MethodSpec
 from dcct.train.config import TrainConfig

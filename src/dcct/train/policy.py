@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dcct.agents.asym_sac import Agent
+from dcct.agents.protocol import Agent
 from dcct.errors import DcctError
 from dcct.files import write_text_whole
 from dcct.methods import require_pixels

@@ -21,11 +21,11 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 import numpy as np
 import torch
 
-from dcct.agents.asym_sac import Agent, AsymmetricSACAgent
-from dcct.agents.factory import make_agent
+from dcct.agents.asym_sac import AsymmetricSACAgent
+from dcct.agents.factory import make_agent, make_privileged_agent
+from dcct.agents.protocol import Agent
 from dcct.agents.sac import SACAgent
 from dcct.agents.state_sac import StateSACAgent, make_state_agent
-from dcct.data.augment import center_crop, random_crop, random_shift
 from dcct.data.demos import Demos, load_demos, record_demos, record_state_demos, save_demos
 from dcct.data.frames import observation_shapes
 from dcct.data.her import HindsightGoals
@@ -34,7 +34,6 @@ from dcct.envs.tasks import ACHIEVED_VIEW, GOAL_DIM, STATE_VIEW, SUCCESS_THRESHO
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
 from dcct.methods import MethodSpec
-from dcct.models.factory import make_encoder
 from dcct.train.config import TrainConfig
 from dcct.train.seeds import DEMO_SEED_BASE
 from dcct.views import ALL_VIEWS
@@ -301,32 +300,21 @@ class PrivilegedCriticWiring:
         self._state = StateWiring(config, method)
 
     def make_agent(self, device: torch.device, augment_generator: torch.Generator | None = None) -> AsymmetricSACAgent:
-        cfg = self.config
-        oracle = make_state_agent(cfg.task, action_dim(), device, cfg.sac)
-        encoder = make_encoder(self.method, cfg.crop_size, cfg.encoder)
-        if self.method.rl == "svea":  # SVEA's actor sees the shifted centre crop; its strong views were the critic's
-
-            def augment(obs: Any) -> dict[str, torch.Tensor]:
-                return random_shift(center_crop(obs, cfg.crop_size), cfg.svea.shift_pad, augment_generator)
-        else:
-
-            def augment(obs: Any) -> dict[str, torch.Tensor]:
-                return random_crop(obs, cfg.crop_size, augment_generator)
-
-        curl = cfg.curl if self.method.pretrain else None
-        return AsymmetricSACAgent(
-            encoder,
-            oracle,
+        cfg, privileged = self.config, self.config.privileged
+        return make_privileged_agent(
+            self.method,
+            cfg.task,
             cfg.crop_size,
-            augment,
             device,
             cfg.sac,
-            curl,
+            cfg.encoder,
+            cfg.curl,
             augment_generator,
-            actor_rows=cfg.privileged.actor_rows,
-            distill_weight=cfg.privileged.distill_weight,
-            aux_weight=cfg.privileged.aux_weight,
-            actor_demo_rows=cfg.privileged.actor_demo_rows,
+            shift_pad=cfg.svea.shift_pad,
+            actor_rows=privileged.actor_rows,
+            distill_weight=privileged.distill_weight,
+            aux_weight=privileged.aux_weight,
+            actor_demo_rows=privileged.actor_demo_rows,
         )
 
     def make_buffer(self, device: torch.device, seed: np.random.SeedSequence) -> ReplayBuffer:

@@ -9,7 +9,7 @@ from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
-from dcct.agents.asym_sac import Agent
+from dcct.agents.protocol import Agent
 from dcct.data.batch import Batch
 from dcct.data.replay import ReplayBuffer
 from dcct.methods import MethodSpec
