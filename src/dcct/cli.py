@@ -88,15 +88,7 @@ def _quick_and_out_arguments(p: argparse.ArgumentParser, quick_help: str) -> Non
     p.add_argument("--out", default=None, help="also write the results as JSON to this file")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="dcct",
-        description="Robust RL for robotic manipulation from pixels: lite ViT encoders, saliency maps, "
-        "SAC, CURL and SVEA on the Fetch tasks.",
-    )
-    parser.add_argument("--version", action="version", version=f"dcct {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
+def _add_demos(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser("demos", help="record successful scripted-expert demonstrations to a file")
     p.add_argument("--task", required=True, choices=TASK_NAMES)
     p.add_argument("--episodes", type=int, default=10, help="successful episodes to keep (default 10)")
@@ -117,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_demos)
 
+
+def _add_render(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser("render", help="write a PNG with every view side by side, to check the cameras")
     p.add_argument("--task", required=True, choices=TASK_NAMES)
     p.add_argument("--out", required=True, help="output .png file")
@@ -130,12 +124,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_render)
 
+
+def _add_experts(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser("experts", help="measure the scripted experts' success rate (last step) over many seeds")
     p.add_argument("--task", default="all", choices=(*TASK_NAMES, "all"))
     p.add_argument("--episodes", type=int, default=100, help="seeds to run per task (default 100)")
     p.add_argument("--seed", type=_seed, default=0, help="first seed (default 0)")
     p.set_defaults(func=cmd_experts)
 
+
+def _add_train(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "train",
         help="train and evaluate a policy (demos, CURL pretraining, SAC/SVEA)",
@@ -175,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--help-config", action="store_true", help="list every config field and exit")
     p.set_defaults(func=cmd_train, takes_extra=True)
 
+
+def _add_sweep(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "sweep",
         help="run a named experiment's grid (every cell x seed) through Ray; resumable",
@@ -216,11 +216,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the experiments and exit")
     p.set_defaults(func=cmd_sweep, takes_extra=True)
 
+
+def _add_report(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser("report", help="write report.md and figures (Table 1, curves, rliable aggregates) for a sweep")
     p.add_argument("sweep_dir", metavar="SWEEP_DIR")
     p.add_argument("--out", default=None, help="output folder (default SWEEP_DIR/report)")
     p.set_defaults(func=cmd_report)
 
+
+def _add_bench(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "bench",
         help="time env step, update, training step and CURL iteration of each method, with ratios to ferm",
@@ -243,6 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     _quick_and_out_arguments(p, "tiny sizes and 3 repeats: a smoke test of the benchmark")
     p.set_defaults(func=cmd_bench, takes_extra=True)
 
+
+def _add_floor(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "floor",
         help="FLOPs of one update per method and the floor they set on this device (FLOPs / matmul peak)",
@@ -256,6 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
     _quick_and_out_arguments(p, "the tiny sizes of `dcct bench --quick`")
     p.set_defaults(func=cmd_floor, takes_extra=True)
 
+
+def _add_export(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "export",
         help="write a run's deployable policy (encoder, actor, views, sizes, action bounds) to one file",
@@ -267,6 +275,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output .safetensors or .onnx file (default RUN_DIR/policy.safetensors)")
     p.set_defaults(func=cmd_export)
 
+
+def _add_eval(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser("eval", help="evaluate a saved policy (a run directory, a checkpoint or an exported policy)")
     p.add_argument("target", metavar="RUN_DIR_OR_CHECKPOINT_OR_POLICY")
     p.add_argument("--episodes", type=int, default=20)
@@ -284,6 +294,27 @@ def build_parser() -> argparse.ArgumentParser:
         "table and writes robustness.json next to the checkpoint",
     )
     p.set_defaults(func=cmd_eval)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `dcct` parser: one `_add_<command>` above for each subcommand, in the order `--help` lists them."""
+    parser = _Parser(
+        prog="dcct",
+        description="Robust RL for robotic manipulation from pixels: lite ViT encoders, saliency maps, "
+        "SAC, CURL and SVEA on the Fetch tasks.",
+    )
+    parser.add_argument("--version", action="version", version=f"dcct {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_demos(sub)
+    _add_render(sub)
+    _add_experts(sub)
+    _add_train(sub)
+    _add_sweep(sub)
+    _add_report(sub)
+    _add_bench(sub)
+    _add_floor(sub)
+    _add_export(sub)
+    _add_eval(sub)
     return parser
 
 
