@@ -4,7 +4,7 @@ transition that leaves each one, on the CPU or the training device."""
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -151,6 +151,29 @@ class FrameStore:
         self.valid[:] = False
         self.valid[:n] = state["valid"]
         self.changed()
+
+
+def gather_frames(
+    parts: Sequence[tuple[FrameStore, np.ndarray]], device: torch.device, views: Collection[str] | None = None
+) -> dict[str, Tensor]:
+    """Frames of `views` (default all) at the given slots of each store (all alike, on one storage
+    device), concatenated in order, on the training `device`."""
+    total = sum(len(idx) for _, idx in parts)
+    layout = parts[0][0].frames
+    storage = next(iter(layout.values())).device
+    pin = storage.type == "cpu" and device.type == "cuda"
+    out: dict[str, Tensor] = {}
+    for view, frames in layout.items():
+        if views is not None and view not in views:
+            continue
+        gathered = torch.empty((total, *frames.shape[1:]), dtype=frames.dtype, device=storage, pin_memory=pin)
+        start = 0
+        for store, idx in parts:
+            index = torch.from_numpy(idx).to(storage)
+            torch.index_select(store.frames[view], 0, index, out=gathered[start : start + len(idx)])
+            start += len(idx)
+        out[view] = gathered.to(device, non_blocking=pin)
+    return out
 
 
 def copy_into(dst: Tensor, src: np.ndarray) -> None:

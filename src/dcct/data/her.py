@@ -10,8 +10,14 @@ Only `dcct train --method state-sac` uses it: pixel methods see their goal in pi
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import torch
+
+if TYPE_CHECKING:
+    from dcct.data.frames import FrameStore
+    from dcct.data.nstep import RewardAt
 
 
 @dataclass(frozen=True)
@@ -42,3 +48,25 @@ def future_frames(rng: np.random.Generator, index: np.ndarray, last_frame: np.nd
     (their episode's last frame, unwrapped: last_frame > index). Callers wrap it into their ring."""
     future: np.ndarray = index + 1 + np.floor(rng.random(len(index)) * (last_frame - index)).astype(np.int64)
     return future
+
+
+def hindsight_goals(
+    rng: np.random.Generator, store: FrameStore, online_idx: np.ndarray, her: HindsightGoals | None
+) -> tuple[np.ndarray, np.ndarray, RewardAt] | None:
+    """For the online rows (slots `online_idx` of the ring `store`) drawn for relabelling: (their
+    positions among the online rows, their new goals, the `reward_at` that scores every row's
+    transitions against its goal). None when nothing is relabelled (`her` None: the buffer relabels none)."""
+    if her is None or her.ratio == 0 or len(online_idx) == 0:
+        return None
+    rows = np.flatnonzero(rng.random(len(online_idx)) < her.ratio)
+    future = future_frames(rng, online_idx[rows], store.episode_last_frame(online_idx[rows])) % store.slots
+    achieved = store.frames[her.achieved_view]
+    goals = achieved[torch.from_numpy(future).to(achieved.device)].cpu().numpy()
+
+    def reward_at(slots: np.ndarray) -> np.ndarray:
+        reward = store.reward[slots].copy()
+        reached = achieved[torch.from_numpy(store.next_slot(slots[rows])).to(achieved.device)].cpu().numpy()
+        reward[rows] = sparse_reward(reached, goals, her.threshold)
+        return np.asarray(reward)
+
+    return rows, goals, reward_at

@@ -24,7 +24,7 @@ entry per observation key, any shape), and then may relabel goals in hindsight (
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -32,16 +32,14 @@ import torch
 from torch import Tensor
 
 from dcct.data.batch import Batch
-from dcct.data.frames import FrameStore, ObsShapes, Storage, choose_storage, copy_into
-from dcct.data.her import HindsightGoals, future_frames, sparse_reward
+from dcct.data.frames import FrameStore, ObsShapes, Storage, choose_storage, copy_into, gather_frames
+from dcct.data.her import HindsightGoals, hindsight_goals
+from dcct.data.nstep import nstep_returns
+from dcct.data.replay_state import STATE_KEYS, STATE_VERSION, check_replay_state, saved_dtypes
 from dcct.errors import DcctError
 
 if TYPE_CHECKING:
     from dcct.data.demos import Demos
-
-RewardAt = Callable[[np.ndarray], np.ndarray]
-
-_STATE_VERSION = 1
 
 
 class ReplayBuffer:
@@ -321,57 +319,6 @@ class ReplayBuffer:
         valid = store.valid_index()
         return valid[self._rng.integers(0, len(valid), size=count)]
 
-    def _gather_frames(
-        self, parts: list[tuple[FrameStore, np.ndarray]], views: Collection[str] | None = None
-    ) -> dict[str, Tensor]:
-        """Frames of `views` (default all) at the given slots of each store, concatenated in order,
-        on the training device."""
-        total = sum(len(idx) for _, idx in parts)
-        storage = self.storage_device
-        pin = storage.type == "cpu" and self.device.type == "cuda"
-        out: dict[str, Tensor] = {}
-        for view, shape in self.obs_shapes.items():
-            if views is not None and view not in views:
-                continue
-            gathered = torch.empty((total, *shape), dtype=self._torch_dtypes[view], device=storage, pin_memory=pin)
-            start = 0
-            for store, idx in parts:
-                index = torch.from_numpy(idx).to(storage)
-                torch.index_select(store.frames[view], 0, index, out=gathered[start : start + len(idx)])
-                start += len(idx)
-            out[view] = gathered.to(self.device, non_blocking=pin)
-        return out
-
-    def _returns(
-        self, store: FrameStore, index: np.ndarray, reward_at: RewardAt | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """n-step (reward sum, 1 - d of the last transition, bootstrap factor, slot of the bootstrap
-        frame) of the transitions at `index`.
-
-        The chain stops at the first frame that starts no transition (an episode's last frame, or
-        the ring's newest) and after a terminal transition. Vectorised over the batch; loops over n.
-        reward_at: slots (one per batch row) -> the rewards of the transitions leaving them, for that
-        row; the stored rewards when None (hindsight relabelling passes its own).
-        """
-        if reward_at is None:
-
-            def reward_at(slots: np.ndarray) -> np.ndarray:
-                return np.asarray(store.reward[slots])
-
-        gamma = np.float32(self.discount)
-        reward = reward_at(index).astype(np.float32)
-        last = index.copy()
-        factor = np.full(len(index), gamma, dtype=np.float32)
-        going = np.ones(len(index), dtype=bool)
-        for k in range(1, self.nstep):
-            nxt = (index + k) % store.slots
-            going &= store.valid[nxt] & (store.not_done[last] > 0)
-            reward += np.where(going, factor * reward_at(nxt), np.float32(0))
-            factor = np.where(going, factor * gamma, factor)
-            last = np.where(going, nxt, last)
-        not_done = store.not_done[last]
-        return reward, not_done, factor * not_done, store.next_slot(last)
-
     def sample(self, batch_size: int, demos_only: bool = False) -> Batch:
         """A batch of transitions, mixed from demos and online steps as `demo_fraction` says, or
         from the demos alone (`demos_only`, e.g. to pretrain the actor by behaviour cloning)."""
@@ -379,17 +326,19 @@ class ReplayBuffer:
             raise DcctError("no demonstrations in the replay buffer; load the demos before pretraining")
         n_demo, n_online = (batch_size, 0) if demos_only else self._split(batch_size)
         demo_idx, online_idx = self._draw(self._demos, n_demo), self._draw(self._online, n_online)
-        relabel = self._hindsight_goals(online_idx)
-        demo_reward, demo_not_done, demo_discount, demo_next = self._returns(self._demos, demo_idx)
-        online_reward, online_not_done, online_discount, online_next = self._returns(
-            self._online, online_idx, None if relabel is None else relabel[2]
+        relabel = hindsight_goals(self._rng, self._online, online_idx, self.hindsight)
+        demo_reward, demo_not_done, demo_discount, demo_next = nstep_returns(
+            self._demos, demo_idx, self.nstep, self.discount
+        )
+        online_reward, online_not_done, online_discount, online_next = nstep_returns(
+            self._online, online_idx, self.nstep, self.discount, None if relabel is None else relabel[2]
         )
         # obs and next_obs in one gather per view: [demo obs, online obs, demo next, online next];
         # the views whose next frame nothing reads (`next_views`) gather their obs only.
         now = [(self._demos, demo_idx), (self._online, online_idx)]
         later = [(self._demos, demo_next), (self._online, online_next)]
-        frames = self._gather_frames(now + later, self.next_views)
-        frames.update(self._gather_frames(now, [v for v in self.obs_shapes if v not in self.next_views]))
+        frames = gather_frames(now + later, self.device, self.next_views)
+        frames.update(gather_frames(now, self.device, [v for v in self.obs_shapes if v not in self.next_views]))
         obs = {v: frames[v][:batch_size] for v in self.obs_shapes}
         next_obs = {v: frames[v][batch_size:] for v in self.next_views}
         own_goal_obs = None
@@ -428,26 +377,6 @@ class ReplayBuffer:
             own_goal_obs=own_goal_obs,
         )
 
-    def _hindsight_goals(self, online_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, RewardAt] | None:
-        """For the online rows drawn for relabelling: (their positions among the online rows, their
-        new goals, the `reward_at` that scores every row's transitions against its goal)."""
-        her = self.hindsight
-        if her is None or her.ratio == 0 or len(online_idx) == 0:
-            return None
-        store = self._online
-        rows = np.flatnonzero(self._rng.random(len(online_idx)) < her.ratio)
-        future = future_frames(self._rng, online_idx[rows], store.episode_last_frame(online_idx[rows])) % store.slots
-        achieved = store.frames[her.achieved_view]
-        goals = achieved[torch.from_numpy(future).to(achieved.device)].cpu().numpy()
-
-        def reward_at(slots: np.ndarray) -> np.ndarray:
-            reward = store.reward[slots].copy()
-            reached = achieved[torch.from_numpy(store.next_slot(slots[rows])).to(achieved.device)].cpu().numpy()
-            reward[rows] = sparse_reward(reached, goals, her.threshold)
-            return np.asarray(reward)
-
-        return rows, goals, reward_at
-
     def sample_observations(self, batch_size: int, demos_only: bool = True) -> dict[str, Tensor]:
         """Observations only (uint8, uncropped, on the device), e.g. for contrastive pretraining.
 
@@ -459,29 +388,22 @@ class ReplayBuffer:
             n_demo, n_online = batch_size, 0
         else:
             n_demo, n_online = self._split(batch_size)
-        return self._gather_frames(
-            [(self._demos, self._draw(self._demos, n_demo)), (self._online, self._draw(self._online, n_online))]
+        return gather_frames(
+            [(self._demos, self._draw(self._demos, n_demo)), (self._online, self._draw(self._online, n_online))],
+            self.device,
         )
 
     # ----------------------------------------------------------------- checkpoints
 
-    def _saved_dtypes(self) -> str | dict[str, str]:
-        """The observation dtypes as checkpoints record them: one name when all entries share it."""
-        names = {v: str(d) for v, d in self.obs_dtypes.items()}
-        return next(iter(names.values())) if len(set(names.values())) == 1 else names
-
     #: What every saved state holds (``obs_dtype`` came later: a state without it holds uint8).
-    state_dict_keys = (
-        "version", "obs_shapes", "action_dim", "capacity", "online", "head", "filled", "episode_open",
-        "last_next", "demos", "rng",
-    )  # fmt: skip
+    state_dict_keys = STATE_KEYS
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume: numpy arrays (the filled part only) and counters."""
         return {
-            "version": _STATE_VERSION,
+            "version": STATE_VERSION,
             "obs_shapes": dict(self.obs_shapes),
-            "obs_dtype": self._saved_dtypes(),
+            "obs_dtype": saved_dtypes(self.obs_dtypes),
             "action_dim": self.action_dim,
             "capacity": self.capacity,
             "online": self._online.arrays(self._filled),
@@ -496,36 +418,9 @@ class ReplayBuffer:
     def check_state(self, state: Any) -> None:
         """Refuse a `state_dict()` read back from a file unless `load_state_dict` can take it whole:
         this buffer's version, shapes, dtypes and capacity, and arrays of those shapes."""
-        if not isinstance(state, Mapping):
-            raise DcctError("replay state is not a dict")
-        missing = [k for k in self.state_dict_keys if k not in state]
-        if missing:
-            raise DcctError(f"replay state lacks {missing[0]!r}")
-        if state.get("version") != _STATE_VERSION:
-            raise DcctError(
-                f"replay state has version {state.get('version')!r}, expected {_STATE_VERSION}; "
-                "it was saved by another dcct"
-            )
-        if not isinstance(state["obs_shapes"], Mapping):
-            raise DcctError("replay state's obs_shapes is not a dict of view shapes")
-        saved = {v: tuple(s) for v, s in state["obs_shapes"].items()}
-        if state.get("obs_dtype", "uint8") != self._saved_dtypes():
-            raise DcctError(
-                f"replay state holds {state['obs_dtype']} observations; this buffer stores {self._saved_dtypes()}"
-            )
-        if saved != self.obs_shapes or state["action_dim"] != self.action_dim or state["capacity"] != self.capacity:
-            raise DcctError(
-                f"replay state holds {saved}, action_dim {state['action_dim']}, capacity {state['capacity']}; this "
-                f"buffer has {self.obs_shapes}, {self.action_dim}, {self.capacity}; build it with the saved settings"
-            )
-        self._online.check_arrays(state["online"], "replay state.online", max_rows=self.capacity)
-        self._demos.check_arrays(state["demos"], "replay state.demos", max_rows=None)
-        filled, head = state["filled"], state["head"]
-        if filled != len(state["online"]["valid"]) or not (isinstance(head, int) and 0 <= head < self.capacity):
-            raise DcctError(
-                f"replay state's counters (filled {filled!r}, head {head!r}) do not fit its "
-                f"{len(state['online']['valid'])} online rows and capacity {self.capacity}"
-            )
+        check_replay_state(
+            state, self.obs_shapes, self.obs_dtypes, self.action_dim, self.capacity, self._online, self._demos
+        )
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore a `state_dict()`; the buffer must have been built with the same shapes and capacity."""
