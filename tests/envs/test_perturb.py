@@ -9,7 +9,8 @@ import pytest
 
 from dcct.cli import main
 from dcct.envs import make_env
-from dcct.envs.perturb import PERTURBATIONS, Perturber, parse_perturbations
+from dcct.envs.perturb import PERTURBATIONS, parse_perturbations
+from dcct.envs.perturber import Perturber
 from dcct.errors import DcctError
 
 pytestmark = pytest.mark.slow

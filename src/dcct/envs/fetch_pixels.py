@@ -20,7 +20,7 @@ from dcct.envs.fetch_physics import (
 from dcct.envs.goal_marker import set_goal_marker
 from dcct.envs.mujoco_import import mujoco
 from dcct.envs.multisample import FETCH_MULTISAMPLE
-from dcct.envs.perturb import Perturber
+from dcct.envs.perturber import Perturber
 from dcct.envs.rerender import EpisodeRecord, render_with_goal
 from dcct.envs.saliency import make_saliency
 from dcct.envs.tasks import EPISODE_STEPS, action_space, check_action_repeat, get_task, make_fetch_env

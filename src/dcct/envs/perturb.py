@@ -35,10 +35,7 @@ How they act (all numbers are the defaults of the dataclasses below):
   cube textures by direction from the geom's centre: the table top shows the pattern in
   perspective, the floor (a plane through its centre) shows the texture's middle rows as rays.
 
-Reversible: `Perturber` records every model array it may change once, and restores them (and
-re-uploads the texture, and removes its scene additions) before each new draw and whenever it is
-switched off, so a clean scene renders bit-identically afterwards. Physics never reads these
-arrays: qpos, qvel, the goal and every later state are the same as without a perturbation.
+`dcct.envs.perturber.Perturber` applies them to an env's model and renderers, and undoes them.
 """
 
 from __future__ import annotations
@@ -47,7 +44,7 @@ import zlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -55,10 +52,8 @@ from dcct.envs.mujoco_import import mujoco
 from dcct.errors import DcctError
 
 EYE_TO_HAND_CAMERA = "external_camera_0"
-#: Sites kept clear of distractors: the goal marker, the block, the gripper.
-KEEP_CLEAR_SITES = ("target0", "object0", "robot0:grip")
-_DEFAULT_GEOM_RGB = np.array([0.5, 0.5, 0.5], np.float32)
-_TEXROLE_RGB = int(mujoco.mjtTextureRole.mjTEXROLE_RGB)
+#: A geom's own colour that means "use the material's colour" (MuJoCo's default grey).
+DEFAULT_GEOM_RGB = np.array([0.5, 0.5, 0.5], np.float32)
 
 
 def episode_rng(name: str, seed: int) -> np.random.Generator:
@@ -68,14 +63,28 @@ def episode_rng(name: str, seed: int) -> np.random.Generator:
     return np.random.default_rng([zlib.crc32(name.encode()), int(seed)])
 
 
+class Scene(Protocol):
+    """What a perturbation edits: one env's model and rendered scene (`dcct.envs.perturber.Perturber`)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    color_geoms: list[int]
+
+    def visible_rgb(self, geom: int) -> np.ndarray: ...
+    def table_top(self) -> tuple[np.ndarray, np.ndarray, float]: ...
+    def keep_clear_points(self) -> list[np.ndarray]: ...
+    def add_scene_edit(self, edit: Callable[[mujoco.MjvScene], None]) -> None: ...
+    def set_table_and_floor_texture(self, face: Callable[[int], np.ndarray]) -> None: ...
+
+
 @dataclass(frozen=True)
 class Perturbation(ABC):
-    """A named, seeded visual change; `apply` edits the scene through a `Perturber`."""
+    """A named, seeded visual change; `apply` edits a `Scene`."""
 
     name: str
 
     @abstractmethod
-    def apply(self, scene: Perturber, rng: np.random.Generator) -> None:
+    def apply(self, scene: Scene, rng: np.random.Generator) -> None:
         """Draw this episode's change from `rng` and write it into `scene`."""
 
 
@@ -86,7 +95,7 @@ class ColorPerturbation(Perturbation):
     shift: float | None = 0.2
     """Each channel moves by U(-shift, shift) from the original colour; None: uniform random colours."""
 
-    def apply(self, scene: Perturber, rng: np.random.Generator) -> None:
+    def apply(self, scene: Scene, rng: np.random.Generator) -> None:
         model = scene.model
         for geom in scene.color_geoms:
             if self.shift is None:
@@ -94,7 +103,7 @@ class ColorPerturbation(Perturbation):
             else:
                 rgb = np.clip(scene.visible_rgb(geom) + rng.uniform(-self.shift, self.shift, 3), 0.0, 1.0)
             rgb = rgb.astype(np.float32)
-            if np.array_equal(rgb, _DEFAULT_GEOM_RGB):  # would mean "use the material's colour"
+            if np.array_equal(rgb, DEFAULT_GEOM_RGB):  # would mean "use the material's colour"
                 rgb[0] += 1e-3
             model.geom_rgba[geom, :3] = rgb
 
@@ -123,7 +132,7 @@ class LightingPerturbation(Perturbation):
     extra_diffuse: tuple[float, float] = (0.1, 0.5)
     extra_specular: tuple[float, float] = (0.0, 0.3)
 
-    def apply(self, scene: Perturber, rng: np.random.Generator) -> None:
+    def apply(self, scene: Scene, rng: np.random.Generator) -> None:
         model = scene.model
         for light in range(model.nlight):
             model.light_dir[light] = _down_tilted(rng, self.max_tilt_deg)
@@ -176,7 +185,7 @@ class CameraPerturbation(Perturbation):
     """The vertical field of view changes by U(-max, max) degrees (stock: 43.3)."""
     camera: str = EYE_TO_HAND_CAMERA
 
-    def apply(self, scene: Perturber, rng: np.random.Generator) -> None:
+    def apply(self, scene: Scene, rng: np.random.Generator) -> None:
         model = scene.model
         cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera)
         if cam < 0:
@@ -208,7 +217,7 @@ class DistractorPerturbation(Perturbation):
     clearance: float = 0.08
     """Horizontal metres kept from the goal, the block, the gripper's start and each other."""
 
-    def apply(self, scene: Perturber, rng: np.random.Generator) -> None:
+    def apply(self, scene: Scene, rng: np.random.Generator) -> None:
         centre, half, top = scene.table_top()
         low, high = centre - half + self.edge_margin, centre + half - self.edge_margin
         taken = [p[:2] for p in scene.keep_clear_points()]
@@ -266,7 +275,7 @@ class TexturePerturbation(Perturbation):
     cells: tuple[int, int] = (3, 12)
     """Checker squares / stripe pairs / noise grid cells across one texture face."""
 
-    def apply(self, scene: Perturber, rng: np.random.Generator) -> None:
+    def apply(self, scene: Scene, rng: np.random.Generator) -> None:
         kind = self.patterns[rng.integers(len(self.patterns))]
         colours = rng.uniform(0.0, 1.0, (2, 3))
         n = int(rng.integers(self.cells[0], self.cells[1] + 1))
@@ -323,152 +332,3 @@ def parse_perturbations(text: str | Sequence[str]) -> list[str]:
     if not names:
         raise DcctError(f"no perturbation named; choose from {', '.join(PERTURBATIONS)} (or all)")
     return names
-
-
-# Model arrays a perturbation may change; recorded once, restored before every draw.
-_MODEL_FIELDS = (
-    "geom_rgba",
-    "mat_rgba",
-    "mat_texid",
-    "light_dir",
-    "light_diffuse",
-    "light_ambient",
-    "light_specular",
-    "cam_pos",
-    "cam_quat",
-    "cam_fovy",
-)
-_HEADLIGHT_FIELDS = ("active", "ambient", "diffuse", "specular")
-
-
-def _name(model: mujoco.MjModel, kind: mujoco.mjtObj, index: int) -> str:
-    return mujoco.mj_id2name(model, kind, index) or ""
-
-
-class Perturber:
-    """Applies named perturbations to one env's model and renderer(s), and undoes them.
-
-    `apply(seed)` restores the original scene, then draws each perturbation for that seed.
-    `set(names)` changes which perturbations are applied (``()`` = none) and restores at once.
-    """
-
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, renderers: Sequence[Any], names: Sequence[str] = ()):
-        self.model, self.data = model, data
-        self._renderers = list(renderers)
-        self._original = {f: getattr(model, f).copy() for f in _MODEL_FIELDS}
-        self._original_headlight = {f: np.copy(getattr(model.vis.headlight, f)) for f in _HEADLIGHT_FIELDS}
-        self._original_tex_data = model.tex_data.copy()
-        self._changed_texture: int | None = None
-        self._edits: list[Callable[[mujoco.MjvScene], None]] = []
-        self.names: tuple[str, ...] = ()
-        self.seed: int | None = None
-
-        geom_body = [_name(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in model.geom_bodyid]
-        geom_name = [_name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(model.ngeom)]
-        self.table_geom = geom_body.index("table0")
-        self.floor_geom = geom_name.index("floor0")
-        robot = [
-            g
-            for g in range(model.ngeom)
-            if geom_body[g].startswith("robot0:")
-            and model.body_mocapid[model.geom_bodyid[g]] < 0
-            and model.geom_rgba[g, 3] > 0
-        ]
-        block = [geom_name.index("object0")] if "object0" in geom_name else []
-        self.color_geoms = [self.table_geom, self.floor_geom, *block, *robot]
-        self.set(names)
-
-    # -- what perturbations use -------------------------------------------------------------
-    def visible_rgb(self, geom: int) -> np.ndarray:
-        """The colour a geom is drawn in: its own, or its material's when its own is the default grey."""
-        rgb = self._original["geom_rgba"][geom, :3]
-        mat = self.model.geom_matid[geom]
-        if mat >= 0 and np.array_equal(rgb, _DEFAULT_GEOM_RGB):
-            return np.array(self._original["mat_rgba"][mat, :3])
-        return np.array(rgb)
-
-    def table_top(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """The table top's centre (x, y), half-extent (x, y) and height, world frame."""
-        pos, size = self.data.geom_xpos[self.table_geom], self.model.geom_size[self.table_geom]
-        return pos[:2].copy(), size[:2].copy(), float(pos[2] + size[2])
-
-    def keep_clear_points(self) -> list[np.ndarray]:
-        out = []
-        for site in KEEP_CLEAR_SITES:
-            sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, site)
-            if sid >= 0:
-                out.append(self.data.site_xpos[sid].copy())
-        return out
-
-    def add_scene_edit(self, edit: Callable[[mujoco.MjvScene], None]) -> None:
-        """Run `edit` on the renderer's scene after every update_scene (extra geoms, lights)."""
-        self._edits.append(edit)
-
-    def set_table_and_floor_texture(self, face: Callable[[int], np.ndarray]) -> None:
-        """Fill the model's spare cube texture with `face(size)` images; show it on table and floor."""
-        model = self.model
-        used = set(model.mat_texid[model.mat_texid >= 0].tolist())
-        spare = [
-            t
-            for t in range(model.ntex)
-            if model.tex_type[t] == mujoco.mjtTexture.mjTEXTURE_CUBE and t not in used and model.tex_nchannel[t] == 3
-        ]
-        if not spare:
-            raise DcctError("the texture perturbation needs an unused RGB cube texture in the model; this one has none")
-        tex = spare[0]
-        width = int(model.tex_width[tex])
-        start = model.tex_adr[tex]
-        faces = model.tex_data[start : start + 6 * width * width * 3].reshape(6, width, width, 3)  # a view
-        for i in range(6):
-            faces[i] = face(width)
-        for geom in (self.table_geom, self.floor_geom):
-            mat = model.geom_matid[geom]
-            model.mat_texid[mat, _TEXROLE_RGB] = tex
-            model.mat_rgba[mat] = (1.0, 1.0, 1.0, 1.0)
-        for renderer in self._renderers:
-            renderer.upload_texture(model, tex)
-        self._changed_texture = tex
-
-    # -- applying and undoing ---------------------------------------------------------------
-    def set(self, names: Sequence[str]) -> None:
-        self.names = tuple(parse_perturbations(names)) if names else ()
-        self.restore()
-
-    def restore(self) -> None:
-        """Put back the original model arrays, texture and scene: the clean scene, bit for bit."""
-        for field, value in self._original.items():
-            getattr(self.model, field)[...] = value
-        for field, value in self._original_headlight.items():
-            if field == "active":
-                self.model.vis.headlight.active = int(value)
-            else:
-                getattr(self.model.vis.headlight, field)[:] = value
-        if self._changed_texture is not None:
-            self.model.tex_data[:] = self._original_tex_data
-            for renderer in self._renderers:
-                renderer.upload_texture(self.model, self._changed_texture)
-            self._changed_texture = None
-        self._edits = []
-        for renderer in self._renderers:
-            renderer.scene_hook = None
-        self.seed = None
-        mujoco.mj_camlight(self.model, self.data)  # camera and light poses in data follow the model
-
-    def apply(self, seed: int) -> None:
-        """Restore, then draw every selected perturbation for this episode seed."""
-        self.restore()
-        if not self.names:
-            return
-        self.seed = int(seed)
-        for name in self.names:
-            PERTURBATIONS[name].apply(self, episode_rng(name, self.seed))
-        if self._edits:
-            edits = list(self._edits)
-
-            def hook(mjv_scene: mujoco.MjvScene) -> None:
-                for edit in edits:
-                    edit(mjv_scene)
-
-            for renderer in self._renderers:
-                renderer.scene_hook = hook
-        mujoco.mj_camlight(self.model, self.data)
