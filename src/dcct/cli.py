@@ -11,9 +11,7 @@ from dcct import __version__
 from dcct.commands import (
     cmd_bench,
     cmd_demos,
-    cmd_eval,
     cmd_experts,
-    cmd_export,
     cmd_floor,
     cmd_render,
     cmd_report,
@@ -21,6 +19,7 @@ from dcct.commands import (
     cmd_train,
 )
 from dcct.errors import DcctError
+from dcct.policy_commands import cmd_eval, cmd_export
 from dcct.registry import DEVICES, PRESETS, TASK_NAMES
 
 

@@ -1,4 +1,5 @@
-"""What each `dcct` subcommand does, given its parsed arguments; `dcct.cli` builds the parser.
+"""What each `dcct` subcommand does, given its parsed arguments (`dcct eval` and `dcct export`:
+`dcct.policy_commands`); `dcct.cli` builds the parser.
 
 Every command imports what it needs when it runs, so `dcct --help` stays fast.
 """
@@ -17,6 +18,7 @@ from dcct.files import check_output_file
 from dcct.registry import TASK_NAMES
 
 if TYPE_CHECKING:
+    from dcct.train.config import TrainConfig
     from dcct.train.run_store import RunStore
 
 
@@ -98,17 +100,6 @@ def warn_if_paper_on_cpu(preset_name: str, on_cuda: bool, what: str) -> None:
     )
 
 
-def check_episode_seeds(first: int, episodes: int) -> None:
-    """Refuse evaluation episodes whose reset seeds (first, first + 1, ...) would pass 2**32 - 1."""
-    from dcct.limits import SEED_LIMIT
-
-    if episodes >= 1 and first + episodes > SEED_LIMIT:
-        raise DcctError(
-            f"--seed {first} with --episodes {episodes} runs past the last seed {SEED_LIMIT - 1}; "
-            f"pass --seed {SEED_LIMIT - episodes} or lower"
-        )
-
-
 def parse_overrides(extra: list[str]) -> dict[str, object]:
     """`--field-name value` pairs (dotted for nested sections: --sac.batch-size 64) -> typed overrides."""
     from dcct.train.config import all_fields, current_name
@@ -153,72 +144,86 @@ def parse_variants(texts: list[str]) -> dict[str, dict[str, object]]:
 
 
 def cmd_train(args: argparse.Namespace, extra: list[str]) -> None:
-    from dcct.train.build import make_trainer
-    from dcct.train.config import load_config_file, resolve_config
     from dcct.train.config_fields import describe_fields
-    from dcct.train.run_dir import (
-        check_new_run_dir,
-        check_resume_overrides,
-        default_run_dir,
-        load_run_config,
-        prepare_new_run,
-    )
-    from dcct.train.run_lock import run_lock
-    from dcct.train.run_store import RunStore
-    from dcct.train.storage import make_run_dir
 
     if args.help_config:
         print(describe_fields())
         return
+    overrides = _train_overrides(args, extra)
+    run_dir, config, summary = _resume_run(args, overrides) if args.resume else _start_run(args, overrides)
+    print(
+        f"{run_dir}: {run_outcome(summary, config.steps, config.eval_every)}; see {run_dir}/summary.json, eval.csv, "
+        "train.csv, videos/, tb/"
+    )
+
+
+def _train_overrides(args: argparse.Namespace, extra: list[str]) -> dict[str, object]:
+    """The config fields `dcct train` sets: its extra --field-name value pairs, then its own options."""
     overrides = parse_overrides(extra)
     for name in ("task", "method", "steps", "seed", "device"):
         if getattr(args, name) is not None:
             overrides[name] = getattr(args, name)
     if args.pretrain_iters is not None:
         overrides["curl.iterations"] = args.pretrain_iters
+    return overrides
 
-    if args.resume:
-        run_dir = Path(args.resume)
-        if args.out and Path(args.out) != run_dir:
-            raise DcctError("--out and --resume name different directories; give only --resume RUN_DIR")
-        if args.config or args.preset:
-            raise DcctError("--config and --preset cannot change a resumed run; give only --resume RUN_DIR")
-        store = RunStore(args.storage, run_dir.resolve().name) if args.storage else None
-        if store is not None:
-            _bring_stored_run(run_dir, store)
-        config = check_resume_overrides(load_run_config(run_dir), overrides)
-        trainer = make_trainer(config, run_dir, quiet=args.quiet, store=store)
-        with run_lock(run_dir):
+
+def _resume_run(args: argparse.Namespace, overrides: dict[str, object]) -> tuple[Path, TrainConfig, dict[str, Any]]:
+    """`dcct train --resume RUN_DIR`: the run goes on from its last checkpoint (or its stored copy)."""
+    from dcct.train.build import make_trainer
+    from dcct.train.run_dir import check_resume_overrides, load_run_config
+    from dcct.train.run_lock import run_lock
+    from dcct.train.run_store import RunStore
+
+    run_dir = Path(args.resume)
+    if args.out and Path(args.out) != run_dir:
+        raise DcctError("--out and --resume name different directories; give only --resume RUN_DIR")
+    if args.config or args.preset:
+        raise DcctError("--config and --preset cannot change a resumed run; give only --resume RUN_DIR")
+    store = RunStore(args.storage, run_dir.resolve().name) if args.storage else None
+    if store is not None:
+        _bring_stored_run(run_dir, store)
+    config = check_resume_overrides(load_run_config(run_dir), overrides)
+    trainer = make_trainer(config, run_dir, quiet=args.quiet, store=store)
+    with run_lock(run_dir):
+        trainer.check_storage()
+        summary = trainer.run(resume=True, stop_at=args.stop_at)
+    return run_dir, config, summary
+
+
+def _start_run(args: argparse.Namespace, overrides: dict[str, object]) -> tuple[Path, TrainConfig, dict[str, Any]]:
+    """`dcct train` without --resume: a new run directory, refused (and removed) on bad input."""
+    from dcct.train.build import make_trainer
+    from dcct.train.config import load_config_file, resolve_config
+    from dcct.train.run_dir import check_new_run_dir, default_run_dir, prepare_new_run
+    from dcct.train.run_lock import run_lock
+    from dcct.train.run_store import RunStore
+    from dcct.train.storage import make_run_dir
+
+    file_values = load_config_file(args.config) if args.config else {}
+    config = resolve_config(args.preset, file_values, overrides)
+    run_dir = Path(args.out) if args.out else default_run_dir(config)
+    store = RunStore(args.storage, run_dir.resolve().name) if args.storage else None
+    if store is not None and store.holds_run():
+        raise DcctError(
+            f"--storage already holds a run at {store.where}; continue it with `dcct train --resume {run_dir} "
+            f"--storage {args.storage}`, or choose another --out"
+        )
+    trainer = make_trainer(config, run_dir, quiet=args.quiet, store=store)  # builds everything first
+    warn_if_paper_on_cpu(config.preset, trainer.device.type == "cuda", "this run")
+    check_new_run_dir(run_dir)
+    created = not run_dir.exists()
+    make_run_dir(run_dir)
+    with run_lock(run_dir):
+        try:
             trainer.check_storage()
-            summary = trainer.run(resume=True, stop_at=args.stop_at)
-    else:
-        file_values = load_config_file(args.config) if args.config else {}
-        config = resolve_config(args.preset, file_values, overrides)
-        run_dir = Path(args.out) if args.out else default_run_dir(config)
-        store = RunStore(args.storage, run_dir.resolve().name) if args.storage else None
-        if store is not None and store.holds_run():
-            raise DcctError(
-                f"--storage already holds a run at {store.where}; continue it with `dcct train --resume {run_dir} "
-                f"--storage {args.storage}`, or choose another --out"
-            )
-        trainer = make_trainer(config, run_dir, quiet=args.quiet, store=store)  # builds everything first
-        warn_if_paper_on_cpu(config.preset, trainer.device.type == "cuda", "this run")
-        check_new_run_dir(run_dir)
-        created = not run_dir.exists()
-        make_run_dir(run_dir)
-        with run_lock(run_dir):
-            try:
-                trainer.check_storage()
-                prepare_new_run(run_dir, config, trainer.device)  # checks again, now under the lock
-            except DcctError:
-                if created:  # leave nothing behind for input that was refused
-                    shutil.rmtree(run_dir, ignore_errors=True)
-                raise
-            summary = trainer.run(stop_at=args.stop_at)
-    print(
-        f"{run_dir}: {run_outcome(summary, config.steps, config.eval_every)}; see {run_dir}/summary.json, eval.csv, "
-        "train.csv, videos/, tb/"
-    )
+            prepare_new_run(run_dir, config, trainer.device)  # checks again, now under the lock
+        except DcctError:
+            if created:  # leave nothing behind for input that was refused
+                shutil.rmtree(run_dir, ignore_errors=True)
+            raise
+        summary = trainer.run(stop_at=args.stop_at)
+    return run_dir, config, summary
 
 
 def _bring_stored_run(run_dir: Path, store: RunStore) -> None:
@@ -260,75 +265,6 @@ def run_outcome(summary: dict[str, Any], steps: int, eval_every: int) -> str:
         result = f"no evaluation ran (--eval-every {eval_every}), so it has no success rate"
         ms_per_step = metrics.ms_per_step(summary["timers"]["train_s"], max(summary["steps"], 1))
     return f"{done}, {result}, {ms_per_step:.1f} ms/step on {summary['device']}"
-
-
-def cmd_eval(args: argparse.Namespace) -> None:
-    from dcct.policy_file import evaluate_policy_file
-    from dcct.policy_format import is_policy_file
-    from dcct.train.evaluate import EVAL_SEED_BASE
-    from dcct.train.policy import evaluate_saved_policy
-
-    if args.perturb is not None:
-        _eval_robustness(args)
-        return
-    seed_base = EVAL_SEED_BASE if args.seed is None else args.seed
-    check_episode_seeds(seed_base, args.episodes)
-    if is_policy_file(args.target):
-        result, where = evaluate_policy_file(Path(args.target), args.episodes, seed_base, args.video, args.device)
-    else:
-        result, where = evaluate_saved_policy(
-            args.target, episodes=args.episodes, seed_base=seed_base, video=args.video, device=args.device
-        )
-    print(
-        f"{where}: success {result.success_last:.2f} at the last step, {result.success_any:.2f} at any step, "
-        f"mean return {result.mean_return:.1f}, over {result.episodes} episodes"
-    )
-
-
-def cmd_export(args: argparse.Namespace) -> None:
-    from dcct.policy_file import export_policy
-
-    target = Path(args.run_dir)
-    out = Path(args.out) if args.out else (target if target.is_dir() else target.parent) / "policy.safetensors"
-    started = time.perf_counter()
-    meta = export_policy(target, out)
-    print(
-        f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB in {time.perf_counter() - started:.1f}s): {meta['method']} "
-        f"on {meta['task']}, step {meta['step']}, views {', '.join(meta['views'])}, {meta['image_size']} px "
-        f"cropped to {meta['crop_size']}; load it with dcct.load_policy({str(out)!r}) or `dcct eval {out}`"
-    )
-
-
-def _eval_robustness(args: argparse.Namespace) -> None:
-    from dcct.envs.perturb import parse_perturbations
-    from dcct.train.evaluate import EVAL_SEED_BASE
-    from dcct.train.policy import evaluate_robustness, robustness_path
-
-    if args.video:
-        raise DcctError("--video and --perturb cannot be combined; run `dcct eval --video` without --perturb")
-    if Path(args.target).suffix in (".safetensors", ".onnx"):
-        raise DcctError("--perturb evaluates a checkpoint; pass the run directory instead of an exported policy")
-    names = parse_perturbations(args.perturb)  # a bad name fails before the checkpoint is loaded
-    check_episode_seeds(EVAL_SEED_BASE if args.seed is None else args.seed, args.episodes)
-    report = evaluate_robustness(
-        args.target,
-        names,
-        episodes=args.episodes,
-        seed_base=EVAL_SEED_BASE if args.seed is None else args.seed,
-        device=args.device,
-    )
-    print(
-        f"{report['checkpoint']} ({report['method']} on {report['task']}, step {report['step']}), "
-        f"{report['episodes']} episodes from seed {report['seed_base']}:"
-    )
-    print(f"{'perturbation':14s} {'success(last)':>13s} {'success(any)':>12s} {'kept':>6s}")
-    clean = report["clean"]
-    rows = [("clean", clean, 1.0 if clean["success_last"] > 0 else None)]
-    rows += [(name, rates, rates["kept"]) for name, rates in report["perturbations"].items()]
-    for name, rates, kept in rows:
-        kept_text = "n/a" if kept is None else f"{kept:.2f}"
-        print(f"{name:14s} {rates['success_last']:13.2f} {rates['success_any']:12.2f} {kept_text:>6s}")
-    print(f"wrote {robustness_path(args.target)}")
 
 
 def cmd_sweep(args: argparse.Namespace, extra: list[str]) -> None:
