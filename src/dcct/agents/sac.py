@@ -88,6 +88,15 @@ def _frozen(module: nn.Module) -> Iterator[None]:
             p.requires_grad_(flag)
 
 
+def _own_head(encoder: Encoder) -> nn.Module:
+    """A copy of `encoder`'s head, freshly initialised: the actor's own head over the critic's trunk."""
+    if not isinstance(encoder, SplitEncoder):
+        raise DcctError(f"{type(encoder).__name__} has no trunk/head split; an actor head of its own needs one")
+    head = copy.deepcopy(encoder.head)
+    head.apply(init_rl_weights)
+    return head
+
+
 class SACAgent:
     """SAC + random crop (+ optional CURL). API: `act(obs, eval_mode)` and `update(batch, step)`.
 
@@ -136,23 +145,10 @@ class SACAgent:
         self.actor = Actor(
             encoder.feature_dim, action_dim, config.hidden_dim, config.log_std_min, config.log_std_max
         ).to(self.device)
-        self.actor_head: nn.Module | None = None
-        if actor_own_head:
-            if not isinstance(encoder, SplitEncoder):
-                raise DcctError(f"{type(encoder).__name__} has no trunk/head split; an actor head of its own needs one")
-            head = copy.deepcopy(encoder.head)
-            head.apply(init_rl_weights)
-            self.actor_head = head
+        self.actor_head = _own_head(encoder) if actor_own_head else None
         self.log_alpha = torch.tensor(math.log(config.init_temperature), device=self.device, requires_grad=True)
         self.target_entropy = -float(action_dim) if config.target_entropy is None else config.target_entropy
-
-        actor_params = [
-            *self.actor.parameters(),
-            *(self.actor_head.parameters() if self.actor_head is not None else ()),
-        ]
-        self.actor_optimizer = adam(actor_params, lr=config.actor_lr, betas=(config.actor_beta, 0.999))
-        self.critic_optimizer = adam(self.critic.parameters(), lr=config.critic_lr, betas=(config.critic_beta, 0.999))
-        self.alpha_optimizer = adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999))
+        self.actor_optimizer, self.critic_optimizer, self.alpha_optimizer = self._optimizers()
         # CURL's key encoder is the critic's target encoder: both are EMAs of the same encoder.
         self.curl = (
             Curl(
@@ -166,6 +162,19 @@ class SACAgent:
             )
             if curl is not None
             else None
+        )
+
+    def _optimizers(self) -> tuple[torch.optim.Adam, torch.optim.Adam, torch.optim.Adam]:
+        """Adam for the actor (and its own head), the critic (with the encoder) and the temperature."""
+        config = self.config
+        actor_params = [
+            *self.actor.parameters(),
+            *(self.actor_head.parameters() if self.actor_head is not None else ()),
+        ]
+        return (
+            adam(actor_params, lr=config.actor_lr, betas=(config.actor_beta, 0.999)),
+            adam(self.critic.parameters(), lr=config.critic_lr, betas=(config.critic_beta, 0.999)),
+            adam([self.log_alpha], lr=config.alpha_lr, betas=(config.alpha_beta, 0.999)),
         )
 
     @property

@@ -18,7 +18,7 @@ import json
 import os
 import time
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -109,28 +109,7 @@ def load_demos(
     def fail(problem: str) -> DcctError:
         return DcctError(f"demo file {path}: {problem}")
 
-    if not path.is_file():
-        raise fail("not found; record one with `dcct demos --task TASK --out FILE`")
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            contents = {name: archive[name] for name in archive.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
-        raise fail(f"unreadable, truncated or corrupted ({type(exc).__name__}: {exc}); record it again") from None
-    if "meta" not in contents:
-        raise fail("has no metadata; it is not a dcct demo file")
-    try:
-        meta = json.loads(contents.pop("meta").tobytes().decode())
-    except (UnicodeDecodeError, json.JSONDecodeError):
-        raise fail("metadata is corrupted; record it again") from None
-    if meta.get("format") != FORMAT_NAME:
-        raise fail(f"format is {meta.get('format')!r}, not {FORMAT_NAME!r}")
-    if meta.get("version") != FORMAT_VERSION:
-        raise fail(
-            f"format version {meta.get('version')} is not supported (this dcct reads {FORMAT_VERSION}); record it again"
-        )
-    if checksum(contents) != meta.get("sha256"):
-        raise fail("checksum mismatch: the contents are corrupted; record it again")
-
+    contents, meta = _read_demo_file(path, fail)
     file_views = tuple(meta["views"])
     if task is not None and meta["task"] != task:
         raise fail(f"holds task {meta['task']!r}, expected {task!r}")
@@ -164,6 +143,33 @@ def load_demos(
         seed=contents["seed"],
         meta=meta,
     )
+
+
+def _read_demo_file(path: Path, fail: Callable[[str], DcctError]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The arrays and the metadata of the demo file at `path`, refused (`fail`) unless it is a whole
+    dcct demo file of this format."""
+    if not path.is_file():
+        raise fail("not found; record one with `dcct demos --task TASK --out FILE`")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            contents = {name: archive[name] for name in archive.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        raise fail(f"unreadable, truncated or corrupted ({type(exc).__name__}: {exc}); record it again") from None
+    if "meta" not in contents:
+        raise fail("has no metadata; it is not a dcct demo file")
+    try:
+        meta: dict[str, Any] = json.loads(contents.pop("meta").tobytes().decode())
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise fail("metadata is corrupted; record it again") from None
+    if meta.get("format") != FORMAT_NAME:
+        raise fail(f"format is {meta.get('format')!r}, not {FORMAT_NAME!r}")
+    if meta.get("version") != FORMAT_VERSION:
+        raise fail(
+            f"format version {meta.get('version')} is not supported (this dcct reads {FORMAT_VERSION}); record it again"
+        )
+    if checksum(contents) != meta.get("sha256"):
+        raise fail("checksum mismatch: the contents are corrupted; record it again")
+    return contents, meta
 
 
 def library_versions() -> dict[str, str]:

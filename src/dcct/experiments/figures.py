@@ -374,20 +374,7 @@ def final_success_chart(
                 if kind == "measured":
                     ax.text(left + width / 2, 0.02, "not run", rotation=90, ha="center", va="bottom", fontsize=7)
                 continue
-            text = legend_label(method, f"{method}, measured" if kind == "measured" else f"{method}, paper's Table 1")
-            ax.bar(
-                left + width / 2,
-                float(np.mean(values)),
-                width * 0.9,
-                color=method_colour(method, methods),
-                alpha=1.0 if kind == "measured" else 0.45,
-                hatch=None if kind == "measured" else "//",
-                edgecolor="white" if kind == "measured" else method_colour(method, methods),
-                label=text if (kind, method) not in labelled else None,
-            )
-            labelled.add((kind, method))
-            if kind == "measured" and len(values) > 1:
-                ax.scatter([left + width / 2] * len(values), values, color="black", s=10, zorder=3)
+            _success_bar(ax, left, width, (kind, method), values, methods, labelled)
         if task in do_nothing:
             ax.hlines(
                 do_nothing[task],
@@ -404,6 +391,34 @@ def final_success_chart(
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3, frameon=False)
     _save(fig, path)
     return fig
+
+
+def _success_bar(
+    ax: Any,
+    left: float,
+    width: float,
+    bar: tuple[str, str],
+    values: Sequence[float],
+    methods: Sequence[str],
+    labelled: set[tuple[str, str]],
+) -> None:
+    """One bar of `final_success_chart`, `bar` = (kind, method): a measured method's mean with each seed
+    a dot, or the paper's number hatched; its legend entry only the first time (`labelled`)."""
+    kind, method = bar
+    text = legend_label(method, f"{method}, measured" if kind == "measured" else f"{method}, paper's Table 1")
+    ax.bar(
+        left + width / 2,
+        float(np.mean(values)),
+        width * 0.9,
+        color=method_colour(method, methods),
+        alpha=1.0 if kind == "measured" else 0.45,
+        hatch=None if kind == "measured" else "//",
+        edgecolor="white" if kind == "measured" else method_colour(method, methods),
+        label=text if (kind, method) not in labelled else None,
+    )
+    labelled.add((kind, method))
+    if kind == "measured" and len(values) > 1:
+        ax.scatter([left + width / 2] * len(values), values, color="black", s=10, zorder=3)
 
 
 def heatmap_figure(

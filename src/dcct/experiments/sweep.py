@@ -230,6 +230,24 @@ def run_sweep(
     write_or_check_sweep_file(out, spec, runs)
     if store is not None:
         store.put(out / SWEEP_FILE, SWEEP_FILE)
+    done_before, todo = _take_stock(spec, runs, out, store, storage, echo)
+    outcome = SweepOutcome(done_before, [], {})
+    if todo:
+        _run_on_ray(todo, out, device, address, resources, storage, store, outcome, echo)
+    _write_outcome(out, outcome, store, echo)
+    return outcome
+
+
+def _take_stock(
+    spec: SweepSpec,
+    runs: Sequence[PlannedRun],
+    out: Path,
+    store: SweepStore | None,
+    storage: str | None,
+    echo: Callable[[str], None],
+) -> tuple[list[str], list[PlannedRun]]:
+    """(the runs that finished before, those still to run), with the finished ones brought from the
+    store; one line says how many of each."""
     status = {
         r.name: run_status(out / "runs" / r.name) if store is None else store.cell_status(r.name, out / "runs" / r.name)
         for r in runs
@@ -244,11 +262,22 @@ def run_sweep(
         f"{spec.experiment}: {len(runs)} runs in {out}: {len(done_before)} finished, {resumed} to resume, "
         f"{len(todo) - resumed} to start" + (f"; stored in {storage}" if storage else "")
     )
-    outcome = SweepOutcome(done_before, [], {})
-    if not todo:
-        _write_outcome(out, outcome, store, echo)
-        return outcome
+    return done_before, todo
 
+
+def _run_on_ray(
+    todo: Sequence[PlannedRun],
+    out: Path,
+    device: str,
+    address: str | None,
+    resources: Resources | None,
+    storage: str | None,
+    store: SweepStore | None,
+    outcome: SweepOutcome,
+    echo: Callable[[str], None],
+) -> None:
+    """Run `todo` as Ray tasks, each one's end recorded in `outcome`; Ctrl-C, SIGTERM or a full disk
+    stops the running ones (with a checkpoint) and raises."""
     import ray
 
     if resources is None:
@@ -271,30 +300,7 @@ def run_sweep(
         started = time.perf_counter()
         previous = _stop_on_signals()
         try:
-            while pending:
-                # Short waits: a KeyboardInterrupt reaches Python only between them.
-                ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
-                if not ready:
-                    continue
-                name = pending.pop(ready[0])
-                result = _result_of(ready[0], name)
-                outcome.ran.append(name)
-                where = f"{(time.perf_counter() - started) / 60:.1f} min into the sweep"
-                if result.status == 0:
-                    echo(f"[{len(outcome.ran)}/{len(todo)}] {name} finished ({where})")
-                    continue
-                outcome.failed[name] = result
-                echo(
-                    f"[{len(outcome.ran)}/{len(todo)}] {name} FAILED with exit status {result.status} ({where}): "
-                    f"{result.error or 'no error line'}; see {out / 'logs' / (name + '.log')}"
-                )
-                if result.full_disk:
-                    _stop_running(stop_file, pending)
-                    _write_outcome(out, outcome, store, echo)
-                    raise StorageError(
-                        f"the disk is full: {name} stopped with {result.error!r}; the other runs saved their "
-                        f"checkpoints and stopped; free space and run the same command again to resume {out}"
-                    )
+            _collect(pending, len(todo), started, out, stop_file, store, outcome, echo)
         except KeyboardInterrupt:
             _stop_running(stop_file, pending)
             echo(f"sweep interrupted; the running runs saved checkpoints. Run the same command again to resume {out}")
@@ -303,8 +309,46 @@ def run_sweep(
             _restore_signals(previous)
     finally:
         ray.shutdown()
-    _write_outcome(out, outcome, store, echo)
-    return outcome
+
+
+def _collect(
+    pending: dict[Any, str],
+    total: int,
+    started: float,
+    out: Path,
+    stop_file: Path,
+    store: SweepStore | None,
+    outcome: SweepOutcome,
+    echo: Callable[[str], None],
+) -> None:
+    """Wait for the `pending` tasks (ref -> run name; taken out as they end), one line each; a full
+    disk stops the others and raises `StorageError`."""
+    import ray
+
+    while pending:
+        # Short waits: a KeyboardInterrupt reaches Python only between them.
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+        if not ready:
+            continue
+        name = pending.pop(ready[0])
+        result = _result_of(ready[0], name)
+        outcome.ran.append(name)
+        where = f"{(time.perf_counter() - started) / 60:.1f} min into the sweep"
+        if result.status == 0:
+            echo(f"[{len(outcome.ran)}/{total}] {name} finished ({where})")
+            continue
+        outcome.failed[name] = result
+        echo(
+            f"[{len(outcome.ran)}/{total}] {name} FAILED with exit status {result.status} ({where}): "
+            f"{result.error or 'no error line'}; see {out / 'logs' / (name + '.log')}"
+        )
+        if result.full_disk:
+            _stop_running(stop_file, pending)
+            _write_outcome(out, outcome, store, echo)
+            raise StorageError(
+                f"the disk is full: {name} stopped with {result.error!r}; the other runs saved their "
+                f"checkpoints and stopped; free space and run the same command again to resume {out}"
+            )
 
 
 def _result_of(ref: Any, name: str) -> CellResult:

@@ -2,13 +2,14 @@
 
 A checkpoint is one ``torch.save`` file holding the caller's state dict plus a marker under
 ``"_meta"`` (``{"format": "dcct-checkpoint", "version": 3, "dcct": VERSION, "sha256": HEX}``).
-``sha256`` is the digest of the payload (`payload_digest`: every tensor's dtype, shape and bytes,
-every key and value), checked on load, because torch does not check its zip members' CRCs: a
-flipped byte would otherwise load as a silently wrong weight. Version 2 files (before the digest)
-load unchecked. Every floating-point tensor must be finite on load. It holds tensors,
-numbers, strings, None and plain containers only, so it loads with ``torch.load(weights_only=True)``,
-which never runs code from the file. NumPy arrays are stored as tensors under a one-key dict
-``{"__ndarray__": tensor}`` and come back as arrays; NumPy scalars are stored as Python numbers.
+``sha256`` is the digest of the payload (every tensor's dtype, shape and bytes, every key and value;
+`dcct.train.checkpoint_payload`), checked on load, because torch does not check its zip members'
+CRCs: a flipped byte would otherwise load as a silently wrong weight. Version 2 files (before the
+digest) load unchecked. Every floating-point tensor must be finite on load. It holds tensors,
+numbers, strings, None and plain containers only, so it loads with
+``torch.load(weights_only=True)``, which never runs code from the file. NumPy arrays are stored as
+tensors under a one-key dict ``{"__ndarray__": tensor}`` and come back as arrays; NumPy scalars are
+stored as Python numbers.
 
 `save_checkpoint` writes a private temporary (``.checkpoint.pt.XXXXXXXX.tmp``, made with
 ``O_EXCL``, so a planted symlink is never followed), fsyncs it, moves the current ``<path>`` to the previous
@@ -20,7 +21,6 @@ damaged (unreadable, failing its digest, or non-finite), with a warning that nam
 
 from __future__ import annotations
 
-import hashlib
 import os
 import pickletools
 import random
@@ -36,14 +36,13 @@ import torch
 
 from dcct.errors import DcctError
 from dcct.files import new_temporary, sync_dir, temporaries
+from dcct.train.checkpoint_payload import META_KEY, from_safe, non_finite, payload_digest, to_safe
 from dcct.version import __version__
 
 FORMAT_NAME = "dcct-checkpoint"
 FORMAT_VERSION = 3
 #: Versions this dcct reads: 2 has no digest (it loads unchecked), 3 must carry one.
 READABLE_VERSIONS = (2, 3)
-META_KEY = "_meta"
-NDARRAY_KEY = "__ndarray__"
 #: Format 1 (the first dcct 0.1.0 checkpoints) pickled NumPy objects, which safe loading refuses.
 LAST_UNSAFE_FORMAT = 1
 
@@ -64,98 +63,6 @@ def previous_path(path: str | os.PathLike[str]) -> Path:
     """Where the checkpoint before `path` is kept: ``checkpoint.pt`` -> ``checkpoint.prev.pt``."""
     path = Path(path)
     return path.with_name(f"{path.stem}.prev{path.suffix}")
-
-
-def _update_digest(h: Any, value: Any) -> None:
-    """Feed `value` (what `to_safe` returns) to `h`, tagged by type, in a canonical order."""
-    if isinstance(value, torch.Tensor):
-        t = value.detach().cpu().contiguous().reshape(-1)
-        h.update(f"T{t.dtype}{tuple(value.shape)}".encode())
-        h.update(t.view(torch.uint8).numpy().data if t.numel() else b"")
-    elif isinstance(value, bool):
-        h.update(b"?1" if value else b"?0")
-    elif isinstance(value, int):
-        h.update(f"I{value};".encode())
-    elif isinstance(value, float):
-        h.update(f"F{value.hex()};".encode())
-    elif isinstance(value, str):
-        data = value.encode("utf-8", "surrogatepass")
-        h.update(f"S{len(data)};".encode() + data)
-    elif isinstance(value, bytes):
-        h.update(f"B{len(value)};".encode() + value)
-    elif value is None:
-        h.update(b"N")
-    elif isinstance(value, dict):
-        h.update(f"D{len(value)};".encode())
-        for key, item in value.items():
-            _update_digest(h, key)
-            _update_digest(h, item)
-    elif isinstance(value, list | tuple):
-        h.update(f"{'L' if isinstance(value, list) else 'U'}{len(value)};".encode())
-        for item in value:
-            _update_digest(h, item)
-    else:
-        raise DcctError(f"a {type(value).__name__} has no checkpoint digest; store tensors, numbers and containers")
-
-
-def payload_digest(payload: dict[str, Any]) -> str:
-    """The SHA-256 of a checkpoint's payload (without its marker), as hex."""
-    h = hashlib.sha256()
-    _update_digest(h, {k: v for k, v in payload.items() if k != META_KEY})
-    return h.hexdigest()
-
-
-def _non_finite(value: Any, where: str = "") -> str | None:
-    """The name of the first floating-point tensor in `value` that holds a NaN or an inf (plain numbers
-    may be NaN by design, e.g. the return of an episode not yet finished)."""
-    if isinstance(value, torch.Tensor):
-        if value.is_floating_point() and value.numel() and not bool(torch.isfinite(value).all()):
-            return where or "a tensor"
-    elif isinstance(value, dict):
-        for key, item in value.items():
-            found = _non_finite(item, f"{where}.{key}" if where else str(key))
-            if found:
-                return found
-    elif isinstance(value, list | tuple):
-        for i, item in enumerate(value):
-            found = _non_finite(item, f"{where}[{i}]")
-            if found:
-                return found
-    return None
-
-
-def to_safe(value: Any, where: str = "state") -> Any:
-    """`value` with NumPy arrays and scalars turned into tensors and Python numbers, for weights_only."""
-    if isinstance(value, np.ndarray):
-        if value.dtype.kind not in "biufc":
-            raise DcctError(f"{where}: an array of dtype {value.dtype} cannot be saved safely; store numbers only")
-        array = value if value.flags.writeable and value.flags.c_contiguous else np.ascontiguousarray(value).copy()
-        return {NDARRAY_KEY: torch.from_numpy(array)}
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, torch.Tensor | str | bytes | int | float | bool) or value is None:
-        return value
-    if isinstance(value, dict):
-        return {k: to_safe(v, f"{where}[{k!r}]") for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        out = [to_safe(v, f"{where}[{i}]") for i, v in enumerate(value)]
-        return out if isinstance(value, list) else tuple(out)
-    raise DcctError(
-        f"{where}: a {type(value).__name__} cannot be saved safely; store tensors, numbers, strings, lists and dicts"
-    )
-
-
-def from_safe(value: Any) -> Any:
-    """Undo `to_safe`: ``{"__ndarray__": tensor}`` becomes a NumPy array again."""
-    if isinstance(value, dict):
-        if len(value) == 1 and NDARRAY_KEY in value:
-            return value[NDARRAY_KEY].cpu().numpy()
-        return {k: from_safe(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [from_safe(v) for v in value]
-    if isinstance(value, tuple):
-        return tuple(from_safe(v) for v in value)
-    return value
 
 
 class _Writer:
@@ -185,52 +92,21 @@ def save_checkpoint(path: str | os.PathLike[str], state: dict[str, Any], keep_pr
     A failed write raises `CheckpointWriteError` and leaves both files as they were.
     """
     path = Path(path)
-    if not isinstance(state, dict):
-        raise DcctError(
-            f"checkpoint {path}: state must be a dict, got {type(state).__name__}; pass a dict of named parts"
-        )
-    if META_KEY in state:
-        raise DcctError(f"checkpoint {path}: the key {META_KEY!r} is reserved for dcct's marker; rename that entry")
-    payload = to_safe(dict(state), "checkpoint")
-    payload[META_KEY] = {
-        "format": FORMAT_NAME,
-        "version": FORMAT_VERSION,
-        "dcct": __version__,
-        "sha256": payload_digest(payload),
-    }
+    payload = _marked_payload(path, state)
     tmp: Path | None = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         for stale in temporaries(path):  # left by a killed write; the run lock makes this the only writer
             stale.unlink(missing_ok=True)
         fd, tmp = new_temporary(path)
-        with os.fdopen(fd, "wb") as f:
-            writer = _Writer(f)
-            try:
-                torch.save(payload, writer)  # type: ignore[arg-type]  # any object with write(); torch types it as IO
-            except RuntimeError:
-                if writer.error is not None:  # torch reports a failed write without its errno
-                    raise writer.error from None
-                raise
-            f.flush()
-            os.fsync(f.fileno())
+        _write_payload(fd, payload)
         if keep_previous and path.exists():
             os.replace(path, previous_path(path))
         os.replace(tmp, path)
     except (OSError, RuntimeError) as exc:  # torch.save reports a failed write as a RuntimeError
         if tmp is not None:
             tmp.unlink(missing_ok=True)
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).splitlines()[0]
-        kept = [str(p) for p in (path, previous_path(path)) if p.is_file()]
-        raise CheckpointWriteError(
-            f"could not write checkpoint {path} ({reason}); "
-            + (
-                f"{' and '.join(kept)} {'is' if len(kept) == 1 else 'are'} untouched"
-                if kept
-                else "no earlier checkpoint exists"
-            )
-            + "; free space or fix permissions, then resume with `dcct train --resume`"
-        ) from None
+        raise _write_error(path, exc) from None
     except BaseException:
         # A kill or Ctrl-C mid-write: leave nothing half-written; the checkpoint at `path` is untouched.
         if tmp is not None:
@@ -238,6 +114,53 @@ def save_checkpoint(path: str | os.PathLike[str], state: dict[str, Any], keep_pr
         raise
     sync_dir(path.parent)
     return path
+
+
+def _marked_payload(path: Path, state: dict[str, Any]) -> dict[str, Any]:
+    """`state` made safe to load (`to_safe`), with the format marker and its digest under ``"_meta"``."""
+    if not isinstance(state, dict):
+        raise DcctError(
+            f"checkpoint {path}: state must be a dict, got {type(state).__name__}; pass a dict of named parts"
+        )
+    if META_KEY in state:
+        raise DcctError(f"checkpoint {path}: the key {META_KEY!r} is reserved for dcct's marker; rename that entry")
+    payload: dict[str, Any] = to_safe(dict(state), "checkpoint")
+    payload[META_KEY] = {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "dcct": __version__,
+        "sha256": payload_digest(payload),
+    }
+    return payload
+
+
+def _write_payload(fd: int, payload: dict[str, Any]) -> None:
+    """`torch.save` the payload into the open file `fd`, flushed and fsynced; a failed write raises its OSError."""
+    with os.fdopen(fd, "wb") as f:
+        writer = _Writer(f)
+        try:
+            torch.save(payload, writer)  # type: ignore[arg-type]  # any object with write(); torch types it as IO
+        except RuntimeError:
+            if writer.error is not None:  # torch reports a failed write without its errno
+                raise writer.error from None
+            raise
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _write_error(path: Path, exc: OSError | RuntimeError) -> CheckpointWriteError:
+    """The one-line error of a failed write of `path`: why, and which checkpoints are untouched."""
+    reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc).splitlines()[0]
+    kept = [str(p) for p in (path, previous_path(path)) if p.is_file()]
+    return CheckpointWriteError(
+        f"could not write checkpoint {path} ({reason}); "
+        + (
+            f"{' and '.join(kept)} {'is' if len(kept) == 1 else 'are'} untouched"
+            if kept
+            else "no earlier checkpoint exists"
+        )
+        + "; free space or fix permissions, then resume with `dcct train --resume`"
+    )
 
 
 def _pickle_bytes(path: Path) -> bytes | None:
@@ -286,64 +209,84 @@ def load_checkpoint(path: str | os.PathLike[str], map_location: Any = "cpu") -> 
     and containers is refused (`UnsafeCheckpointError`) without running any of it.
     """
     path = Path(path)
-
-    def fail(problem: str, kind: type[DcctError] = DcctError) -> DcctError:
-        return kind(f"checkpoint {path}: {problem}")
-
     if not path.exists():
-        raise fail("not found; check the path, or start a new run instead of resuming")
+        raise _failure(path, "not found; check the path, or start a new run instead of resuming")
     if not path.is_file():
-        raise fail("is not a file; point to a checkpoint file or its run directory")
+        raise _failure(path, "is not a file; point to a checkpoint file or its run directory")
+    payload = _read_payload(path, map_location)
+    _check_payload(path, payload)
+    state: dict[str, Any] = from_safe({k: v for k, v in payload.items() if k != META_KEY})
+    return state
+
+
+def _failure(path: Path, problem: str, kind: type[DcctError] = DcctError) -> DcctError:
+    return kind(f"checkpoint {path}: {problem}")
+
+
+def _read_payload(path: Path, map_location: Any) -> Any:
+    """What ``torch.load(weights_only=True)`` reads from `path`; a refused or unreadable file raises
+    `UnsafeCheckpointError` or `DamagedCheckpointError`."""
     try:
-        payload = torch.load(path, map_location=map_location, weights_only=True)
+        return torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # a damaged pickle or zip can raise almost any exception type
         text = str(exc)
         called = re.search(r"unsupported global:? (?:GLOBAL )?([\w.]+)", text, re.IGNORECASE)
         if called:  # the file names a Python callable: what a code payload needs
             version = _unsafe_format_version(path)
             if version is not None and version <= LAST_UNSAFE_FORMAT:
-                raise fail(
+                raise _failure(
+                    path,
                     f"was written by dcct 0.1.0 in checkpoint format {version}, "
                     "which safe loading cannot read; resume or evaluate it with that dcct, or start a new run",
                     UnsafeCheckpointError,
                 ) from None
-            raise fail(
+            raise _failure(
+                path,
                 f"refused: it holds more than tensors, numbers, strings and containers "
                 f"(it calls {called.group(1)}), so loading it could run code; "
                 "load only checkpoints written by dcct",
                 UnsafeCheckpointError,
             ) from None
-        raise fail(
+        raise _failure(
+            path,
             f"unreadable, truncated or corrupted ({type(exc).__name__}: {_reason(text)}); "
             "delete it to start over, or resume from an older run",
             DamagedCheckpointError,
         ) from None
+
+
+def _check_payload(path: Path, payload: Any) -> None:
+    """Refuse a loaded payload without dcct's marker, of a format this dcct does not read, failing its
+    digest, or holding a non-finite value."""
     meta = payload.get(META_KEY) if isinstance(payload, dict) else None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise fail("has no dcct checkpoint marker, so it is not a dcct checkpoint; point to the run's checkpoint file")
+        raise _failure(
+            path, "has no dcct checkpoint marker, so it is not a dcct checkpoint; point to the run's checkpoint file"
+        )
     if meta.get("version") not in READABLE_VERSIONS:
-        raise fail(
+        raise _failure(
+            path,
             f"format version {meta.get('version')} is not supported (this dcct reads "
-            f"{', '.join(map(str, READABLE_VERSIONS))}); resume it with the dcct that wrote it, or start a new run"
+            f"{', '.join(map(str, READABLE_VERSIONS))}); resume it with the dcct that wrote it, or start a new run",
         )
     stored = meta.get("sha256")
     if stored is not None or meta.get("version") != 2:
         found = payload_digest(payload)
         if stored != found:
-            raise fail(
+            raise _failure(
+                path,
                 f"corrupted: its contents fail the checksum written with them (sha256 {str(stored)[:12]}..., "
                 f"found {found[:12]}...); delete it to start over, or resume from an older run",
                 DamagedCheckpointError,
             )
-    bad = _non_finite({k: v for k, v in payload.items() if k != META_KEY})
+    bad = non_finite({k: v for k, v in payload.items() if k != META_KEY})
     if bad:
-        raise fail(
+        raise _failure(
+            path,
             f"non-finite: {bad} holds NaN or infinite values, so its networks cannot act or train; "
             "use an earlier checkpoint, or start a new run",
             DamagedCheckpointError,
         )
-    state: dict[str, Any] = from_safe({k: v for k, v in payload.items() if k != META_KEY})
-    return state
 
 
 def load_latest(
