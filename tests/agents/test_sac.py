@@ -8,7 +8,7 @@ import pytest
 import torch
 from torch import nn
 
-from dcct.agents import SACAgent, SACConfig, critic_target, ema_update, soft_bellman_target
+from dcct.agents import SACAgent, SACConfig, ema_update, soft_bellman_target
 from dcct.errors import DcctError
 
 CROP, ACTION_DIM = 8, 4
@@ -37,7 +37,6 @@ def test_soft_bellman_target_matches_hand_computation():
     expected = torch.tensor([[0.89], [0.0]])
     got = soft_bellman_target(reward, gamma * not_done, q1, q2, log_prob, alpha)
     torch.testing.assert_close(got, expected)
-    assert critic_target is soft_bellman_target, "the old name stays importable"
 
 
 def test_ema_update_follows_formula():

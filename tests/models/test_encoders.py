@@ -19,7 +19,6 @@ from dcct.models import (
     EncoderConfig,
     SveaViTConfig,
     TransformerConfig,
-    encoder_preset,
     make_encoder,
     make_encoder_of_kind,
 )
@@ -279,15 +278,12 @@ def test_encoders_deepcopy_into_independent_modules(kind):
 
 
 def test_presets():
-    assert encoder_preset("paper") is PAPER and encoder_preset("cpu") is CPU
     assert PAPER.transformer == TransformerConfig(embed_dim=128, depth=2, num_heads=2, mlp_ratio=1.0)
     assert (PAPER.tokenizer_layers, PAPER.tokenizer_hidden_filters, PAPER.first_conv_stride) == (2, 128, 1)
     assert (PAPER.fusion, PAPER.feature_dim) == ("flatten", 50)
     assert PAPER.svea_vit == SveaViTConfig(patch_size=8, embed_dim=128, depth=4, num_heads=8, mlp_ratio=1.0)
     assert CPU.fusion == "flatten" and CPU.first_conv_stride == 2
     assert CPU.transformer.embed_dim < PAPER.transformer.embed_dim and CPU.svea_vit == PAPER.svea_vit
-    with pytest.raises(DcctError, match="unknown encoder preset"):
-        encoder_preset("gpu")
 
 
 @pytest.mark.parametrize(

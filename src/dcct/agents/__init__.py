@@ -4,7 +4,7 @@ from dcct.agents.curl import Curl, CurlConfig, info_nce
 from dcct.agents.ema import ema_update
 from dcct.agents.factory import make_agent
 from dcct.agents.networks import Actor, Critic
-from dcct.agents.sac import SACAgent, critic_target, soft_bellman_target
+from dcct.agents.sac import SACAgent, soft_bellman_target
 from dcct.agents.sac_config import SACConfig
 from dcct.agents.svea import SVEAAgent, SVEAConfig
 
@@ -17,7 +17,6 @@ __all__ = [
     "SACConfig",
     "SVEAAgent",
     "SVEAConfig",
-    "critic_target",
     "ema_update",
     "info_nce",
     "make_agent",

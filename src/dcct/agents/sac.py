@@ -56,10 +56,6 @@ def soft_bellman_target(
     return reward + discount * (torch.min(next_q1, next_q2) - alpha * next_log_prob)
 
 
-#: The old name of `soft_bellman_target`, which it shared with the target network `SACAgent.critic_target`.
-critic_target = soft_bellman_target
-
-
 def observation_batch(obs: Mapping[str, np.ndarray], views: tuple[str, ...], device: torch.device) -> dict[str, Tensor]:
     """One observation's `views` (uint8 CHW each) as a batch of one on `device`; other entries are ignored."""
     missing = [v for v in views if v not in obs]

@@ -9,7 +9,6 @@ from dcct.models.config import (
     EncoderConfig,
     SveaViTConfig,
     TransformerConfig,
-    encoder_preset,
 )
 from dcct.models.factory import ENCODER_BUILDERS, make_encoder, make_encoder_of_kind
 
@@ -22,7 +21,6 @@ __all__ = [
     "EncoderConfig",
     "SveaViTConfig",
     "TransformerConfig",
-    "encoder_preset",
     "make_encoder",
     "make_encoder_of_kind",
     "to_unit_float",

@@ -151,11 +151,3 @@ CPU = dataclasses.replace(
 
 ENCODER_PRESETS: dict[str, EncoderConfig] = {"paper": PAPER, "cpu": CPU}
 assert tuple(ENCODER_PRESETS) == PRESETS, "an encoder preset for every training preset"
-
-
-def encoder_preset(name: str) -> EncoderConfig:
-    """Look an encoder preset up by name (`paper` or `cpu`)."""
-    try:
-        return ENCODER_PRESETS[name]
-    except KeyError:
-        raise DcctError(f"unknown encoder preset {name!r}; choose from " + ", ".join(ENCODER_PRESETS)) from None
