@@ -81,9 +81,11 @@ def fingerprint(case: str) -> dict[str, Any]:
         action = rng.uniform(-1, 1, 4).astype(np.float32)
         buffer.add(obs, action, float(-(t % 3 != 0)), next_obs, False, t % 20 == 19)
         obs = next_obs
-    for hook in parts.hooks.demo_phases():  # IBRL's BC actor, so that it proposes in the updates
-        hook.step(buffer.sample(config.sac.batch_size))
-        hook.finish()
+    ibrl = getattr(agent, "ibrl", None)
+    if ibrl is not None:  # a step of IBRL's BC actor, frozen, so that it proposes in the updates
+        batch = buffer.sample(config.sac.batch_size)
+        ibrl.train_step(agent.augment({v: batch.obs[v] for v in agent.views}), batch.action)
+        ibrl.freeze()
     updates = [agent.update(buffer.sample(config.sac.batch_size), step) for step in range(UPDATES)]
     metrics = [{name: _rounded(value) for name, value in m.items()} for m in updates]
     return {"start": start, "after": _sums(agent), "metrics": metrics}

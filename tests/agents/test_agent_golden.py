@@ -21,8 +21,11 @@ def test_each_agent_starts_and_updates_as_recorded(case):
     made, recorded = fingerprint(case), RECORDED[case]
     for stage in ("start", "after"):
         assert len(made[stage]) == len(recorded[stage]), f"{case}: another number of tensors {stage}"
-        # Another CPU may round float sums differently in the last digits, never by 1e-5.
+        # Another CPU may round these float sums differently in their last digits; a change in what
+        # an agent computes moves them by far more.
         np.testing.assert_allclose(made[stage], recorded[stage], rtol=1e-5, atol=1e-6, err_msg=f"{case} {stage}")
     assert [sorted(m) for m in made["metrics"]] == [sorted(m) for m in recorded["metrics"]]
     for got, want in zip(made["metrics"], recorded["metrics"], strict=True):
-        np.testing.assert_allclose([got[k] for k in sorted(want)], [want[k] for k in sorted(want)], rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(
+            [got[k] for k in sorted(want)], [want[k] for k in sorted(want)], rtol=1e-4, atol=1e-6
+        )

@@ -62,46 +62,60 @@ def make_agent(
     encoder = make_encoder(method, crop_size, encoder_config)
     curl = (curl_config if curl_config is not None else CurlConfig()) if spec.pretrain else None
     svea = svea_config if svea_config is not None else SVEAConfig()
-    kinds = svea.strong_kinds(spec.rl == "svea")
-    if spec.rl == "svea" and not kinds:
-        raise DcctError(f"{spec.name} is SVEA because of its strong augmentation; choose conv or overlay, not none")
-    strong = None
-    if kinds:
-        recompute = "saliency" in spec.views and saliency == "spectral_residual"
-        strong = StrongAugmentation(kinds, obs_image_size, device, svea.overlay_alpha, recompute, augment_generator)
+    strong = _strong_augmentation(spec, svea, obs_image_size, device, saliency, augment_generator)
     ibrl = None
     if ibrl_config is not None and ibrl_config.enabled:
-        hidden = (sac_config or SACConfig()).hidden_dim
-        bc_encoder = make_encoder(method, crop_size, encoder_config)
-        bc_actor = BCActor(bc_encoder, mlp(bc_encoder.feature_dim, hidden, action_dim)).to(device)
-        ibrl = ImitationProposer(bc_actor, ibrl_config)
-    if spec.rl == "svea":
-        return SVEAAgent(
-            encoder,
-            action_dim,
-            crop_size,
-            device,
-            sac_config,
-            svea,
-            curl,
-            actor_own_head=actor_own_head,
-            augment_generator=augment_generator,
-            strong=strong,
-            ibrl=ibrl,
-        )
-    return SACAgent(
+        ibrl = _imitation(spec, crop_size, action_dim, device, encoder_config, sac_config, ibrl_config)
+    agent = SVEAAgent if spec.rl == "svea" else SACAgent
+    return agent(
         encoder,
         action_dim,
         crop_size,
         device,
-        sac_config,
-        curl,
+        config=sac_config,
+        svea=svea,
+        curl=curl,
         actor_own_head=actor_own_head,
         augment_generator=augment_generator,
         strong=strong,
-        svea=svea,
         ibrl=ibrl,
     )
+
+
+def _strong_augmentation(
+    spec: MethodSpec,
+    svea: SVEAConfig,
+    obs_image_size: int,
+    device: torch.device | str,
+    saliency: str,
+    generator: torch.Generator | None,
+) -> StrongAugmentation | None:
+    """The strong augmentation `svea.strong` names for the critic's loss (SVEA's own random conv
+    for the svea methods), the saliency view made again from the augmented frame when it is
+    spectral residual; None when there is none."""
+    kinds = svea.strong_kinds(spec.rl == "svea")
+    if spec.rl == "svea" and not kinds:
+        raise DcctError(f"{spec.name} is SVEA because of its strong augmentation; choose conv or overlay, not none")
+    if not kinds:
+        return None
+    recompute = "saliency" in spec.views and saliency == "spectral_residual"
+    return StrongAugmentation(kinds, obs_image_size, device, svea.overlay_alpha, recompute, generator)
+
+
+def _imitation(
+    spec: MethodSpec,
+    crop_size: int,
+    action_dim: int,
+    device: torch.device | str,
+    encoder_config: EncoderConfig | None,
+    sac_config: SACConfig | None,
+    ibrl_config: IBRLConfig,
+) -> ImitationProposer:
+    """IBRL's BC actor: the method's encoder architecture with its own weights, and a tanh MLP
+    head as wide as SAC's."""
+    hidden = (sac_config or SACConfig()).hidden_dim
+    encoder = make_encoder(spec, crop_size, encoder_config)
+    return ImitationProposer(BCActor(encoder, mlp(encoder.feature_dim, hidden, action_dim)).to(device), ibrl_config)
 
 
 def make_privileged_agent(

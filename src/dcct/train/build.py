@@ -60,7 +60,7 @@ def build_run(config: TrainConfig) -> RunParts:
     wiring.load_demo_file()
     agent = wiring.make_agent(device, streams.augment)
     buffer = wiring.make_buffer(device, streams.replay)
-    hooks = loop_hooks(config, HookInputs(agent, streams, config.steps))
+    hooks = loop_hooks(config, HookInputs(agent, buffer, streams, config.steps, config.sac.batch_size))
     return RunParts(config, config.spec, wiring, device, streams, agent, buffer, hooks)
 
 

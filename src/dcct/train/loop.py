@@ -10,6 +10,7 @@ schedule (`steps`) unchanged, so that part of a long run can be compared with an
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
@@ -23,9 +24,9 @@ from dcct.data.batch import Batch
 from dcct.envs.tasks import EPISODE_STEPS
 from dcct.envs.threaded import ThreadedEnv
 from dcct.errors import DcctError
-from dcct.files import write_text_whole
 from dcct.train.checkpoint import capture_rng_state, load_latest, previous_path, restore_rng_state, save_checkpoint
 from dcct.train.checkpoint_content import saved_config, training_state_check
+from dcct.train.demo_phases import run_demo_phase
 from dcct.train.evaluate import evaluate
 from dcct.train.guard import DivergenceGuard, OverestimationWatch, TrainingDiverged, float_tensors
 from dcct.train.levers.base import DemoPhase
@@ -48,15 +49,6 @@ from dcct.train.storage import check_free_space, check_writable
 from dcct.train.summary import write_summary
 from dcct.train.video import write_episode_video
 from dcct.train.wiring import RunEnv
-
-#: Chunk of pretraining iterations between progress updates and interrupt checks.
-PRETRAIN_CHUNK = 50
-
-
-def write_losses(path: Path, column: str, losses: list[float]) -> None:
-    """A pretraining loss curve as CSV: iteration, `column`."""
-    rows = "".join(f"{i + 1},{loss:.6f}\n" for i, loss in enumerate(losses))
-    write_text_whole(path, f"iteration,{column}\n{rows}")
 
 
 class Trainer:
@@ -126,62 +118,35 @@ class Trainer:
         self.parts.wiring.fit_to_demos(self.agent, demos)
         progress.advance(cfg.demo_episodes)
 
-    def _pretrain(self, progress: RunProgress) -> None:
+    def _curl_phase(self) -> DemoPhase | None:
+        """The method's contrastive pretraining on the demos (None for the methods that do not pretrain)."""
         iterations = self.config.curl.iterations if self.spec.pretrain else 0
         if iterations == 0:
-            return
+            return None
         curl = self.agent.curl
         assert curl is not None, "make_agent gives every method that pretrains a CURL module"
         batch_size = self.config.curl.batch_size
-        progress.phase("pretraining", iterations)
-        started = time.perf_counter()
-        while len(self.pretrain_losses) < iterations and not self.stop.flag:
-            chunk = min(PRETRAIN_CHUNK, iterations - len(self.pretrain_losses))
-            losses = curl.pretrain(lambda: self._demo_views(batch_size), chunk)
-            bad = next((i for i, loss in enumerate(losses) if not np.isfinite(loss)), None)
-            if bad is not None:
-                raise self._diverged(
-                    TrainingDiverged(
-                        f"training diverged in pretraining iteration {len(self.pretrain_losses) + bad + 1}: "
-                        f"curl_loss is {losses[bad]}"
-                    )
-                )
-            self.pretrain_losses += losses
-            progress.advance(len(self.pretrain_losses))
-        self.timers["pretrain_s"] += time.perf_counter() - started
-        if self.stop.flag:  # no checkpoint inside pretraining: a resume redoes it
-            progress.log(
-                f"stopped during pretraining, before the first checkpoint; --resume {self.run_dir} starts it over"
-            )
-            raise KeyboardInterrupt
-        write_losses(self.run_dir / "pretrain.csv", "curl_loss", self.pretrain_losses)
-        progress.log(
-            f"pretraining: {iterations} iterations, CURL loss {self.pretrain_losses[0]:.3f} -> "
-            f"{np.mean(self.pretrain_losses[-50:]):.3f}"
-        )
 
-    def _demo_views(self, batch_size: int) -> dict[str, Any]:
-        """A batch of demo observations, the agent's views only (the buffer may hold a critic's state too)."""
-        obs = self.buffer.sample_observations(batch_size, demos_only=True)
-        return {v: obs[v] for v in self.agent.views}
+        def demo_views() -> dict[str, Any]:  # the agent's views only: the buffer may hold a critic's state too
+            obs = self.buffer.sample_observations(batch_size, demos_only=True)
+            return {v: obs[v] for v in self.agent.views}
 
-    def _clone_demos(self, progress: RunProgress, phase: DemoPhase) -> None:
-        """A lever's steps on demo batches, the losses written to its csv; a stop here restarts the
-        run (no checkpoint is made before the first env step)."""
-        name = phase.name
-        progress.phase(name, phase.iterations)
-        started, losses = time.perf_counter(), list[float]()
-        while len(losses) < phase.iterations and not self.stop.flag:
-            losses.append(phase.step(self.buffer.sample(self.config.sac.batch_size, demos_only=True)))
-            if len(losses) % PRETRAIN_CHUNK == 0:
-                progress.advance(len(losses))
-        self.timers["pretrain_s"] += time.perf_counter() - started
-        if self.stop.flag:
-            progress.log(f"stopped during {name}, before the first checkpoint; --resume {self.run_dir} starts it over")
-            raise KeyboardInterrupt
-        write_losses(self.run_dir / phase.csv_name, "bc_loss", losses)
-        progress.log(f"{name}: {len(losses)} actor steps, BC loss {losses[0]:.3f} -> {np.mean(losses[-50:]):.3f}")
-        phase.finish()
+        steps = functools.partial(curl.pretrain, demo_views)
+        return DemoPhase("pretraining", "pretrain.csv", iterations, steps, "curl_loss", "iterations", "CURL loss")
+
+    def _run_demo_phases(self, progress: RunProgress) -> None:
+        """CURL's pretraining, then each lever's phase on the demos (BC pretraining, IBRL's BC actor)."""
+        curl = self._curl_phase()
+        for phase in ([curl] if curl is not None else []) + list(self.hooks.demo_phases()):
+            started = time.perf_counter()
+            try:
+                losses = run_demo_phase(phase, progress, self.stop, self.run_dir)
+            except TrainingDiverged as exc:
+                raise self._diverged(exc) from None
+            finally:
+                self.timers["pretrain_s"] += time.perf_counter() - started
+            if phase is curl:
+                self.pretrain_losses = losses
 
     # ------------------------------------------------------------------ checkpoints
 
@@ -316,9 +281,7 @@ class Trainer:
                 else:
                     progress.log(f"{cfg.method} on {cfg.task}, preset {cfg.preset}, device {device_name(self.device)}")
                     self.add_demos(progress)
-                    self._pretrain(progress)
-                    for phase in self.hooks.demo_phases():
-                        self._clone_demos(progress, phase)
+                    self._run_demo_phases(progress)
                     self.phase = "train"
                     self.start_episode(env)
                     self._maybe_evaluate(eval_env, logger, progress, force=True)

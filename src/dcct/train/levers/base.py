@@ -43,17 +43,27 @@ class RunFacts:
 
 @dataclass(frozen=True)
 class DemoPhase:
-    """Actor steps on demo batches alone, after pretraining and before the first env step."""
+    """Steps on the demos alone before the first env step: CURL's pretraining, then the levers'
+    (BC pretraining, IBRL's BC actor). `dcct.train.demo_phases.run_demo_phase` runs one."""
 
     name: str
     """Its name in the progress lines ("BC pretraining")."""
     csv_name: str
     """The file in the run directory that its losses go to."""
     iterations: int
-    step: Callable[[Batch], float]
-    """One step on a demo batch; returns its loss."""
+    steps: Callable[[int], list[float]]
+    """Takes that many steps on demo batches; returns their losses."""
+    column: str = "bc_loss"
+    """The losses' column in the csv (and their name when one is not finite)."""
+    unit: str = "actor steps"
+    loss_name: str = "BC loss"
     finish: Callable[[], None] = lambda: None
     """What happens after the last step (IBRL freezes its BC actor)."""
+
+
+def demo_steps(step: Callable[[Batch], float], buffer: ReplayBuffer, batch_size: int) -> Callable[[int], list[float]]:
+    """`DemoPhase.steps` of one `step` per demo batch of `batch_size`."""
+    return lambda n: [step(buffer.sample(batch_size, demos_only=True)) for _ in range(n)]
 
 
 class LoopHooks:
@@ -83,9 +93,12 @@ class HookInputs:
     """What a lever's hooks are built from (`dcct.train.build.build_run`)."""
 
     agent: Agent
+    buffer: ReplayBuffer
     streams: RunStreams
     steps: int
     """The run's online env steps (`TrainConfig.steps`)."""
+    batch_size: int
+    """The run's batch size (`sac.batch_size`), which its demo phases sample."""
 
 
 class Lever(Generic[Section]):

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from dcct.agents.sac import SACAgent
 from dcct.errors import DcctError
-from dcct.train.levers.base import DemoPhase, HookInputs, Lever, LoopHooks, RunFacts, flag
+from dcct.train.levers.base import DemoPhase, HookInputs, Lever, LoopHooks, RunFacts, demo_steps, flag
 
 
 @dataclass(frozen=True)
@@ -48,5 +48,6 @@ class BCPretraining(Lever[BCPretrainConfig]):
         if not section.iterations:
             return None
         assert isinstance(inputs.agent, SACAgent), "the check refuses BC pretraining with a privileged critic"
-        phase = DemoPhase("BC pretraining", "bc_pretrain.csv", section.iterations, inputs.agent.bc_pretrain_step)
+        steps = demo_steps(inputs.agent.bc_pretrain_step, inputs.buffer, inputs.batch_size)
+        phase = DemoPhase("BC pretraining", "bc_pretrain.csv", section.iterations, steps)
         return _CloneDemos(phase)

@@ -9,19 +9,21 @@ from dcct.agents.ibrl import IBRLConfig, ImitationProposer
 from dcct.agents.sac import SACAgent
 from dcct.data.batch import Batch
 from dcct.errors import DcctError
-from dcct.train.levers.base import DemoPhase, HookInputs, Lever, LoopHooks, RunFacts
+from dcct.train.levers.base import DemoPhase, HookInputs, Lever, LoopHooks, RunFacts, demo_steps
 
 
 class _ImitationFirst(LoopHooks):
-    def __init__(self, section: IBRLConfig, agent: SACAgent, ibrl: ImitationProposer, rng: np.random.Generator):
-        self.section, self.agent, self.ibrl, self.rng = section, agent, ibrl, rng
+    def __init__(self, section: IBRLConfig, agent: SACAgent, ibrl: ImitationProposer, inputs: HookInputs):
+        self.section, self.agent, self.ibrl, self.inputs = section, agent, ibrl, inputs
+        self.rng = inputs.streams.explore
 
     def _bc_step(self, batch: Batch) -> float:
         agent = self.agent
         return self.ibrl.train_step(agent.augment({v: batch.obs[v] for v in agent.views}), batch.action)
 
     def demo_phases(self) -> tuple[DemoPhase, ...]:
-        return (DemoPhase("IBRL BC", "ibrl_bc.csv", self.section.bc_iterations, self._bc_step, self.ibrl.freeze),)
+        steps = demo_steps(self._bc_step, self.inputs.buffer, self.inputs.batch_size)
+        return (DemoPhase("IBRL BC", "ibrl_bc.csv", self.section.bc_iterations, steps, finish=self.ibrl.freeze),)
 
     def warmup_action(self, obs: dict[str, np.ndarray]) -> np.ndarray | None:
         """IBRL's warm-up: the BC actor's action with Gaussian noise."""
@@ -50,4 +52,4 @@ class ImitationBootstrappedRL(Lever[IBRLConfig]):
             return None
         agent = inputs.agent
         assert isinstance(agent, SACAgent) and agent.ibrl is not None, "the check gives IBRL to pixel agents"
-        return _ImitationFirst(section, agent, agent.ibrl, inputs.streams.explore)
+        return _ImitationFirst(section, agent, agent.ibrl, inputs)
