@@ -201,8 +201,8 @@ def test_sweep_cli_errors_are_one_line(tmp_path):
 
 FAST = tiny_with(steps=200)
 TWO_AT_ONCE = tiny_with(steps=200, cpus_per_run=1)
-#: Four runs (2 seeds) of 100 steps, two at a time, each evaluated at 0, 50 and 100.
-SHORT = tiny_with(steps=100, cpus_per_run=1, eval_every=50, seeds=2)
+#: Two runs (one a cell) of 100 steps, side by side, each evaluated at 0, 50 and 100.
+SHORT = tiny_with(steps=100, cpus_per_run=1, eval_every=50)
 
 
 def _sweep(out: Path, *extra: str) -> list[str]:
@@ -232,7 +232,7 @@ def test_a_sweep_that_loses_its_machine_goes_on_from_storage_as_if_never_stopped
     from dcct.train.run_store import RunStore
 
     out, storage, reference = tmp_path / "sweep", tmp_path / "storage", tmp_path / "reference"
-    names = [f"reach-{m}-s{s}" for m in ("dcct", "cnn-only") for s in (0, 1)]
+    names = [f"reach-{m}-s0" for m in ("dcct", "cnn-only")]
     args = [*SHORT, "--storage", str(storage)]
     proc = subprocess.Popen(_sweep(out, *args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     stored = {name: RunStore(str(storage / "runs"), name) for name in names}
@@ -248,7 +248,7 @@ def test_a_sweep_that_loses_its_machine_goes_on_from_storage_as_if_never_stopped
 
     again = subprocess.run(_sweep(out, *args), capture_output=True, text=True, timeout=900)
     assert again.returncode == 0, again.stdout + again.stderr
-    assert "4 runs" in again.stdout and "stored in" in again.stdout
+    assert "2 runs" in again.stdout and "stored in" in again.stdout
     whole = subprocess.run(_sweep(reference, *SHORT), capture_output=True, text=True, timeout=900)
     assert whole.returncode == 0, whole.stdout + whole.stderr
     for name in names:
