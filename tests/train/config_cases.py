@@ -14,7 +14,7 @@ from dcct.commands import parse_overrides
 from dcct.errors import DcctError
 from dcct.methods import ALL_METHODS, ORACLES
 from dcct.registry import PRESETS, TABLE1_TASKS
-from dcct.train.config import resolve_config
+from dcct.train.config import leaves, resolve_config
 
 GOLDEN = Path(__file__).with_name("golden_configs.json")
 
@@ -45,15 +45,9 @@ def flag_name(dotted: str) -> str:
     return dotted.replace(".", "-").replace("_", "-")
 
 
-def flat_values(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def flat_values(tree: dict[str, Any]) -> dict[str, Any]:
     """A config dict's leaves by flag name."""
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out.update(flat_values(value, f"{prefix}{key}."))
-        else:
-            out[flag_name(prefix + key)] = list(value) if isinstance(value, tuple) else value
-    return out
+    return {flag_name(k): list(v) if isinstance(v, tuple) else v for k, v in leaves(tree).items()}
 
 
 def cases() -> dict[str, str]:

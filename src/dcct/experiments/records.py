@@ -27,6 +27,7 @@ from dcct.errors import DcctError
 from dcct.experiments.sweep import SWEEP_FILE, SWEEP_FORMAT
 from dcct.metrics import RunMetrics, final_success, summarize
 from dcct.registry import TABLE1_TASKS, TASKS
+from dcct.train.config import leaves
 from dcct.train.run_dir import CONFIG_FILE, SUMMARY_FILE
 from dcct.train.run_dir import EVAL_FIELDS as EVAL_COLUMNS
 from dcct.train.run_logs import read_rows
@@ -338,16 +339,6 @@ def _load_run(sweep_dir: Path, entry: SweepEntry, preset: str) -> RunRecord:
     )
 
 
-def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[prefix + key] = value
-    return out
-
-
 def _check_same_settings(sweep_dir: Path, runs: Sequence[RunRecord]) -> None:
     """Every run's config must equal the others' in everything that is not a grid variable."""
     varied = {k for r in runs for k in r.entry.overrides}
@@ -356,7 +347,7 @@ def _check_same_settings(sweep_dir: Path, runs: Sequence[RunRecord]) -> None:
         config = {k: v for k, v in (run.config or {}).items() if k not in ("versions", "device_name")}
         return {
             k: v
-            for k, v in _flatten(config).items()
+            for k, v in leaves(config).items()
             if k not in GRID_KEYS and not any(k == o or k.startswith(o + ".") for o in varied)
         }
 

@@ -11,6 +11,7 @@ import functools
 import json
 import re
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -270,7 +271,7 @@ def by_field_names(data: dict[str, Any]) -> dict[str, Any]:
     """A config tree from a file, checked (`check_config_tree`), with each value at the place of the
     field its name spells (`field_name`): a flat `{"her_ratio": 0.8}` is `{"her": {"ratio": 0.8}}`."""
     tree: dict[str, Any] = {}
-    for dotted, value in _leaves(check_config_tree(data, TrainConfig)).items():
+    for dotted, value in leaves(check_config_tree(data, TrainConfig)).items():
         *path, leaf = field_name(dotted).split(".")
         target = tree
         for part in path:
@@ -281,11 +282,12 @@ def by_field_names(data: dict[str, Any]) -> dict[str, Any]:
     return check_config_tree(tree, TrainConfig)
 
 
-def _leaves(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def leaves(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config dict's leaves by dotted name."""
     out: dict[str, Any] = {}
     for key, value in tree.items():
-        if isinstance(value, dict) and value:
-            out.update(_leaves(value, f"{prefix}{key}."))
+        if isinstance(value, Mapping):
+            out.update(leaves(value, f"{prefix}{key}."))
         else:
             out[prefix + key] = value
     return out
